@@ -1,0 +1,397 @@
+//! The paper's controller, one file per idea, and the baselines it is compared against.
+//!
+//! [`Controller::step`] is the whole per-sample update: measurement and parameters in, torque
+//! command out. It allocates nothing, does no I/O and reads no clock.
+
+pub mod baselines;
+pub mod inner;
+pub mod observer;
+pub mod outer;
+pub mod transition;
+
+use serde::{Deserialize, Serialize};
+
+use crate::axes::{Axes, VERTICAL_AXIS};
+use crate::params::{ControllerParams, InnerLoopMode};
+use crate::signals::{ActuatorCommand, Measurement};
+use inner::{InnerGains, InnerLoopJoint, JointCommand, SecondParameter};
+use observer::{JointModel, MomentumObserver};
+use outer::{DampingLaw, DesiredMotion, MotionCommand, TargetImpedance};
+pub use transition::{Mode, Phase, TransitionState};
+
+/// Which control law runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ControllerKind {
+    /// The paper's unified admittance/impedance over the unified adaptive inner loop.
+    #[default]
+    Proposed,
+    /// Traditional variable admittance control for pHREI (the paper's ref. [10], Exp2): the
+    /// unified law without the transition term (α_t = 0) and without the stiffness term, over
+    /// the adaptive velocity loop in both modes. Desired force from the human in AgM, the latched
+    /// constant force in AutM, switched over the same t_t.
+    Vac,
+    /// Force control in AgM, a position controller in AutM, commands blended over t_t (Exp1).
+    ForcePosition,
+}
+
+impl ControllerKind {
+    pub const ALL: [ControllerKind; 3] = [
+        ControllerKind::Proposed,
+        ControllerKind::Vac,
+        ControllerKind::ForcePosition,
+    ];
+
+    /// The name used on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            ControllerKind::Proposed => "proposed",
+            ControllerKind::Vac => "vac",
+            ControllerKind::ForcePosition => "force-position",
+        }
+    }
+
+    /// The parameters this law actually uses: VAC drops the α_t and K_d terms and holds its inner
+    /// loop in velocity mode; the others use the set as given.
+    pub fn effective_params(self, params: &ControllerParams) -> ControllerParams {
+        let mut p = *params;
+        if self == ControllerKind::Vac {
+            p.outer.alpha_transition_per_n = Axes::zeros();
+            p.outer.stiffness_n_per_m = Axes::zeros();
+            p.inner.mode = InnerLoopMode::VelocityOnly;
+        }
+        p
+    }
+}
+
+impl std::str::FromStr for ControllerKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| {
+                format!("unknown controller `{s}` (expected proposed, vac or force-position)")
+            })
+    }
+}
+
+impl std::fmt::Display for ControllerKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Everything a controller computed in one sample, for telemetry, plots and metrics.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Diagnostics {
+    /// Φ.
+    pub phi: f64,
+    /// The mode the operator asked for.
+    pub target_mode: Mode,
+    /// True in the sample where a switch happened.
+    pub switched: bool,
+    /// x = J q.
+    pub position_m: Axes,
+    /// ẋ = J q̇.
+    pub velocity_m_per_s: Axes,
+    /// F_h after the low-pass and saturation.
+    pub human_force_n: Axes,
+    /// F̂_ext = J⁻ᵀ r.
+    pub external_force_n: Axes,
+    /// F̂_en = F̂_ext − F_h (eq. 4).
+    pub environment_force_n: Axes,
+    /// x_d (eq. 13).
+    pub desired_position_m: Axes,
+    /// F_d (eq. 13).
+    pub desired_force_n: Axes,
+    /// B̂_d (eq. 10).
+    pub damping_ns_per_m: Axes,
+    /// F_ta (eq. 9).
+    pub target_force_n: Axes,
+    /// x_m (eq. 12).
+    pub command_position_m: Axes,
+    /// ẋ_m (eq. 11).
+    pub command_velocity_m_per_s: Axes,
+    /// τ (eq. 24).
+    pub torque_nm: Axes,
+    /// â per axis (eq. 25).
+    pub adaptive_parameters: [[f64; 2]; 3],
+}
+
+/// One sample's result.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ControlOutput {
+    pub command: ActuatorCommand,
+    pub diagnostics: Diagnostics,
+}
+
+/// The explicit state of a controller between samples.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ControllerState {
+    /// False until the first sample initialised x_m, p(0) and â from the measurement.
+    pub started: bool,
+    pub transition: TransitionState,
+    /// State of the F_h low-pass.
+    pub human_force_filtered_n: Axes,
+    pub observers: [MomentumObserver; 3],
+    pub motion: [MotionCommand; 3],
+    pub inner: [InnerLoopJoint; 3],
+}
+
+/// A controller: its law and its state.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Controller {
+    pub kind: ControllerKind,
+    pub state: ControllerState,
+}
+
+fn joint_model(params: &ControllerParams, axis: usize) -> JointModel {
+    JointModel {
+        inertia_kg_m2: params.model.inertia_kg_m2[axis],
+        viscous_friction_nm_s_per_rad: params.model.viscous_friction_nm_s_per_rad[axis],
+        coulomb_friction_nm: params.model.coulomb_friction_nm[axis],
+        gravity_torque_nm: params.model.gravity_torque_nm[axis],
+    }
+}
+
+fn second_parameter(axis: usize) -> SecondParameter {
+    if axis == VERTICAL_AXIS {
+        SecondParameter::GravityTorque
+    } else {
+        SecondParameter::ViscousFriction
+    }
+}
+
+/// The datasheet value of â for one axis.
+pub fn initial_parameters(params: &ControllerParams, axis: usize) -> [f64; 2] {
+    let second = match second_parameter(axis) {
+        SecondParameter::ViscousFriction => params.model.viscous_friction_nm_s_per_rad[axis],
+        SecondParameter::GravityTorque => params.model.gravity_torque_nm[axis],
+    };
+    [params.model.inertia_kg_m2[axis], second]
+}
+
+/// Smallest inertia estimate adaptation may reach, as a fraction of the datasheet value.
+const MIN_INERTIA_FRACTION: f64 = 0.1;
+
+impl Controller {
+    pub fn new(kind: ControllerKind) -> Self {
+        Self {
+            kind,
+            state: ControllerState::default(),
+        }
+    }
+
+    /// True when the motion command is slow enough for the switch to satisfy Theorem 1.
+    pub fn is_stationary(&self, params: &ControllerParams) -> bool {
+        self.state
+            .motion
+            .iter()
+            .all(|m| m.velocity_m_per_s.abs() <= params.transition.stationary_speed_m_per_s)
+    }
+
+    /// One control sample. `requested` is the mode the operator's switch asks for.
+    pub fn step(
+        &mut self,
+        params: &ControllerParams,
+        measurement: &Measurement,
+        requested: Mode,
+    ) -> ControlOutput {
+        let p = self.kind.effective_params(params);
+        let dt = p.sample_time_s;
+        let transmission = p.model.transmission_m_per_rad;
+        let position = measurement.joint_position_rad.component_mul(&transmission);
+        let velocity = measurement
+            .joint_velocity_rad_per_s
+            .component_mul(&transmission);
+        if !self.state.started {
+            self.start(&p, measurement, &position);
+        }
+        let s = &mut self.state;
+
+        let smoothing =
+            1.0 - (-2.0 * std::f64::consts::PI * p.human_force.filter_cutoff_hz * dt).exp();
+        s.human_force_filtered_n +=
+            (measurement.human_force_n - s.human_force_filtered_n) * smoothing;
+        let human_force = s
+            .human_force_filtered_n
+            .zip_map(&p.human_force.saturation_n, |f, limit| {
+                f.clamp(-limit, limit)
+            });
+
+        let amplified_human_force = human_force.component_mul(&p.outer.human_force_gain);
+        s.transition.advance(
+            requested,
+            &position,
+            &amplified_human_force,
+            &p.transition.axis_roles,
+            p.transition.duration_s,
+            dt,
+        );
+        let phi = s.transition.phi;
+        let desired_position = s.transition.desired_position(&position);
+        let desired_force = s.transition.desired_force_n;
+
+        let mut d = Diagnostics {
+            phi,
+            target_mode: s.transition.target,
+            switched: s.transition.switched_this_step,
+            position_m: position,
+            velocity_m_per_s: velocity,
+            human_force_n: human_force,
+            desired_position_m: desired_position,
+            desired_force_n: desired_force,
+            ..Diagnostics::default()
+        };
+        let mut torque = Axes::zeros();
+        for axis in 0..3 {
+            let model = joint_model(&p, axis);
+            let residual = s.observers[axis].update(
+                &model,
+                p.observer.bandwidth_per_s[axis],
+                measurement.joint_velocity_rad_per_s[axis],
+                measurement.joint_torque_nm[axis],
+                dt,
+            );
+            let external = observer::external_force_estimate(residual, transmission[axis]);
+            let environment = observer::environment_force_estimate(external, human_force[axis]);
+            d.external_force_n[axis] = external;
+            d.environment_force_n[axis] = environment;
+
+            torque[axis] = match self.kind {
+                ControllerKind::ForcePosition => {
+                    let mass = model.inertia_kg_m2 / (transmission[axis] * transmission[axis]);
+                    let gains = baselines::position_gains(
+                        mass,
+                        p.force_position.position_bandwidth_hz,
+                        p.force_position.position_damping_ratio,
+                    );
+                    let damping = p.force_position.force_damping_ns_per_m[axis];
+                    let force = baselines::force_control(
+                        p.outer.human_force_gain[axis],
+                        human_force[axis],
+                        damping,
+                        velocity[axis],
+                    );
+                    let hold = baselines::position_control(
+                        gains,
+                        desired_position[axis],
+                        position[axis],
+                        velocity[axis],
+                    );
+                    s.motion[axis] = MotionCommand {
+                        position_m: desired_position[axis],
+                        ..MotionCommand::default()
+                    };
+                    d.damping_ns_per_m[axis] = damping;
+                    transmission[axis] * baselines::blended_command(phi, force, hold)
+                        + model.gravity_torque_nm
+                }
+                ControllerKind::Proposed | ControllerKind::Vac => {
+                    let law = DampingLaw {
+                        base_ns_per_m: p.outer.damping_base_ns_per_m[axis],
+                        min_ns_per_m: p.outer.damping_min_ns_per_m[axis],
+                        alpha_human_per_n: p.outer.alpha_human_per_n[axis],
+                        alpha_environment_per_n: p.outer.alpha_environment_per_n[axis],
+                        alpha_transition_per_n: p.outer.alpha_transition_per_n[axis],
+                    };
+                    let damping = outer::variable_damping(
+                        &law,
+                        phi,
+                        human_force[axis],
+                        environment,
+                        desired_force[axis],
+                    );
+                    let target_force = outer::modified_target_force(
+                        phi,
+                        p.outer.human_force_gain[axis],
+                        human_force[axis],
+                        desired_force[axis],
+                        environment,
+                    );
+                    let impedance = TargetImpedance {
+                        inertia_kg: p.outer.inertia_kg[axis],
+                        damping_ns_per_m: damping,
+                        stiffness_n_per_m: p.outer.stiffness_n_per_m[axis],
+                    };
+                    let desired = DesiredMotion {
+                        position_m: desired_position[axis],
+                        ..DesiredMotion::default()
+                    };
+                    s.motion[axis] = outer::integrate_motion_command(
+                        &s.motion[axis],
+                        &impedance,
+                        phi,
+                        &desired,
+                        target_force,
+                        dt,
+                    );
+                    d.damping_ns_per_m[axis] = damping;
+                    d.target_force_n[axis] = target_force;
+
+                    let m = &s.motion[axis];
+                    let command = JointCommand {
+                        position_rad: m.position_m / transmission[axis],
+                        velocity_rad_per_s: m.velocity_m_per_s / transmission[axis],
+                        acceleration_rad_per_s2: m.acceleration_m_per_s2 / transmission[axis],
+                    };
+                    let gains = InnerGains {
+                        velocity_gain_per_s: p.inner.velocity_gain_per_s[axis],
+                        position_gain_per_s: p.inner.position_gain_per_s[axis],
+                        sliding_gain_nm_s_per_rad: p.inner.sliding_gain_nm_s_per_rad[axis],
+                        adaptation_gain: [
+                            p.inner.adaptation_gain_inertia[axis],
+                            p.inner.adaptation_gain_second[axis],
+                        ],
+                    };
+                    let inner_phi = match p.inner.mode {
+                        InnerLoopMode::Unified => phi,
+                        InnerLoopMode::VelocityOnly => 0.0,
+                    };
+                    s.inner[axis]
+                        .update(
+                            &gains,
+                            second_parameter(axis),
+                            inner_phi,
+                            &command,
+                            measurement.joint_position_rad[axis],
+                            measurement.joint_velocity_rad_per_s[axis],
+                            MIN_INERTIA_FRACTION * model.inertia_kg_m2,
+                            dt,
+                        )
+                        .torque_nm
+                }
+            };
+            d.command_position_m[axis] = s.motion[axis].position_m;
+            d.command_velocity_m_per_s[axis] = s.motion[axis].velocity_m_per_s;
+            d.adaptive_parameters[axis] = s.inner[axis].parameters;
+        }
+        d.torque_nm = torque;
+        ControlOutput {
+            command: ActuatorCommand {
+                joint_torque_nm: torque,
+                enable: true,
+            },
+            diagnostics: d,
+        }
+    }
+
+    fn start(&mut self, p: &ControllerParams, measurement: &Measurement, position: &Axes) {
+        let s = &mut self.state;
+        s.started = true;
+        s.human_force_filtered_n = measurement.human_force_n;
+        s.transition.latched_position_m = *position;
+        for axis in 0..3 {
+            s.observers[axis] = MomentumObserver::start(
+                &joint_model(p, axis),
+                measurement.joint_velocity_rad_per_s[axis],
+            );
+            s.motion[axis] = MotionCommand {
+                position_m: position[axis],
+                ..MotionCommand::default()
+            };
+            s.inner[axis] = InnerLoopJoint::start(initial_parameters(p, axis));
+        }
+    }
+}

@@ -1,0 +1,239 @@
+//! Transition metrics of a recorded run, from the true plant signals or from the controller's
+//! own estimates.
+//!
+//! The window of a switch to AutM at t_s runs from t_s to the next switch (or the end of the
+//! run). In it, with F(t) the contact force magnitude on the contacting axis and F_∞ its mean over
+//! the last [`SETTLED_WINDOW_S`] of the window:
+//! - `position_overshoot_mm`: max |x(t) − x(t_s)| over the position-maintaining axes;
+//! - `force_drop_n`: max(0, F(t_s) − min F(t));
+//! - `force_overshoot_n`: max(0, max F(t) − F_∞);
+//! - `settling_time_s`: from t_s until F stays within ±[`SETTLING_BAND`] of F_∞;
+//! - `steady_state_error_n`: |F_∞ − |F_d||, and in percent of |F_d|;
+//! - `oscillation_count`: swings of F − F_∞ from beyond +[`OSCILLATION_BAND`]·F_∞ to beyond −that
+//!   band or back (likewise `position_oscillation_count` with a band of
+//!   [`POSITION_OSCILLATION_BAND_M`] around the final position);
+//! - `min_contact_force_n`: min F(t), positive when contact was held throughout.
+//!
+//! `stable` covers the whole run: every recorded value finite and no end stop touched.
+
+use serde::Serialize;
+
+use crate::axes::AxisRole;
+use crate::control::Mode;
+use crate::control_loop::Sample;
+use crate::params::ControllerParams;
+
+/// The final stretch of a window over which the settled force is averaged.
+pub const SETTLED_WINDOW_S: f64 = 1.0;
+/// Settling band, a fraction of the settled force.
+pub const SETTLING_BAND: f64 = 0.05;
+/// Oscillation band, a fraction of the settled force.
+pub const OSCILLATION_BAND: f64 = 0.02;
+/// Oscillation band of the position-maintaining axes.
+pub const POSITION_OSCILLATION_BAND_M: f64 = 1.0e-4;
+/// Contact force below which there is no contact to measure.
+pub const CONTACT_THRESHOLD_N: f64 = 1.0;
+
+/// Which signals the metrics are computed from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SignalSource {
+    /// The plant's true position and contact force.
+    Truth,
+    /// The measured position and the observer's F̂_en.
+    Estimate,
+}
+
+/// The metrics of one switch to AutM.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TransitionMetrics {
+    pub source: SignalSource,
+    pub switch_time_s: f64,
+    pub window_s: f64,
+    pub position_overshoot_mm: f64,
+    pub position_oscillation_count: u32,
+    pub contact_force_at_switch_n: Option<f64>,
+    pub desired_force_n: Option<f64>,
+    pub force_drop_n: Option<f64>,
+    pub force_overshoot_n: Option<f64>,
+    pub settled_force_n: Option<f64>,
+    pub settling_time_s: Option<f64>,
+    pub steady_state_error_n: Option<f64>,
+    pub steady_state_error_pct: Option<f64>,
+    pub oscillation_count: Option<u32>,
+    pub min_contact_force_n: Option<f64>,
+}
+
+/// Stability of a whole run.
+pub fn is_stable(samples: &[Sample]) -> bool {
+    samples.iter().all(|s| {
+        let c = &s.controller;
+        let finite = c
+            .position_m
+            .iter()
+            .chain(c.torque_nm.iter())
+            .chain(c.command_position_m.iter())
+            .all(|v| v.is_finite());
+        finite
+            && !s
+                .truth
+                .is_some_and(|t| t.end_stop_hit || !t.position_m.iter().all(|v| v.is_finite()))
+    })
+}
+
+fn position(sample: &Sample, source: SignalSource, axis: usize) -> f64 {
+    match (source, &sample.truth) {
+        (SignalSource::Truth, Some(t)) => t.position_m[axis],
+        _ => sample.controller.position_m[axis],
+    }
+}
+
+fn contact_force(sample: &Sample, source: SignalSource, axis: usize) -> f64 {
+    match (source, &sample.truth) {
+        (SignalSource::Truth, Some(t)) => t.contact_force_n[axis].abs(),
+        _ => sample.controller.environment_force_n[axis].abs(),
+    }
+}
+
+/// Counts swings of `values − center` between beyond +band and beyond −band.
+fn count_swings(values: impl Iterator<Item = f64>, center: f64, band: f64) -> u32 {
+    let mut last_side = 0i8;
+    let mut swings = 0;
+    for v in values {
+        let side = if v - center > band {
+            1
+        } else if v - center < -band {
+            -1
+        } else {
+            0
+        };
+        if side != 0 {
+            if last_side != 0 && side != last_side {
+                swings += 1;
+            }
+            last_side = side;
+        }
+    }
+    swings
+}
+
+/// Metrics of every switch to AutM in `samples`.
+pub fn transitions(
+    samples: &[Sample],
+    params: &ControllerParams,
+    source: SignalSource,
+) -> Vec<TransitionMetrics> {
+    let switches: Vec<usize> = samples
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.controller.switched)
+        .map(|(i, _)| i)
+        .collect();
+    let mut out = Vec::new();
+    for (n, &start) in switches.iter().enumerate() {
+        if samples[start].controller.target_mode != Mode::Autonomous {
+            continue;
+        }
+        let end = switches.get(n + 1).copied().unwrap_or(samples.len());
+        out.push(window_metrics(&samples[start..end], params, source));
+    }
+    out
+}
+
+fn window_metrics(
+    window: &[Sample],
+    params: &ControllerParams,
+    source: SignalSource,
+) -> TransitionMetrics {
+    let first = &window[0];
+    let t_s = first.time_s;
+    let dt = params.sample_time_s;
+    let roles = params.transition.axis_roles;
+    let settled_len = ((SETTLED_WINDOW_S / dt) as usize).clamp(1, window.len());
+    let tail = &window[window.len() - settled_len..];
+
+    let mut overshoot: f64 = 0.0;
+    let mut oscillations = 0;
+    for axis in (0..3).filter(|&a| roles[a] == AxisRole::PositionMaintaining) {
+        let x_s = position(first, source, axis);
+        overshoot = window
+            .iter()
+            .map(|s| (position(s, source, axis) - x_s).abs())
+            .fold(overshoot, f64::max);
+        let x_final =
+            tail.iter().map(|s| position(s, source, axis)).sum::<f64>() / tail.len() as f64;
+        oscillations = oscillations.max(count_swings(
+            window.iter().map(|s| position(s, source, axis)),
+            x_final,
+            POSITION_OSCILLATION_BAND_M,
+        ));
+    }
+    let mut metrics = TransitionMetrics {
+        source,
+        switch_time_s: t_s,
+        window_s: window.len() as f64 * dt,
+        position_overshoot_mm: overshoot * 1000.0,
+        position_oscillation_count: oscillations,
+        contact_force_at_switch_n: None,
+        desired_force_n: None,
+        force_drop_n: None,
+        force_overshoot_n: None,
+        settled_force_n: None,
+        settling_time_s: None,
+        steady_state_error_n: None,
+        steady_state_error_pct: None,
+        oscillation_count: None,
+        min_contact_force_n: None,
+    };
+    let Some(axis) = (0..3).find(|&a| roles[a] == AxisRole::Contacting) else {
+        return metrics;
+    };
+    let at_switch = contact_force(first, source, axis);
+    if at_switch < CONTACT_THRESHOLD_N {
+        return metrics;
+    }
+    let forces = || window.iter().map(|s| contact_force(s, source, axis));
+    let settled = tail
+        .iter()
+        .map(|s| contact_force(s, source, axis))
+        .sum::<f64>()
+        / tail.len() as f64;
+    let min = forces().fold(f64::INFINITY, f64::min);
+    let max = forces().fold(f64::NEG_INFINITY, f64::max);
+    let band = SETTLING_BAND * settled;
+    let last_outside = window
+        .iter()
+        .rposition(|s| (contact_force(s, source, axis) - settled).abs() > band);
+    let desired = window[window.len() - 1].controller.desired_force_n[axis].abs();
+    metrics.contact_force_at_switch_n = Some(at_switch);
+    metrics.desired_force_n = Some(desired);
+    metrics.force_drop_n = Some((at_switch - min).max(0.0));
+    metrics.force_overshoot_n = Some((max - settled).max(0.0));
+    metrics.settled_force_n = Some(settled);
+    metrics.settling_time_s = Some(last_outside.map_or(0.0, |i| window[i].time_s + dt - t_s));
+    metrics.steady_state_error_n = Some((settled - desired).abs());
+    metrics.steady_state_error_pct = Some(if desired > 0.0 {
+        100.0 * (settled - desired).abs() / desired
+    } else {
+        f64::NAN
+    });
+    metrics.oscillation_count = Some(count_swings(forces(), settled, OSCILLATION_BAND * settled));
+    metrics.min_contact_force_n = Some(min);
+    metrics
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn swings_are_counted_only_beyond_the_band() {
+        let values = [0.0, 2.0, 0.5, -2.0, 0.2, 0.3, 2.0, 0.0];
+        assert_eq!(
+            count_swings(values.into_iter(), 0.0, 1.0),
+            2,
+            "+ then − then +"
+        );
+        assert_eq!(count_swings(values.into_iter(), 0.0, 5.0), 0);
+    }
+}

@@ -1,0 +1,387 @@
+//! The scripted operator: a human model for repeatable runs.
+//!
+//! The hand is a spring-damper between a hand reference point and the holder ([`HandInput`]).
+//! The script moves the reference along minimum-jerk paths, or regulates the press force the
+//! operator reads on the F/T display (as the paper's operator did, looking at F_h on a monitor),
+//! with a reaction delay. It presses the mode switch, lets go as a force ramp over a release
+//! time, and grabs the holder again.
+
+use serde::{Deserialize, Serialize};
+
+use crate::axes::{Axes, AxisName};
+use crate::plant::HandInput;
+
+/// One timed action of the operator's script.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "action", rename_all = "snake_case", deny_unknown_fields)]
+pub enum OperatorAction {
+    /// Move the hand along `axis` to `to_m` over `duration_s` (minimum jerk). Ends a press on that axis.
+    Move {
+        at_s: f64,
+        axis: AxisName,
+        to_m: f64,
+        duration_s: f64,
+    },
+    /// Press toward −`axis` and regulate the read force to `force_n`, reached over `ramp_s`.
+    Press {
+        at_s: f64,
+        axis: AxisName,
+        force_n: f64,
+        ramp_s: f64,
+    },
+    /// Press the mode switch. With `release`, let go once the reaction delay has passed.
+    Switch {
+        at_s: f64,
+        #[serde(default)]
+        release: bool,
+    },
+    /// Let go of the holder, the force fading over the release time.
+    Release { at_s: f64 },
+    /// Take hold of the holder again, the grip building up over the release time.
+    Grab { at_s: f64 },
+}
+
+impl OperatorAction {
+    pub fn at_s(&self) -> f64 {
+        match *self {
+            OperatorAction::Move { at_s, .. }
+            | OperatorAction::Press { at_s, .. }
+            | OperatorAction::Switch { at_s, .. }
+            | OperatorAction::Release { at_s }
+            | OperatorAction::Grab { at_s } => at_s,
+        }
+    }
+}
+
+/// The operator's body and habits, and the script.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OperatorScript {
+    /// Stiffness of the arm holding the holder.
+    pub hand_stiffness_n_per_m: f64,
+    /// Damping of the arm.
+    pub hand_damping_ns_per_m: f64,
+    /// Largest force the arm applies.
+    pub max_force_n: f64,
+    /// Delay between what happens and the operator's reaction (press regulation, release after a switch).
+    pub reaction_delay_s: f64,
+    /// Time over which the hand force fades on release (and builds up on a grab).
+    pub release_time_s: f64,
+    /// Hand speed per newton of press-force error while regulating.
+    pub press_gain_m_per_s_per_n: f64,
+    /// Fastest the hand moves while regulating a press.
+    pub max_hand_speed_m_per_s: f64,
+    /// Whether the hand holds the holder at the start.
+    pub holding_at_start: bool,
+    /// The timed actions, in any order.
+    pub actions: Vec<OperatorAction>,
+}
+
+/// Longest reaction delay the operator model supports.
+pub const MAX_REACTION_DELAY_S: f64 = 1.0;
+
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+enum AxisGoal {
+    #[default]
+    Hold,
+    Move {
+        from_m: f64,
+        to_m: f64,
+        start_s: f64,
+        duration_s: f64,
+    },
+    Press {
+        target_n: f64,
+        start_s: f64,
+        ramp_s: f64,
+        start_force_n: f64,
+    },
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Grip {
+    Holding,
+    Releasing { start_s: f64 },
+    Released,
+    Grabbing { start_s: f64 },
+}
+
+/// The operator's state while a script plays.
+#[derive(Clone, Debug)]
+pub struct ScriptedOperator {
+    script: OperatorScript,
+    next_action: usize,
+    goals: [AxisGoal; 3],
+    reference_m: Axes,
+    reference_velocity_m_per_s: Axes,
+    grip: Grip,
+    pending_release_s: Option<f64>,
+    perceived_force_history: Vec<Axes>,
+    history_head: usize,
+    switch_pressed: bool,
+}
+
+fn minimum_jerk(fraction: f64) -> f64 {
+    let s = fraction.clamp(0.0, 1.0);
+    s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
+}
+
+impl ScriptedOperator {
+    /// Prepares the script (sorted by time); the hand starts at `holder_position_m`. This is the
+    /// only place that allocates.
+    pub fn new(mut script: OperatorScript, holder_position_m: Axes, sample_time_s: f64) -> Self {
+        script.actions.sort_by(|a, b| a.at_s().total_cmp(&b.at_s()));
+        let delay_samples = (script.reaction_delay_s.clamp(0.0, MAX_REACTION_DELAY_S)
+            / sample_time_s)
+            .round() as usize;
+        let grip = if script.holding_at_start {
+            Grip::Holding
+        } else {
+            Grip::Released
+        };
+        Self {
+            script,
+            next_action: 0,
+            goals: [AxisGoal::Hold; 3],
+            reference_m: holder_position_m,
+            reference_velocity_m_per_s: Axes::zeros(),
+            grip,
+            pending_release_s: None,
+            perceived_force_history: vec![Axes::zeros(); delay_samples + 1],
+            history_head: 0,
+            switch_pressed: false,
+        }
+    }
+
+    pub fn script(&self) -> &OperatorScript {
+        &self.script
+    }
+
+    /// Level of the mode switch under the operator's finger this sample.
+    pub fn switch_pressed(&self) -> bool {
+        self.switch_pressed
+    }
+
+    /// Advances the operator by one sample. `displayed_force_n` is the F/T reading the operator
+    /// watches; `holder_position_m` is where the holder is. Returns the hand as the plant feels it.
+    pub fn step(
+        &mut self,
+        time_s: f64,
+        dt_s: f64,
+        displayed_force_n: &Axes,
+        holder_position_m: &Axes,
+    ) -> HandInput {
+        let history_len = self.perceived_force_history.len();
+        self.perceived_force_history[self.history_head] = *displayed_force_n;
+        self.history_head = (self.history_head + 1) % history_len;
+        let perceived = self.perceived_force_history[self.history_head % history_len];
+
+        self.switch_pressed = false;
+        while let Some(action) = self.script.actions.get(self.next_action).copied() {
+            if action.at_s() > time_s {
+                break;
+            }
+            self.next_action += 1;
+            self.begin(action, time_s, &perceived, holder_position_m);
+        }
+        if let Some(release_s) = self.pending_release_s
+            && time_s >= release_s
+        {
+            self.pending_release_s = None;
+            self.grip = Grip::Releasing { start_s: time_s };
+        }
+
+        let previous = self.reference_m;
+        for axis in 0..3 {
+            self.reference_m[axis] = match self.goals[axis] {
+                AxisGoal::Hold => self.reference_m[axis],
+                AxisGoal::Move {
+                    from_m,
+                    to_m,
+                    start_s,
+                    duration_s,
+                } => {
+                    from_m
+                        + (to_m - from_m) * minimum_jerk((time_s - start_s) / duration_s.max(dt_s))
+                }
+                AxisGoal::Press {
+                    target_n,
+                    start_s,
+                    ramp_s,
+                    start_force_n,
+                } => {
+                    let ramp = ((time_s - start_s) / ramp_s.max(dt_s)).clamp(0.0, 1.0);
+                    let wanted = -(start_force_n + (target_n - start_force_n) * ramp);
+                    let speed = (self.script.press_gain_m_per_s_per_n * (wanted - perceived[axis]))
+                        .clamp(
+                            -self.script.max_hand_speed_m_per_s,
+                            self.script.max_hand_speed_m_per_s,
+                        );
+                    self.reference_m[axis] + speed * dt_s
+                }
+            };
+        }
+        self.reference_velocity_m_per_s = (self.reference_m - previous) / dt_s;
+
+        let engagement = match self.grip {
+            Grip::Holding => 1.0,
+            Grip::Released => 0.0,
+            Grip::Releasing { start_s } => {
+                let e = 1.0 - (time_s - start_s) / self.script.release_time_s.max(dt_s);
+                if e <= 0.0 {
+                    self.grip = Grip::Released;
+                }
+                e.max(0.0)
+            }
+            Grip::Grabbing { start_s } => {
+                let e = (time_s - start_s) / self.script.release_time_s.max(dt_s);
+                if e >= 1.0 {
+                    self.grip = Grip::Holding;
+                }
+                e.min(1.0)
+            }
+        };
+        if engagement == 0.0 {
+            self.reference_m = *holder_position_m;
+            self.reference_velocity_m_per_s = Axes::zeros();
+        }
+        HandInput {
+            reference_position_m: self.reference_m,
+            reference_velocity_m_per_s: self.reference_velocity_m_per_s,
+            engagement,
+            stiffness_n_per_m: self.script.hand_stiffness_n_per_m,
+            damping_ns_per_m: self.script.hand_damping_ns_per_m,
+            max_force_n: self.script.max_force_n,
+        }
+    }
+
+    fn begin(
+        &mut self,
+        action: OperatorAction,
+        time_s: f64,
+        perceived: &Axes,
+        holder_position_m: &Axes,
+    ) {
+        match action {
+            OperatorAction::Move {
+                axis,
+                to_m,
+                duration_s,
+                ..
+            } => {
+                let i = axis.index();
+                self.goals[i] = AxisGoal::Move {
+                    from_m: self.reference_m[i],
+                    to_m,
+                    start_s: time_s,
+                    duration_s,
+                };
+            }
+            OperatorAction::Press {
+                axis,
+                force_n,
+                ramp_s,
+                ..
+            } => {
+                let i = axis.index();
+                self.goals[i] = AxisGoal::Press {
+                    target_n: force_n,
+                    start_s: time_s,
+                    ramp_s,
+                    start_force_n: -perceived[i],
+                };
+            }
+            OperatorAction::Switch { release, .. } => {
+                self.switch_pressed = true;
+                if release {
+                    self.pending_release_s = Some(time_s + self.script.reaction_delay_s);
+                }
+            }
+            OperatorAction::Release { .. } => self.grip = Grip::Releasing { start_s: time_s },
+            OperatorAction::Grab { .. } => {
+                self.reference_m = *holder_position_m;
+                self.goals = [AxisGoal::Hold; 3];
+                self.grip = Grip::Grabbing { start_s: time_s };
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn script(actions: Vec<OperatorAction>) -> OperatorScript {
+        OperatorScript {
+            hand_stiffness_n_per_m: 800.0,
+            hand_damping_ns_per_m: 40.0,
+            max_force_n: 80.0,
+            reaction_delay_s: 0.1,
+            release_time_s: 0.3,
+            press_gain_m_per_s_per_n: 0.002,
+            max_hand_speed_m_per_s: 0.2,
+            holding_at_start: true,
+            actions,
+        }
+    }
+
+    #[test]
+    fn a_move_follows_a_minimum_jerk_path_to_its_target() {
+        let s = script(vec![OperatorAction::Move {
+            at_s: 0.0,
+            axis: AxisName::X,
+            to_m: 0.1,
+            duration_s: 1.0,
+        }]);
+        let mut op = ScriptedOperator::new(s, Axes::zeros(), 0.002);
+        let mut hand = HandInput::RELEASED;
+        for k in 0..=600 {
+            hand = op.step(k as f64 * 0.002, 0.002, &Axes::zeros(), &Axes::zeros());
+            if k == 250 {
+                assert!(
+                    (hand.reference_position_m.x - 0.05).abs() < 1e-3,
+                    "half way at half time"
+                );
+            }
+        }
+        assert!((hand.reference_position_m.x - 0.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_operator_lets_go_after_the_reaction_delay_over_the_release_time() {
+        let s = script(vec![OperatorAction::Switch {
+            at_s: 1.0,
+            release: true,
+        }]);
+        let mut op = ScriptedOperator::new(s, Axes::zeros(), 0.002);
+        let mut pressed = false;
+        let mut engagement = Vec::new();
+        for k in 0..800 {
+            let t = k as f64 * 0.002;
+            engagement.push((
+                t,
+                op.step(t, 0.002, &Axes::zeros(), &Axes::zeros()).engagement,
+            ));
+            pressed |= op.switch_pressed();
+        }
+        assert!(pressed);
+        let at = |time: f64| {
+            engagement
+                .iter()
+                .find(|(t, _)| *t >= time - 1e-9)
+                .unwrap()
+                .1
+        };
+        assert_eq!(
+            at(1.09),
+            1.0,
+            "still holding within the 0.1 s reaction delay"
+        );
+        assert!(
+            (at(1.25) - 0.5).abs() < 0.01,
+            "half released half way through the release time: {}",
+            at(1.25)
+        );
+        assert_eq!(at(1.41), 0.0);
+    }
+}

@@ -1,0 +1,295 @@
+//! The simulated gantry: three belt-driven axes, friction, end stops, a wrist F/T sensor, an
+//! encoder, a platform to press on, and the operator's hand coupled to the holder.
+//!
+//! Units are SI; motor quantities are at the shaft (rad, N·m), carriage quantities in m and N.
+//! The plant runs `ceil(T / substep)` semi-implicit Euler steps per control sample. Nothing here
+//! allocates after construction, reads a clock or does I/O.
+
+pub mod contact;
+pub mod params;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+use crate::axes::{Axes, VERTICAL_AXIS};
+use crate::signals::{ActuatorCommand, Measurement};
+use params::MAX_ACTUATION_DELAY_SAMPLES;
+pub use params::{ForceSensorParams, PlantParams, PlatformParams};
+
+/// The operator's hand as the plant feels it: a spring-damper between a hand reference point and
+/// the holder (as MuJoCo's perturbation spring), scaled by how firmly the hand holds and capped in
+/// magnitude so a far-away cursor cannot apply an absurd force.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HandInput {
+    pub reference_position_m: Axes,
+    pub reference_velocity_m_per_s: Axes,
+    /// 0 = hand off the holder, 1 = holding.
+    pub engagement: f64,
+    pub stiffness_n_per_m: f64,
+    pub damping_ns_per_m: f64,
+    pub max_force_n: f64,
+}
+
+impl HandInput {
+    /// No hand on the holder.
+    pub const RELEASED: HandInput = HandInput {
+        reference_position_m: Axes::new(0.0, 0.0, 0.0),
+        reference_velocity_m_per_s: Axes::new(0.0, 0.0, 0.0),
+        engagement: 0.0,
+        stiffness_n_per_m: 0.0,
+        damping_ns_per_m: 0.0,
+        max_force_n: 0.0,
+    };
+
+    /// The force the hand applies to a holder at `position_m` moving at `velocity_m_per_s`.
+    pub fn force_on_holder(&self, position_m: &Axes, velocity_m_per_s: &Axes) -> Axes {
+        if self.engagement <= 0.0 {
+            return Axes::zeros();
+        }
+        let spring = (self.reference_position_m - position_m) * self.stiffness_n_per_m
+            + (self.reference_velocity_m_per_s - velocity_m_per_s) * self.damping_ns_per_m;
+        let magnitude = spring.norm();
+        let capped = if magnitude > self.max_force_n {
+            spring * (self.max_force_n / magnitude)
+        } else {
+            spring
+        };
+        capped * self.engagement.min(1.0)
+    }
+}
+
+impl Default for HandInput {
+    fn default() -> Self {
+        Self::RELEASED
+    }
+}
+
+/// Ground truth of the plant, which no real machine reports.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PlantTruth {
+    pub position_m: Axes,
+    pub velocity_m_per_s: Axes,
+    /// Force of the hand on the holder.
+    pub human_force_n: Axes,
+    /// Force of the platform on the tool (normal along +Z, friction along X/Y).
+    pub contact_force_n: Axes,
+    /// Torque the motors applied over the last sample.
+    pub applied_torque_nm: Axes,
+    pub in_contact: bool,
+    /// Latched once any axis has touched an end stop.
+    pub end_stop_hit: bool,
+}
+
+/// Speed below which a carriage can stick (Karnopp friction model).
+const STICK_SPEED_M_PER_S: f64 = 1.0e-4;
+
+/// The simulated gantry.
+#[derive(Clone, Debug)]
+pub struct Plant {
+    pub params: PlantParams,
+    position_m: Axes,
+    velocity_m_per_s: Axes,
+    previous_encoder_rad: Axes,
+    sensor_filtered_n: Axes,
+    pending_commands: [ActuatorCommand; MAX_ACTUATION_DELAY_SAMPLES as usize + 1],
+    truth: PlantTruth,
+    rng: ChaCha8Rng,
+}
+
+impl Plant {
+    /// A plant at rest at `position_m`; `seed` makes the sensor noise repeatable.
+    pub fn new(params: PlantParams, position_m: Axes, seed: u64) -> Self {
+        let mut plant = Self {
+            params,
+            position_m,
+            velocity_m_per_s: Axes::zeros(),
+            previous_encoder_rad: Axes::zeros(),
+            sensor_filtered_n: Axes::zeros(),
+            pending_commands: [ActuatorCommand::default();
+                MAX_ACTUATION_DELAY_SAMPLES as usize + 1],
+            truth: PlantTruth::default(),
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        };
+        plant.previous_encoder_rad = plant.encoder_reading();
+        plant.truth.position_m = position_m;
+        plant
+    }
+
+    pub fn truth(&self) -> &PlantTruth {
+        &self.truth
+    }
+
+    /// Shaft angles as the encoder reports them (quantised).
+    fn encoder_reading(&self) -> Axes {
+        let count_rad = std::f64::consts::TAU / self.params.encoder_counts_per_rev;
+        (self.position_m.component_div(&self.params.pulley_radius_m) / count_rad).map(f64::round)
+            * count_rad
+    }
+
+    /// What the machine measures now. The shaft speed is the encoder difference over the sample.
+    pub fn measure(&mut self, sample_time_s: f64) -> Measurement {
+        let encoder = self.encoder_reading();
+        let velocity = (encoder - self.previous_encoder_rad) / sample_time_s;
+        self.previous_encoder_rad = encoder;
+        let noise = Normal::new(0.0, self.params.sensor.noise_std_n.max(0.0))
+            .expect("a finite, non-negative deviation");
+        let mut force = self.sensor_filtered_n + self.params.sensor.bias_n;
+        for axis in 0..3 {
+            force[axis] += noise.sample(&mut self.rng);
+        }
+        Measurement {
+            joint_position_rad: encoder,
+            joint_velocity_rad_per_s: velocity,
+            joint_torque_nm: self.truth.applied_torque_nm,
+            human_force_n: force,
+            switch_pressed: false,
+        }
+    }
+
+    /// Takes the command of this sample and advances the plant over one sample of length
+    /// `sample_time_s`; the motors apply the command issued `actuation_delay_samples` earlier.
+    pub fn advance(&mut self, command: &ActuatorCommand, hand: &HandInput, sample_time_s: f64) {
+        let delay = self.params.actuation_delay_samples as usize;
+        self.pending_commands.copy_within(0..delay, 1);
+        self.pending_commands[0] = *command;
+        let applied = self.pending_commands[delay];
+        let p = &self.params;
+        let torque = if applied.enable {
+            applied
+                .joint_torque_nm
+                .zip_map(&p.torque_limit_nm, |t, limit| t.clamp(-limit, limit))
+        } else {
+            Axes::zeros()
+        };
+        let motor_force = torque.component_div(&p.pulley_radius_m);
+        let steps = (sample_time_s / p.substep_s).ceil().max(1.0);
+        let h = sample_time_s / steps;
+        let sensor_smoothing = 1.0 - (-std::f64::consts::TAU * p.sensor.filter_cutoff_hz * h).exp();
+        let masses = Axes::from_fn(|axis, _| p.effective_mass_kg(axis));
+        let weight = (p.moving_mass_kg[VERTICAL_AXIS] + p.payload_kg) * p.gravity_m_per_s2;
+        let mut in_contact = false;
+        let mut hand_force = Axes::zeros();
+        let mut contact_force = Axes::zeros();
+        for _ in 0..steps as usize {
+            let (x, v) = (self.position_m, self.velocity_m_per_s);
+            hand_force = hand.force_on_holder(&x, &v);
+            let normal = contact::hunt_crossley_normal_force(&p.platform, x[0], x[1], x[2], v[2]);
+            in_contact |= normal > 0.0;
+            contact_force = Axes::new(0.0, 0.0, normal);
+            for axis in 0..3 {
+                let mut driving = motor_force[axis] + hand_force[axis] + contact_force[axis]
+                    - p.viscous_friction_ns_per_m[axis] * v[axis];
+                if axis == VERTICAL_AXIS {
+                    driving -= weight;
+                }
+                driving += end_stop_force(p, axis, x[axis], v[axis]);
+                let mut coulomb = p.coulomb_friction_n[axis];
+                if axis != VERTICAL_AXIS {
+                    coulomb += p.platform.friction_coefficient * normal;
+                }
+                if !applied.enable {
+                    coulomb += p.brake_force_n;
+                }
+                let (friction, stuck) = karnopp_friction(v[axis], driving, coulomb);
+                if axis != VERTICAL_AXIS && normal > 0.0 {
+                    let share =
+                        p.platform.friction_coefficient * normal / coulomb.max(f64::MIN_POSITIVE);
+                    contact_force[axis] = friction * share;
+                }
+                if stuck {
+                    self.velocity_m_per_s[axis] = 0.0;
+                } else {
+                    self.velocity_m_per_s[axis] += h * (driving + friction) / masses[axis];
+                }
+            }
+            self.position_m += self.velocity_m_per_s * h;
+            self.sensor_filtered_n += (hand_force - self.sensor_filtered_n) * sensor_smoothing;
+            self.truth.end_stop_hit |= (0..3).any(|a| {
+                self.position_m[a] < p.travel_min_m[a] || self.position_m[a] > p.travel_max_m[a]
+            });
+        }
+        self.truth.position_m = self.position_m;
+        self.truth.velocity_m_per_s = self.velocity_m_per_s;
+        self.truth.human_force_n = hand_force;
+        self.truth.contact_force_n = contact_force;
+        self.truth.applied_torque_nm = torque;
+        self.truth.in_contact = in_contact;
+    }
+}
+
+/// Karnopp friction: a carriage slower than [`STICK_SPEED_M_PER_S`] sticks while the other forces
+/// stay within the Coulomb level; otherwise friction is the Coulomb level against the motion (or
+/// against the net force when starting). Returns the friction force and whether the axis sticks.
+fn karnopp_friction(velocity_m_per_s: f64, driving_n: f64, coulomb_n: f64) -> (f64, bool) {
+    if velocity_m_per_s.abs() < STICK_SPEED_M_PER_S {
+        if driving_n.abs() <= coulomb_n {
+            return (-driving_n, true);
+        }
+        return (-coulomb_n * driving_n.signum(), false);
+    }
+    (-coulomb_n * velocity_m_per_s.signum(), false)
+}
+
+/// Spring-damper of the rubber end stops beyond the travel limits.
+fn end_stop_force(p: &PlantParams, axis: usize, x: f64, v: f64) -> f64 {
+    let below = p.travel_min_m[axis] - x;
+    let above = x - p.travel_max_m[axis];
+    if below > 0.0 {
+        (p.end_stop_stiffness_n_per_m * below - p.end_stop_damping_ns_per_m * v).max(0.0)
+    } else if above > 0.0 {
+        (-p.end_stop_stiffness_n_per_m * above - p.end_stop_damping_ns_per_m * v).min(0.0)
+    } else {
+        0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_stuck_carriage_stays_put_until_pushed_past_its_static_friction() {
+        assert_eq!(karnopp_friction(0.0, 3.0, 5.0), (-3.0, true));
+        assert_eq!(karnopp_friction(0.0, 7.0, 5.0), (-5.0, false));
+        assert_eq!(karnopp_friction(0.01, 0.0, 5.0), (-5.0, false));
+    }
+
+    #[test]
+    fn the_hand_force_is_capped_in_magnitude() {
+        let hand = HandInput {
+            reference_position_m: Axes::new(1.0, 0.0, 0.0),
+            engagement: 1.0,
+            stiffness_n_per_m: 1000.0,
+            max_force_n: 50.0,
+            ..HandInput::RELEASED
+        };
+        let f = hand.force_on_holder(&Axes::zeros(), &Axes::zeros());
+        assert!((f.norm() - 50.0).abs() < 1e-9 && f.x > 0.0);
+    }
+
+    #[test]
+    fn the_z_axis_falls_without_torque_and_rests_on_the_platform() {
+        let params = PlantParams::default();
+        let start = Axes::new(0.4, 0.3, params.platform.height_m + 0.01);
+        let mut plant = Plant::new(params, start, 1);
+        for _ in 0..2000 {
+            plant.advance(
+                &ActuatorCommand {
+                    joint_torque_nm: Axes::zeros(),
+                    enable: true,
+                },
+                &HandInput::RELEASED,
+                0.002,
+            );
+        }
+        let t = plant.truth();
+        let weight = params.moving_mass_kg.z * params.gravity_m_per_s2;
+        assert!(t.in_contact);
+        assert!(
+            (t.contact_force_n.z - weight).abs() < params.coulomb_friction_n.z + 0.5,
+            "{}",
+            t.contact_force_n.z
+        );
+    }
+}

@@ -1,0 +1,445 @@
+//! Parameters of the simulated gantry: drives, friction, limits, sensor and platform.
+
+use serde::{Deserialize, Serialize};
+
+use crate::axes::Axes;
+use crate::spec::{ParamSpec, RangeError};
+
+/// The wrist F/T sensor (an ATI Nano-25 class sensor).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ForceSensorParams {
+    /// Standard deviation of white measurement noise per axis.
+    pub noise_std_n: f64,
+    /// Constant offset left after taring, per axis.
+    pub bias_n: Axes,
+    /// Cut-off of the sensor's own first-order filter.
+    pub filter_cutoff_hz: f64,
+}
+
+/// The flat platform below the tool (wood under a 3D-printed part), a Hunt–Crossley contact.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlatformParams {
+    /// Whether there is a platform at all (Exp1 runs in free space).
+    pub present: bool,
+    /// Height of the top surface in the Z axis' coordinate.
+    pub height_m: f64,
+    /// Centre of the top surface, X and Y.
+    pub center_m: [f64; 2],
+    /// Size of the top surface, X and Y.
+    pub size_m: [f64; 2],
+    /// Contact stiffness k of F_n = k δ (1 + 1.5 c δ̇).
+    pub stiffness_n_per_m: f64,
+    /// Hunt–Crossley damping c (s/m); 1.5 c is the fraction of k δ added per m/s of penetration rate.
+    pub damping_s_per_m: f64,
+    /// Coulomb coefficient of the tool sliding on the part.
+    pub friction_coefficient: f64,
+}
+
+/// The simulated 3-axis belt-driven gantry. Per-axis values are X, Y, Z; the X carriage carries
+/// Y and Z, the Y carriage carries Z, gravity acts on Z.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantParams {
+    /// Mass each axis moves (X: its carriage plus the Y and Z axes; Z: slide, tool and holder).
+    pub moving_mass_kg: Axes,
+    /// Motor rotor plus pulley inertia at the shaft.
+    pub rotor_inertia_kg_m2: Axes,
+    /// Belt pulley radius, the transmission x = r q.
+    pub pulley_radius_m: Axes,
+    /// True viscous friction of each axis, at the carriage.
+    pub viscous_friction_ns_per_m: Axes,
+    /// True Coulomb (and static) friction of each axis, at the carriage.
+    pub coulomb_friction_n: Axes,
+    /// Peak motor torque; commands beyond it are clipped.
+    pub torque_limit_nm: Axes,
+    /// Lower end of travel (end stop).
+    pub travel_min_m: Axes,
+    /// Upper end of travel (end stop).
+    pub travel_max_m: Axes,
+    /// Stiffness of the rubber end stops.
+    pub end_stop_stiffness_n_per_m: f64,
+    /// Damping of the end stops.
+    pub end_stop_damping_ns_per_m: f64,
+    /// Holding force of the brakes when the drives are disabled.
+    pub brake_force_n: f64,
+    /// Encoder resolution at the motor shaft.
+    pub encoder_counts_per_rev: f64,
+    /// Extra mass on the tool, unknown to the controller's model.
+    pub payload_kg: f64,
+    /// Gravitational acceleration (acts along −Z).
+    pub gravity_m_per_s2: f64,
+    /// Integration step of the plant; the control sample is split into ceil(T / substep) steps.
+    pub substep_s: f64,
+    /// Samples between a command and its effect at the motor.
+    pub actuation_delay_samples: u32,
+    pub sensor: ForceSensorParams,
+    pub platform: PlatformParams,
+}
+
+/// The longest actuation delay the plant models.
+pub const MAX_ACTUATION_DELAY_SAMPLES: u32 = 8;
+
+impl PlantParams {
+    /// Mass felt at the carriage of `axis`, rotor included: m + payload + J_rotor / r².
+    pub fn effective_mass_kg(&self, axis: usize) -> f64 {
+        let r = self.pulley_radius_m[axis];
+        self.moving_mass_kg[axis] + self.payload_kg + self.rotor_inertia_kg_m2[axis] / (r * r)
+    }
+
+    /// Checks every declared domain and the relations between fields.
+    pub fn validate(&self) -> Result<(), RangeError> {
+        crate::spec::validate(self, PLANT_SPECS)?;
+        for axis in 0..3 {
+            if self.travel_min_m[axis] >= self.travel_max_m[axis] {
+                return Err(RangeError {
+                    field: format!("travel_min_m.{}", crate::axes::AXIS_NAMES[axis]),
+                    value: self.travel_min_m[axis],
+                    min: f64::NEG_INFINITY,
+                    max: self.travel_max_m[axis],
+                    unit: "m",
+                    symbol: "must lie below travel_max_m",
+                });
+            }
+        }
+        if self.actuation_delay_samples > MAX_ACTUATION_DELAY_SAMPLES {
+            return Err(RangeError {
+                field: "actuation_delay_samples".into(),
+                value: self.actuation_delay_samples as f64,
+                min: 0.0,
+                max: MAX_ACTUATION_DELAY_SAMPLES as f64,
+                unit: "samples",
+                symbol: "delay",
+            });
+        }
+        Ok(())
+    }
+}
+
+impl Default for PlantParams {
+    /// The documented simulated gantry (see the README's model section).
+    fn default() -> Self {
+        Self {
+            moving_mass_kg: Axes::new(25.0, 10.0, 5.0),
+            rotor_inertia_kg_m2: Axes::new(1.0e-4, 1.0e-4, 1.0e-4),
+            pulley_radius_m: Axes::new(0.02, 0.02, 0.02),
+            viscous_friction_ns_per_m: Axes::new(30.0, 30.0, 30.0),
+            coulomb_friction_n: Axes::new(8.0, 5.0, 4.0),
+            torque_limit_nm: Axes::new(4.0, 3.0, 3.0),
+            travel_min_m: Axes::new(0.0, 0.0, 0.0),
+            travel_max_m: Axes::new(0.8, 0.6, 0.3),
+            end_stop_stiffness_n_per_m: 1.0e6,
+            end_stop_damping_ns_per_m: 2000.0,
+            brake_force_n: 300.0,
+            encoder_counts_per_rev: 131072.0,
+            payload_kg: 0.0,
+            gravity_m_per_s2: 9.81,
+            substep_s: 1.0e-4,
+            actuation_delay_samples: 1,
+            sensor: ForceSensorParams {
+                noise_std_n: 0.05,
+                bias_n: Axes::zeros(),
+                filter_cutoff_hz: 200.0,
+            },
+            platform: PlatformParams {
+                present: true,
+                height_m: 0.05,
+                center_m: [0.4, 0.3],
+                size_m: [0.4, 0.3],
+                stiffness_n_per_m: 5.0e4,
+                damping_s_per_m: 0.2,
+                friction_coefficient: 0.3,
+            },
+        }
+    }
+}
+
+const DRIVE: &str = "Drives";
+const LIMITS: &str = "Limits";
+const SENSOR: &str = "F/T sensor";
+const PLATFORM: &str = "Platform";
+
+macro_rules! scalar {
+    ($($f:ident).+) => {
+        (|p: &PlantParams| std::slice::from_ref(&p.$($f).+), |p: &mut PlantParams| std::slice::from_mut(&mut p.$($f).+))
+    };
+}
+
+const fn spec(
+    path: &'static str,
+    group: &'static str,
+    symbol: &'static str,
+    unit: &'static str,
+    min: f64,
+    max: f64,
+    help: &'static str,
+    access: (
+        fn(&PlantParams) -> &[f64],
+        fn(&mut PlantParams) -> &mut [f64],
+    ),
+) -> ParamSpec<PlantParams> {
+    ParamSpec {
+        path,
+        group,
+        symbol,
+        unit,
+        equation: "plant",
+        min,
+        max,
+        help,
+        get: access.0,
+        get_mut: access.1,
+    }
+}
+
+/// Domains of the plant's numeric fields.
+pub const PLANT_SPECS: &[ParamSpec<PlantParams>] = &[
+    spec(
+        "moving_mass_kg",
+        DRIVE,
+        "m",
+        "kg",
+        0.1,
+        500.0,
+        "Mass moved by each axis.",
+        (
+            |p| p.moving_mass_kg.as_slice(),
+            |p| p.moving_mass_kg.as_mut_slice(),
+        ),
+    ),
+    spec(
+        "rotor_inertia_kg_m2",
+        DRIVE,
+        "J_rot",
+        "kg·m²",
+        0.0,
+        1.0,
+        "Rotor and pulley inertia.",
+        (
+            |p| p.rotor_inertia_kg_m2.as_slice(),
+            |p| p.rotor_inertia_kg_m2.as_mut_slice(),
+        ),
+    ),
+    spec(
+        "pulley_radius_m",
+        DRIVE,
+        "r",
+        "m",
+        1e-3,
+        0.2,
+        "Belt pulley radius.",
+        (
+            |p| p.pulley_radius_m.as_slice(),
+            |p| p.pulley_radius_m.as_mut_slice(),
+        ),
+    ),
+    spec(
+        "viscous_friction_ns_per_m",
+        DRIVE,
+        "b",
+        "N·s/m",
+        0.0,
+        5000.0,
+        "True viscous friction.",
+        (
+            |p| p.viscous_friction_ns_per_m.as_slice(),
+            |p| p.viscous_friction_ns_per_m.as_mut_slice(),
+        ),
+    ),
+    spec(
+        "coulomb_friction_n",
+        DRIVE,
+        "F_c",
+        "N",
+        0.0,
+        500.0,
+        "True Coulomb and static friction.",
+        (
+            |p| p.coulomb_friction_n.as_slice(),
+            |p| p.coulomb_friction_n.as_mut_slice(),
+        ),
+    ),
+    spec(
+        "torque_limit_nm",
+        LIMITS,
+        "τ_max",
+        "N·m",
+        0.01,
+        100.0,
+        "Peak motor torque.",
+        (
+            |p| p.torque_limit_nm.as_slice(),
+            |p| p.torque_limit_nm.as_mut_slice(),
+        ),
+    ),
+    spec(
+        "travel_min_m",
+        LIMITS,
+        "x_min",
+        "m",
+        -10.0,
+        10.0,
+        "Lower end stop.",
+        (
+            |p| p.travel_min_m.as_slice(),
+            |p| p.travel_min_m.as_mut_slice(),
+        ),
+    ),
+    spec(
+        "travel_max_m",
+        LIMITS,
+        "x_max",
+        "m",
+        -10.0,
+        10.0,
+        "Upper end stop.",
+        (
+            |p| p.travel_max_m.as_slice(),
+            |p| p.travel_max_m.as_mut_slice(),
+        ),
+    ),
+    spec(
+        "end_stop_stiffness_n_per_m",
+        LIMITS,
+        "k_stop",
+        "N/m",
+        1e3,
+        1e8,
+        "End-stop stiffness.",
+        scalar!(end_stop_stiffness_n_per_m),
+    ),
+    spec(
+        "end_stop_damping_ns_per_m",
+        LIMITS,
+        "b_stop",
+        "N·s/m",
+        0.0,
+        1e6,
+        "End-stop damping.",
+        scalar!(end_stop_damping_ns_per_m),
+    ),
+    spec(
+        "brake_force_n",
+        LIMITS,
+        "F_brake",
+        "N",
+        0.0,
+        1e5,
+        "Brake holding force when disabled.",
+        scalar!(brake_force_n),
+    ),
+    spec(
+        "encoder_counts_per_rev",
+        DRIVE,
+        "N_enc",
+        "counts",
+        16.0,
+        1e9,
+        "Encoder resolution.",
+        scalar!(encoder_counts_per_rev),
+    ),
+    spec(
+        "payload_kg",
+        DRIVE,
+        "m_load",
+        "kg",
+        0.0,
+        50.0,
+        "Payload unknown to the controller.",
+        scalar!(payload_kg),
+    ),
+    spec(
+        "gravity_m_per_s2",
+        DRIVE,
+        "g",
+        "m/s²",
+        0.0,
+        20.0,
+        "Gravity along −Z.",
+        scalar!(gravity_m_per_s2),
+    ),
+    spec(
+        "substep_s",
+        DRIVE,
+        "h",
+        "s",
+        1e-6,
+        2e-3,
+        "Plant integration step.",
+        scalar!(substep_s),
+    ),
+    spec(
+        "sensor.noise_std_n",
+        SENSOR,
+        "σ_F",
+        "N",
+        0.0,
+        10.0,
+        "F/T noise standard deviation.",
+        scalar!(sensor.noise_std_n),
+    ),
+    spec(
+        "sensor.bias_n",
+        SENSOR,
+        "F_bias",
+        "N",
+        -50.0,
+        50.0,
+        "F/T offset after taring.",
+        (
+            |p| p.sensor.bias_n.as_slice(),
+            |p| p.sensor.bias_n.as_mut_slice(),
+        ),
+    ),
+    spec(
+        "sensor.filter_cutoff_hz",
+        SENSOR,
+        "f_s",
+        "Hz",
+        1.0,
+        5000.0,
+        "F/T internal filter cut-off.",
+        scalar!(sensor.filter_cutoff_hz),
+    ),
+    spec(
+        "platform.height_m",
+        PLATFORM,
+        "z_p",
+        "m",
+        -10.0,
+        10.0,
+        "Height of the platform surface.",
+        scalar!(platform.height_m),
+    ),
+    spec(
+        "platform.stiffness_n_per_m",
+        PLATFORM,
+        "k_e",
+        "N/m",
+        1e2,
+        1e8,
+        "Contact stiffness.",
+        scalar!(platform.stiffness_n_per_m),
+    ),
+    spec(
+        "platform.damping_s_per_m",
+        PLATFORM,
+        "c_e",
+        "s/m",
+        0.0,
+        10.0,
+        "Hunt–Crossley damping.",
+        scalar!(platform.damping_s_per_m),
+    ),
+    spec(
+        "platform.friction_coefficient",
+        PLATFORM,
+        "μ",
+        "-",
+        0.0,
+        2.0,
+        "Sliding friction on the part.",
+        scalar!(platform.friction_coefficient),
+    ),
+];

@@ -1,0 +1,132 @@
+//! The whole-run history and its CSV export.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use crate::axes::AXIS_NAMES;
+use crate::control_loop::Sample;
+
+/// A timestamped entry of the event log (mode changes, faults, resets).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Event {
+    pub time_s: f64,
+    pub text: String,
+}
+
+/// Every sample of a run, and its event log.
+#[derive(Clone, Debug, Default)]
+pub struct Record {
+    pub samples: Vec<Sample>,
+    pub events: Vec<Event>,
+}
+
+/// Per-axis columns of the CSV: (name, unit).
+const AXIS_COLUMNS: [(&str, &str); 15] = [
+    ("x", "m"),
+    ("x_true", "m"),
+    ("xdot", "m/s"),
+    ("x_m", "m"),
+    ("xdot_m", "m/s"),
+    ("x_d", "m"),
+    ("F_h", "N"),
+    ("F_en_hat", "N"),
+    ("F_en_true", "N"),
+    ("F_d", "N"),
+    ("B_d", "N*s/m"),
+    ("F_ta", "N"),
+    ("tau", "N*m"),
+    ("a_hat_1", "joint"),
+    ("a_hat_2", "joint"),
+];
+
+impl Record {
+    pub fn with_capacity(samples: usize) -> Self {
+        Self {
+            samples: Vec::with_capacity(samples),
+            events: Vec::new(),
+        }
+    }
+
+    /// The CSV header: `time [s],mode,phi [-],x_x [m],...`.
+    pub fn csv_header() -> String {
+        let mut header = String::from("time [s],mode,phi [-]");
+        for axis in AXIS_NAMES {
+            for (name, unit) in AXIS_COLUMNS {
+                let _ = write!(header, ",{name}_{axis} [{unit}]");
+            }
+        }
+        header
+    }
+
+    /// One CSV row. Unknown truths (a real machine) are written as empty fields.
+    pub fn csv_row(sample: &Sample, out: &mut String) {
+        let c = &sample.controller;
+        let _ = write!(
+            out,
+            "{},{},{}",
+            sample.time_s,
+            c.target_mode.short_name(),
+            c.phi
+        );
+        for axis in 0..3 {
+            let truth = sample.truth.as_ref();
+            let values = [
+                Some(c.position_m[axis]),
+                truth.map(|t| t.position_m[axis]),
+                Some(c.velocity_m_per_s[axis]),
+                Some(c.command_position_m[axis]),
+                Some(c.command_velocity_m_per_s[axis]),
+                Some(c.desired_position_m[axis]),
+                Some(c.human_force_n[axis]),
+                Some(c.environment_force_n[axis]),
+                truth.map(|t| t.contact_force_n[axis]),
+                Some(c.desired_force_n[axis]),
+                Some(c.damping_ns_per_m[axis]),
+                Some(c.target_force_n[axis]),
+                Some(c.torque_nm[axis]),
+                Some(c.adaptive_parameters[axis][0]),
+                Some(c.adaptive_parameters[axis][1]),
+            ];
+            for value in values {
+                match value {
+                    Some(v) => {
+                        let _ = write!(out, ",{v}");
+                    }
+                    None => out.push(','),
+                }
+            }
+        }
+        out.push('\n');
+    }
+
+    /// The samples with `from_s <= time < to_s` (all of them for `None`) as CSV text, followed
+    /// by the event log as comment lines.
+    pub fn to_csv(&self, range_s: Option<(f64, f64)>) -> String {
+        let mut text = Self::csv_header();
+        text.push('\n');
+        for sample in &self.samples {
+            if range_s.is_none_or(|(from, to)| sample.time_s >= from && sample.time_s < to) {
+                Self::csv_row(sample, &mut text);
+            }
+        }
+        for event in &self.events {
+            let _ = writeln!(text, "# event {:.3} s: {}", event.time_s, event.text);
+        }
+        text
+    }
+
+    /// Writes the CSV atomically.
+    pub fn write_csv(&self, path: &Path, range_s: Option<(f64, f64)>) -> std::io::Result<()> {
+        crate::params::write_atomically(path, &self.to_csv(range_s))
+    }
+
+    /// Times at which the operator's switch changed the requested mode, with the new mode.
+    pub fn switches(&self) -> Vec<(usize, crate::control::Mode)> {
+        self.samples
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| s.controller.switched)
+            .map(|(i, s)| (i, s.controller.target_mode))
+            .collect()
+    }
+}

@@ -1,0 +1,242 @@
+//! Scenario files (plant, environment, operator script, duration) and `--set` overrides by
+//! dotted path.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::axes::Axes;
+use crate::operator::{MAX_REACTION_DELAY_S, OperatorScript};
+use crate::params::{FileError, Preset, parse_json, prefix_field};
+use crate::plant::PlantParams;
+
+/// Version of the scenario format written by this build.
+pub const SCENARIO_FORMAT_VERSION: u32 = 1;
+
+/// A repeatable run: the machine, its surroundings and what the operator does.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    pub format_version: u32,
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    /// Simulated time.
+    pub duration_s: f64,
+    /// Seed of the sensor noise.
+    pub seed: u64,
+    /// Where the tool starts.
+    pub initial_position_m: Axes,
+    pub plant: PlantParams,
+    pub operator: OperatorScript,
+}
+
+/// The scenarios shipped with the tool: (file name, contents).
+pub const SHIPPED: [(&str, &str); 3] = [
+    ("exp1.json", include_str!("../assets/scenarios/exp1.json")),
+    ("exp2.json", include_str!("../assets/scenarios/exp2.json")),
+    ("exp3.json", include_str!("../assets/scenarios/exp3.json")),
+];
+
+impl Scenario {
+    /// A shipped scenario by file name (`exp1.json`, ...).
+    pub fn shipped(file_name: &str) -> Result<Self, FileError> {
+        let (name, text) = SHIPPED
+            .iter()
+            .find(|(n, _)| *n == file_name)
+            .ok_or_else(|| FileError::Invalid {
+                source_name: file_name.into(),
+                message: "no shipped scenario of that name".into(),
+            })?;
+        Self::from_json(text, &format!("assets/scenarios/{name}"))
+    }
+
+    pub fn from_json(text: &str, source_name: &str) -> Result<Self, FileError> {
+        let scenario: Scenario = parse_json(text, source_name)?;
+        if scenario.format_version != SCENARIO_FORMAT_VERSION {
+            return Err(FileError::Version {
+                source_name: source_name.into(),
+                found: scenario.format_version,
+                expected: SCENARIO_FORMAT_VERSION,
+            });
+        }
+        scenario.validate(source_name)?;
+        Ok(scenario)
+    }
+
+    pub fn load(path: &Path) -> Result<Self, FileError> {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|error| FileError::Io {
+            source_name: name.clone(),
+            error,
+        })?;
+        Self::from_json(&text, &name)
+    }
+
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("a scenario always serializes") + "\n"
+    }
+
+    /// Checks the plant's domains, the operator's and the run's.
+    pub fn validate(&self, source_name: &str) -> Result<(), FileError> {
+        let invalid = |message: String| FileError::Invalid {
+            source_name: source_name.into(),
+            message,
+        };
+        self.plant.validate().map_err(|error| FileError::Range {
+            source_name: source_name.into(),
+            error: prefix_field(error, "plant."),
+        })?;
+        if !(self.duration_s.is_finite()
+            && self.duration_s > 0.0
+            && self.duration_s <= 24.0 * 3600.0)
+        {
+            return Err(invalid(format!(
+                "duration_s = {} must lie in (0, 86400] s",
+                self.duration_s
+            )));
+        }
+        if self.initial_position_m.iter().any(|v| !v.is_finite()) {
+            return Err(invalid("initial_position_m must be finite".into()));
+        }
+        let op = &self.operator;
+        let checks = [
+            (
+                "operator.hand_stiffness_n_per_m",
+                op.hand_stiffness_n_per_m,
+                0.0,
+                1e5,
+            ),
+            (
+                "operator.hand_damping_ns_per_m",
+                op.hand_damping_ns_per_m,
+                0.0,
+                1e4,
+            ),
+            ("operator.max_force_n", op.max_force_n, 0.0, 1000.0),
+            (
+                "operator.reaction_delay_s",
+                op.reaction_delay_s,
+                0.0,
+                MAX_REACTION_DELAY_S,
+            ),
+            ("operator.release_time_s", op.release_time_s, 0.0, 10.0),
+            (
+                "operator.press_gain_m_per_s_per_n",
+                op.press_gain_m_per_s_per_n,
+                0.0,
+                1.0,
+            ),
+            (
+                "operator.max_hand_speed_m_per_s",
+                op.max_hand_speed_m_per_s,
+                0.0,
+                5.0,
+            ),
+        ];
+        for (field, value, min, max) in checks {
+            if !value.is_finite() || value < min || value > max {
+                return Err(invalid(format!(
+                    "{field} = {value} is outside its range {min} ..= {max}"
+                )));
+            }
+        }
+        for (index, action) in op.actions.iter().enumerate() {
+            if !action.at_s().is_finite() || action.at_s() < 0.0 {
+                return Err(invalid(format!(
+                    "operator.actions[{index}].at_s = {} must be a time ≥ 0",
+                    action.at_s()
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The preset and scenario of a run, as `--set` and `--grid` address them: paths starting with
+/// `controller.` go to the preset, every other path to the scenario.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunSetup {
+    pub preset: Preset,
+    pub scenario: Scenario,
+}
+
+impl RunSetup {
+    /// Sets one field by its dotted path, e.g. `controller.outer.alpha_transition_per_n.z=0`,
+    /// `plant.platform.stiffness_n_per_m=2e5` or `operator.release_time_s=0.1`. Axis components
+    /// are addressed as `.x`, `.y`, `.z` (or `.0`, `.1`, `.2`). The result is validated; on any
+    /// error nothing changes.
+    pub fn set(&mut self, assignment: &str) -> Result<(), FileError> {
+        let (path, value) = assignment
+            .split_once('=')
+            .ok_or_else(|| FileError::Invalid {
+                source_name: "--set".into(),
+                message: format!("`{assignment}` is not KEY=VALUE"),
+            })?;
+        let (path, value) = (path.trim(), value.trim());
+        if path.starts_with("controller.") {
+            let mut json = serde_json::to_value(&self.preset).expect("a preset serializes");
+            assign(&mut json, path, value)?;
+            let preset = Preset::from_json(&json.to_string(), &format!("--set {path}"))?;
+            self.preset = preset;
+        } else {
+            let mut json = serde_json::to_value(&self.scenario).expect("a scenario serializes");
+            assign(&mut json, path, value)?;
+            let scenario = Scenario::from_json(&json.to_string(), &format!("--set {path}"))?;
+            self.scenario = scenario;
+        }
+        Ok(())
+    }
+}
+
+fn assign(root: &mut serde_json::Value, path: &str, value: &str) -> Result<(), FileError> {
+    let unknown = |message: String| FileError::Invalid {
+        source_name: "--set".into(),
+        message,
+    };
+    let mut node = root;
+    let mut walked = String::new();
+    for key in path.split('.') {
+        node = match node {
+            serde_json::Value::Object(map) => map.get_mut(key),
+            serde_json::Value::Array(items) => crate::axes::axis_index(key)
+                .or_else(|| key.parse().ok())
+                .and_then(|i| items.get_mut(i)),
+            _ => None,
+        }
+        .ok_or_else(|| {
+            unknown(if walked.is_empty() {
+                format!("unknown key `{path}`")
+            } else {
+                format!("unknown key `{path}` (no `{key}` in `{walked}`)")
+            })
+        })?;
+        if !walked.is_empty() {
+            walked.push('.');
+        }
+        walked.push_str(key);
+    }
+    let parsed: serde_json::Value = serde_json::from_str(value)
+        .unwrap_or_else(|_| serde_json::Value::String(value.to_string()));
+    if std::mem::discriminant(node) != std::mem::discriminant(&parsed)
+        && !(node.is_number() && parsed.is_number())
+    {
+        return Err(unknown(format!(
+            "`{path}` expects {} but got `{value}`",
+            kind_name(node)
+        )));
+    }
+    *node = parsed;
+    Ok(())
+}
+
+fn kind_name(value: &serde_json::Value) -> &'static str {
+    match value {
+        serde_json::Value::Null => "null",
+        serde_json::Value::Bool(_) => "true or false",
+        serde_json::Value::Number(_) => "a number",
+        serde_json::Value::String(_) => "a string",
+        serde_json::Value::Array(_) => "an array",
+        serde_json::Value::Object(_) => "an object",
+    }
+}
