@@ -78,9 +78,7 @@ impl ControlLoop {
         self.switch_level = measurement.switch_pressed;
         let time_s = self.time_s();
         let truth = self.backend.truth();
-        let output = self
-            .controller
-            .step(&self.params, &measurement, self.requested_mode);
+        let output = self.controller.step(&self.params, &measurement, self.requested_mode);
         self.backend.write(&output.command)?;
         self.steps += 1;
         Ok(Sample {

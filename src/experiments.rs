@@ -66,12 +66,7 @@ pub fn run(setup: &RunSetup, kind: ControllerKind) -> Result<RunOutcome, Backend
 }
 
 /// Computes the summary of a finished record.
-pub fn summarize(
-    setup: &RunSetup,
-    kind: ControllerKind,
-    record: Record,
-    wall_time_s: f64,
-) -> RunOutcome {
+pub fn summarize(setup: &RunSetup, kind: ControllerKind, record: Record, wall_time_s: f64) -> RunOutcome {
     let params = kind.effective_params(&setup.preset.controller);
     let summary = RunSummary {
         scenario: setup.scenario.name.clone(),
@@ -80,11 +75,7 @@ pub fn summarize(
         sim_time_s: record.samples.len() as f64 * params.sample_time_s,
         wall_time_s,
         transitions: metrics::transitions(&record.samples, &params, SignalSource::Truth),
-        transitions_estimated: metrics::transitions(
-            &record.samples,
-            &params,
-            SignalSource::Estimate,
-        ),
+        transitions_estimated: metrics::transitions(&record.samples, &params, SignalSource::Estimate),
     };
     RunOutcome {
         controller: kind,
@@ -143,10 +134,8 @@ pub fn table1(preset: &Preset) -> anyhow::Result<Vec<TableRow>> {
                     preset: preset.clone(),
                     scenario: Scenario::shipped(file)?,
                 };
-                let (proposed, baseline) = rayon::join(
-                    || run(&setup, ControllerKind::Proposed),
-                    || run(&setup, baseline_kind),
-                );
+                let (proposed, baseline) =
+                    rayon::join(|| run(&setup, ControllerKind::Proposed), || run(&setup, baseline_kind));
                 Ok(TableRow {
                     experiment,
                     what,

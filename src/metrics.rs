@@ -118,11 +118,7 @@ fn count_swings(values: impl Iterator<Item = f64>, center: f64, band: f64) -> u3
 }
 
 /// Metrics of every switch to AutM in `samples`.
-pub fn transitions(
-    samples: &[Sample],
-    params: &ControllerParams,
-    source: SignalSource,
-) -> Vec<TransitionMetrics> {
+pub fn transitions(samples: &[Sample], params: &ControllerParams, source: SignalSource) -> Vec<TransitionMetrics> {
     let switches: Vec<usize> = samples
         .iter()
         .enumerate()
@@ -140,11 +136,7 @@ pub fn transitions(
     out
 }
 
-fn window_metrics(
-    window: &[Sample],
-    params: &ControllerParams,
-    source: SignalSource,
-) -> TransitionMetrics {
+fn window_metrics(window: &[Sample], params: &ControllerParams, source: SignalSource) -> TransitionMetrics {
     let first = &window[0];
     let t_s = first.time_s;
     let dt = params.sample_time_s;
@@ -160,8 +152,7 @@ fn window_metrics(
             .iter()
             .map(|s| (position(s, source, axis) - x_s).abs())
             .fold(overshoot, f64::max);
-        let x_final =
-            tail.iter().map(|s| position(s, source, axis)).sum::<f64>() / tail.len() as f64;
+        let x_final = tail.iter().map(|s| position(s, source, axis)).sum::<f64>() / tail.len() as f64;
         oscillations = oscillations.max(count_swings(
             window.iter().map(|s| position(s, source, axis)),
             x_final,
@@ -193,11 +184,7 @@ fn window_metrics(
         return metrics;
     }
     let forces = || window.iter().map(|s| contact_force(s, source, axis));
-    let settled = tail
-        .iter()
-        .map(|s| contact_force(s, source, axis))
-        .sum::<f64>()
-        / tail.len() as f64;
+    let settled = tail.iter().map(|s| contact_force(s, source, axis)).sum::<f64>() / tail.len() as f64;
     let min = forces().fold(f64::INFINITY, f64::min);
     let max = forces().fold(f64::NEG_INFINITY, f64::max);
     let band = SETTLING_BAND * settled;
@@ -229,11 +216,7 @@ mod tests {
     #[test]
     fn swings_are_counted_only_beyond_the_band() {
         let values = [0.0, 2.0, 0.5, -2.0, 0.2, 0.3, 2.0, 0.0];
-        assert_eq!(
-            count_swings(values.into_iter(), 0.0, 1.0),
-            2,
-            "+ then − then +"
-        );
+        assert_eq!(count_swings(values.into_iter(), 0.0, 1.0), 2, "+ then − then +");
         assert_eq!(count_swings(values.into_iter(), 0.0, 5.0), 0);
     }
 }

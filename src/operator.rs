@@ -131,9 +131,7 @@ impl ScriptedOperator {
     /// only place that allocates.
     pub fn new(mut script: OperatorScript, holder_position_m: Axes, sample_time_s: f64) -> Self {
         script.actions.sort_by(|a, b| a.at_s().total_cmp(&b.at_s()));
-        let delay_samples = (script.reaction_delay_s.clamp(0.0, MAX_REACTION_DELAY_S)
-            / sample_time_s)
-            .round() as usize;
+        let delay_samples = (script.reaction_delay_s.clamp(0.0, MAX_REACTION_DELAY_S) / sample_time_s).round() as usize;
         let grip = if script.holding_at_start {
             Grip::Holding
         } else {
@@ -164,13 +162,7 @@ impl ScriptedOperator {
 
     /// Advances the operator by one sample. `displayed_force_n` is the F/T reading the operator
     /// watches; `holder_position_m` is where the holder is. Returns the hand as the plant feels it.
-    pub fn step(
-        &mut self,
-        time_s: f64,
-        dt_s: f64,
-        displayed_force_n: &Axes,
-        holder_position_m: &Axes,
-    ) -> HandInput {
+    pub fn step(&mut self, time_s: f64, dt_s: f64, displayed_force_n: &Axes, holder_position_m: &Axes) -> HandInput {
         let history_len = self.perceived_force_history.len();
         self.perceived_force_history[self.history_head] = *displayed_force_n;
         self.history_head = (self.history_head + 1) % history_len;
@@ -200,10 +192,7 @@ impl ScriptedOperator {
                     to_m,
                     start_s,
                     duration_s,
-                } => {
-                    from_m
-                        + (to_m - from_m) * minimum_jerk((time_s - start_s) / duration_s.max(dt_s))
-                }
+                } => from_m + (to_m - from_m) * minimum_jerk((time_s - start_s) / duration_s.max(dt_s)),
                 AxisGoal::Press {
                     target_n,
                     start_s,
@@ -213,10 +202,7 @@ impl ScriptedOperator {
                     let ramp = ((time_s - start_s) / ramp_s.max(dt_s)).clamp(0.0, 1.0);
                     let wanted = -(start_force_n + (target_n - start_force_n) * ramp);
                     let speed = (self.script.press_gain_m_per_s_per_n * (wanted - perceived[axis]))
-                        .clamp(
-                            -self.script.max_hand_speed_m_per_s,
-                            self.script.max_hand_speed_m_per_s,
-                        );
+                        .clamp(-self.script.max_hand_speed_m_per_s, self.script.max_hand_speed_m_per_s);
                     self.reference_m[axis] + speed * dt_s
                 }
             };
@@ -255,19 +241,10 @@ impl ScriptedOperator {
         }
     }
 
-    fn begin(
-        &mut self,
-        action: OperatorAction,
-        time_s: f64,
-        perceived: &Axes,
-        holder_position_m: &Axes,
-    ) {
+    fn begin(&mut self, action: OperatorAction, time_s: f64, perceived: &Axes, holder_position_m: &Axes) {
         match action {
             OperatorAction::Move {
-                axis,
-                to_m,
-                duration_s,
-                ..
+                axis, to_m, duration_s, ..
             } => {
                 let i = axis.index();
                 self.goals[i] = AxisGoal::Move {
@@ -278,10 +255,7 @@ impl ScriptedOperator {
                 };
             }
             OperatorAction::Press {
-                axis,
-                force_n,
-                ramp_s,
-                ..
+                axis, force_n, ramp_s, ..
             } => {
                 let i = axis.index();
                 self.goals[i] = AxisGoal::Press {
@@ -358,25 +332,12 @@ mod tests {
         let mut engagement = Vec::new();
         for k in 0..800 {
             let t = k as f64 * 0.002;
-            engagement.push((
-                t,
-                op.step(t, 0.002, &Axes::zeros(), &Axes::zeros()).engagement,
-            ));
+            engagement.push((t, op.step(t, 0.002, &Axes::zeros(), &Axes::zeros()).engagement));
             pressed |= op.switch_pressed();
         }
         assert!(pressed);
-        let at = |time: f64| {
-            engagement
-                .iter()
-                .find(|(t, _)| *t >= time - 1e-9)
-                .unwrap()
-                .1
-        };
-        assert_eq!(
-            at(1.09),
-            1.0,
-            "still holding within the 0.1 s reaction delay"
-        );
+        let at = |time: f64| engagement.iter().find(|(t, _)| *t >= time - 1e-9).unwrap().1;
+        assert_eq!(at(1.09), 1.0, "still holding within the 0.1 s reaction delay");
         assert!(
             (at(1.25) - 0.5).abs() < 0.01,
             "half released half way through the release time: {}",

@@ -162,10 +162,7 @@ pub struct Preset {
 #[derive(Debug, Error)]
 pub enum FileError {
     #[error("{source_name}: cannot read: {error}")]
-    Io {
-        source_name: String,
-        error: std::io::Error,
-    },
+    Io { source_name: String, error: std::io::Error },
     #[error("{source_name}: field `{field}`: {message}")]
     Parse {
         source_name: String,
@@ -179,32 +176,19 @@ pub enum FileError {
         expected: u32,
     },
     #[error("{source_name}: {error}")]
-    Range {
-        source_name: String,
-        error: RangeError,
-    },
+    Range { source_name: String, error: RangeError },
     #[error("{source_name}: {message}")]
-    Invalid {
-        source_name: String,
-        message: String,
-    },
+    Invalid { source_name: String, message: String },
 }
 
 /// Parses JSON into `T`, naming the offending field path on failure.
-pub fn parse_json<T: serde::de::DeserializeOwned>(
-    text: &str,
-    source_name: &str,
-) -> Result<T, FileError> {
+pub fn parse_json<T: serde::de::DeserializeOwned>(text: &str, source_name: &str) -> Result<T, FileError> {
     let mut deserializer = serde_json::Deserializer::from_str(text);
     serde_path_to_error::deserialize(&mut deserializer).map_err(|err| {
         let field = err.path().to_string();
         FileError::Parse {
             source_name: source_name.to_string(),
-            field: if field == "." {
-                "(top level)".into()
-            } else {
-                field
-            },
+            field: if field == "." { "(top level)".into() } else { field },
             message: err.into_inner().to_string(),
         }
     })
@@ -232,10 +216,7 @@ impl ControllerParams {
         for axis in 0..3 {
             if self.outer.damping_min_ns_per_m[axis] > self.outer.damping_base_ns_per_m[axis] {
                 return Err(RangeError {
-                    field: format!(
-                        "outer.damping_min_ns_per_m.{}",
-                        crate::axes::AXIS_NAMES[axis]
-                    ),
+                    field: format!("outer.damping_min_ns_per_m.{}", crate::axes::AXIS_NAMES[axis]),
                     value: self.outer.damping_min_ns_per_m[axis],
                     min: CONTROLLER_SPECS[2].min,
                     max: self.outer.damping_base_ns_per_m[axis],
@@ -256,8 +237,7 @@ impl ControllerParams {
 impl Preset {
     /// The paper's preset (compiled in from `presets/paper.json`).
     pub fn paper() -> Self {
-        Self::from_json(PAPER_PRESET_JSON, "presets/paper.json")
-            .expect("the shipped paper preset is valid")
+        Self::from_json(PAPER_PRESET_JSON, "presets/paper.json").expect("the shipped paper preset is valid")
     }
 
     /// Parses and validates a preset.
@@ -270,13 +250,10 @@ impl Preset {
                 expected: PRESET_FORMAT_VERSION,
             });
         }
-        preset
-            .controller
-            .validate()
-            .map_err(|error| FileError::Range {
-                source_name: source_name.into(),
-                error: prefix_field(error, "controller."),
-            })?;
+        preset.controller.validate().map_err(|error| FileError::Range {
+            source_name: source_name.into(),
+            error: prefix_field(error, "controller."),
+        })?;
         Ok(preset)
     }
 

@@ -61,13 +61,7 @@ impl Record {
     /// One CSV row. Unknown truths (a real machine) are written as empty fields.
     pub fn csv_row(sample: &Sample, out: &mut String) {
         let c = &sample.controller;
-        let _ = write!(
-            out,
-            "{},{},{}",
-            sample.time_s,
-            c.target_mode.short_name(),
-            c.phi
-        );
+        let _ = write!(out, "{},{},{}", sample.time_s, c.target_mode.short_name(), c.phi);
         for axis in 0..3 {
             let truth = sample.truth.as_ref();
             let values = [

@@ -87,10 +87,7 @@ impl Scenario {
             source_name: source_name.into(),
             error: prefix_field(error, "plant."),
         })?;
-        if !(self.duration_s.is_finite()
-            && self.duration_s > 0.0
-            && self.duration_s <= 24.0 * 3600.0)
-        {
+        if !(self.duration_s.is_finite() && self.duration_s > 0.0 && self.duration_s <= 24.0 * 3600.0) {
             return Err(invalid(format!(
                 "duration_s = {} must lie in (0, 86400] s",
                 self.duration_s
@@ -101,18 +98,8 @@ impl Scenario {
         }
         let op = &self.operator;
         let checks = [
-            (
-                "operator.hand_stiffness_n_per_m",
-                op.hand_stiffness_n_per_m,
-                0.0,
-                1e5,
-            ),
-            (
-                "operator.hand_damping_ns_per_m",
-                op.hand_damping_ns_per_m,
-                0.0,
-                1e4,
-            ),
+            ("operator.hand_stiffness_n_per_m", op.hand_stiffness_n_per_m, 0.0, 1e5),
+            ("operator.hand_damping_ns_per_m", op.hand_damping_ns_per_m, 0.0, 1e4),
             ("operator.max_force_n", op.max_force_n, 0.0, 1000.0),
             (
                 "operator.reaction_delay_s",
@@ -127,12 +114,7 @@ impl Scenario {
                 0.0,
                 1.0,
             ),
-            (
-                "operator.max_hand_speed_m_per_s",
-                op.max_hand_speed_m_per_s,
-                0.0,
-                5.0,
-            ),
+            ("operator.max_hand_speed_m_per_s", op.max_hand_speed_m_per_s, 0.0, 5.0),
         ];
         for (field, value, min, max) in checks {
             if !value.is_finite() || value < min || value > max {
@@ -167,12 +149,10 @@ impl RunSetup {
     /// are addressed as `.x`, `.y`, `.z` (or `.0`, `.1`, `.2`). The result is validated; on any
     /// error nothing changes.
     pub fn set(&mut self, assignment: &str) -> Result<(), FileError> {
-        let (path, value) = assignment
-            .split_once('=')
-            .ok_or_else(|| FileError::Invalid {
-                source_name: "--set".into(),
-                message: format!("`{assignment}` is not KEY=VALUE"),
-            })?;
+        let (path, value) = assignment.split_once('=').ok_or_else(|| FileError::Invalid {
+            source_name: "--set".into(),
+            message: format!("`{assignment}` is not KEY=VALUE"),
+        })?;
         let (path, value) = (path.trim(), value.trim());
         if path.starts_with("controller.") {
             let mut json = serde_json::to_value(&self.preset).expect("a preset serializes");
@@ -216,11 +196,9 @@ fn assign(root: &mut serde_json::Value, path: &str, value: &str) -> Result<(), F
         }
         walked.push_str(key);
     }
-    let parsed: serde_json::Value = serde_json::from_str(value)
-        .unwrap_or_else(|_| serde_json::Value::String(value.to_string()));
-    if std::mem::discriminant(node) != std::mem::discriminant(&parsed)
-        && !(node.is_number() && parsed.is_number())
-    {
+    let parsed: serde_json::Value =
+        serde_json::from_str(value).unwrap_or_else(|_| serde_json::Value::String(value.to_string()));
+    if std::mem::discriminant(node) != std::mem::discriminant(&parsed) && !(node.is_number() && parsed.is_number()) {
         return Err(unknown(format!(
             "`{path}` expects {} but got `{value}`",
             kind_name(node)

@@ -100,18 +100,12 @@ pub fn blend<T: Clone>(from: &T, to: &T, fraction: f64, specs: &[ParamSpec<T>]) 
 
 /// Finds the spec whose path is `path` or whose element path (`path.x`) is `path`;
 /// returns it with the element index.
-pub fn find<'a, T>(
-    specs: &'a [ParamSpec<T>],
-    value: &T,
-    path: &str,
-) -> Option<(&'a ParamSpec<T>, usize)> {
+pub fn find<'a, T>(specs: &'a [ParamSpec<T>], value: &T, path: &str) -> Option<(&'a ParamSpec<T>, usize)> {
     for spec in specs {
         if spec.path == path && !spec.is_per_axis(value) {
             return Some((spec, 0));
         }
-        if let Some(rest) = path
-            .strip_prefix(spec.path)
-            .and_then(|r| r.strip_prefix('.'))
+        if let Some(rest) = path.strip_prefix(spec.path).and_then(|r| r.strip_prefix('.'))
             && spec.is_per_axis(value)
             && let Some(index) = crate::axes::axis_index(rest)
         {

@@ -50,11 +50,7 @@ impl SimulatedGantry {
 
     /// The gantry of a scenario, with its scripted operator.
     pub fn from_scenario(scenario: &Scenario, sample_time_s: f64) -> Self {
-        let operator = ScriptedOperator::new(
-            scenario.operator.clone(),
-            scenario.initial_position_m,
-            sample_time_s,
-        );
+        let operator = ScriptedOperator::new(scenario.operator.clone(), scenario.initial_position_m, sample_time_s);
         Self::new(
             scenario.plant,
             scenario.initial_position_m,
@@ -102,12 +98,7 @@ impl Backend for SimulatedGantry {
             Operator::Absent => (HandInput::RELEASED, false),
             Operator::Interactive(hand) => (*hand, false),
             Operator::Scripted(op) => {
-                let hand = op.step(
-                    self.time_s,
-                    dt,
-                    &self.last_measurement.human_force_n,
-                    &truth_position,
-                );
+                let hand = op.step(self.time_s, dt, &self.last_measurement.human_force_n, &truth_position);
                 (hand, op.switch_pressed())
             }
         };

@@ -10,12 +10,7 @@
 //! terms removed over the velocity-mode inner loop (see `ControllerKind::Vac`).
 
 /// AgM force command, N.
-pub fn force_control(
-    human_force_gain: f64,
-    human_force_n: f64,
-    damping_ns_per_m: f64,
-    velocity_m_per_s: f64,
-) -> f64 {
+pub fn force_control(human_force_gain: f64, human_force_n: f64, damping_ns_per_m: f64, velocity_m_per_s: f64) -> f64 {
     human_force_gain * human_force_n - damping_ns_per_m * velocity_m_per_s
 }
 
@@ -23,19 +18,11 @@ pub fn force_control(
 /// `bandwidth_hz` and damping ratio `damping_ratio`.
 pub fn position_gains(mass_kg: f64, bandwidth_hz: f64, damping_ratio: f64) -> (f64, f64) {
     let omega = 2.0 * std::f64::consts::PI * bandwidth_hz;
-    (
-        mass_kg * omega * omega,
-        2.0 * damping_ratio * mass_kg * omega,
-    )
+    (mass_kg * omega * omega, 2.0 * damping_ratio * mass_kg * omega)
 }
 
 /// AutM position command, N.
-pub fn position_control(
-    gains: (f64, f64),
-    target_m: f64,
-    position_m: f64,
-    velocity_m_per_s: f64,
-) -> f64 {
+pub fn position_control(gains: (f64, f64), target_m: f64, position_m: f64, velocity_m_per_s: f64) -> f64 {
     gains.0 * (target_m - position_m) - gains.1 * velocity_m_per_s
 }
 

@@ -73,21 +73,13 @@ pub fn regressor(
     reference_acceleration_rad_per_s2: f64,
 ) -> [f64; 2] {
     match kind {
-        SecondParameter::ViscousFriction => [
-            reference_acceleration_rad_per_s2,
-            reference_velocity_rad_per_s,
-        ],
+        SecondParameter::ViscousFriction => [reference_acceleration_rad_per_s2, reference_velocity_rad_per_s],
         SecondParameter::GravityTorque => [reference_acceleration_rad_per_s2, 1.0],
     }
 }
 
 /// Eq. (24): `τ = Y â − K_s s`.
-pub fn control_torque(
-    regressor: &[f64; 2],
-    parameters: &[f64; 2],
-    sliding_gain: f64,
-    sliding: f64,
-) -> f64 {
+pub fn control_torque(regressor: &[f64; 2], parameters: &[f64; 2], sliding_gain: f64, sliding: f64) -> f64 {
     regressor[0] * parameters[0] + regressor[1] * parameters[1] - sliding_gain * sliding
 }
 
@@ -201,9 +193,6 @@ mod tests {
         assert!((tau - (0.004 + 0.98 - 0.04)).abs() < 1e-12);
         let rate = adaptation_rate(&y, &[1e-3, 2e-3], 0.1);
         assert!((rate[0] + 2e-4).abs() < 1e-15 && (rate[1] + 2e-4).abs() < 1e-15);
-        assert_eq!(
-            regressor(SecondParameter::ViscousFriction, 0.5, 2.0),
-            [2.0, 0.5]
-        );
+        assert_eq!(regressor(SecondParameter::ViscousFriction, 0.5, 2.0), [2.0, 0.5]);
     }
 }

@@ -70,9 +70,7 @@ impl std::str::FromStr for ControllerKind {
         Self::ALL
             .into_iter()
             .find(|k| k.name() == s)
-            .ok_or_else(|| {
-                format!("unknown controller `{s}` (expected proposed, vac or force-position)")
-            })
+            .ok_or_else(|| format!("unknown controller `{s}` (expected proposed, vac or force-position)"))
     }
 }
 
@@ -192,33 +190,22 @@ impl Controller {
     }
 
     /// One control sample. `requested` is the mode the operator's switch asks for.
-    pub fn step(
-        &mut self,
-        params: &ControllerParams,
-        measurement: &Measurement,
-        requested: Mode,
-    ) -> ControlOutput {
+    pub fn step(&mut self, params: &ControllerParams, measurement: &Measurement, requested: Mode) -> ControlOutput {
         let p = self.kind.effective_params(params);
         let dt = p.sample_time_s;
         let transmission = p.model.transmission_m_per_rad;
         let position = measurement.joint_position_rad.component_mul(&transmission);
-        let velocity = measurement
-            .joint_velocity_rad_per_s
-            .component_mul(&transmission);
+        let velocity = measurement.joint_velocity_rad_per_s.component_mul(&transmission);
         if !self.state.started {
             self.start(&p, measurement, &position);
         }
         let s = &mut self.state;
 
-        let smoothing =
-            1.0 - (-2.0 * std::f64::consts::PI * p.human_force.filter_cutoff_hz * dt).exp();
-        s.human_force_filtered_n +=
-            (measurement.human_force_n - s.human_force_filtered_n) * smoothing;
+        let smoothing = 1.0 - (-2.0 * std::f64::consts::PI * p.human_force.filter_cutoff_hz * dt).exp();
+        s.human_force_filtered_n += (measurement.human_force_n - s.human_force_filtered_n) * smoothing;
         let human_force = s
             .human_force_filtered_n
-            .zip_map(&p.human_force.saturation_n, |f, limit| {
-                f.clamp(-limit, limit)
-            });
+            .zip_map(&p.human_force.saturation_n, |f, limit| f.clamp(-limit, limit));
 
         let amplified_human_force = human_force.component_mul(&p.outer.human_force_gain);
         s.transition.advance(
@@ -274,19 +261,14 @@ impl Controller {
                         damping,
                         velocity[axis],
                     );
-                    let hold = baselines::position_control(
-                        gains,
-                        desired_position[axis],
-                        position[axis],
-                        velocity[axis],
-                    );
+                    let hold =
+                        baselines::position_control(gains, desired_position[axis], position[axis], velocity[axis]);
                     s.motion[axis] = MotionCommand {
                         position_m: desired_position[axis],
                         ..MotionCommand::default()
                     };
                     d.damping_ns_per_m[axis] = damping;
-                    transmission[axis] * baselines::blended_command(phi, force, hold)
-                        + model.gravity_torque_nm
+                    transmission[axis] * baselines::blended_command(phi, force, hold) + model.gravity_torque_nm
                 }
                 ControllerKind::Proposed | ControllerKind::Vac => {
                     let law = DampingLaw {
@@ -296,13 +278,8 @@ impl Controller {
                         alpha_environment_per_n: p.outer.alpha_environment_per_n[axis],
                         alpha_transition_per_n: p.outer.alpha_transition_per_n[axis],
                     };
-                    let damping = outer::variable_damping(
-                        &law,
-                        phi,
-                        human_force[axis],
-                        environment,
-                        desired_force[axis],
-                    );
+                    let damping =
+                        outer::variable_damping(&law, phi, human_force[axis], environment, desired_force[axis]);
                     let target_force = outer::modified_target_force(
                         phi,
                         p.outer.human_force_gain[axis],
@@ -319,14 +296,8 @@ impl Controller {
                         position_m: desired_position[axis],
                         ..DesiredMotion::default()
                     };
-                    s.motion[axis] = outer::integrate_motion_command(
-                        &s.motion[axis],
-                        &impedance,
-                        phi,
-                        &desired,
-                        target_force,
-                        dt,
-                    );
+                    s.motion[axis] =
+                        outer::integrate_motion_command(&s.motion[axis], &impedance, phi, &desired, target_force, dt);
                     d.damping_ns_per_m[axis] = damping;
                     d.target_force_n[axis] = target_force;
 
@@ -383,10 +354,8 @@ impl Controller {
         s.human_force_filtered_n = measurement.human_force_n;
         s.transition.latched_position_m = *position;
         for axis in 0..3 {
-            s.observers[axis] = MomentumObserver::start(
-                &joint_model(p, axis),
-                measurement.joint_velocity_rad_per_s[axis],
-            );
+            s.observers[axis] =
+                MomentumObserver::start(&joint_model(p, axis), measurement.joint_velocity_rad_per_s[axis]);
             s.motion[axis] = MotionCommand {
                 position_m: position[axis],
                 ..MotionCommand::default()

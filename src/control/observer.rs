@@ -57,9 +57,7 @@ impl MomentumObserver {
     ) -> f64 {
         let momentum = model.inertia_kg_m2 * velocity_rad_per_s;
         self.integral += dt_s
-            * (applied_torque_nm
-                - model.gravity_torque_nm
-                - model.friction_torque(velocity_rad_per_s)
+            * (applied_torque_nm - model.gravity_torque_nm - model.friction_torque(velocity_rad_per_s)
                 + self.residual_nm);
         self.residual_nm = bandwidth_per_s * (momentum - self.initial_momentum - self.integral);
         self.residual_nm
@@ -96,8 +94,7 @@ mod tests {
         let mut at_time_constant = None;
         let steps = (5.0 / k_r / dt) as usize;
         for k in 1..=steps {
-            let accel = (tau + tau_ext - MODEL.gravity_torque_nm - MODEL.friction_torque(q_dot))
-                / MODEL.inertia_kg_m2;
+            let accel = (tau + tau_ext - MODEL.gravity_torque_nm - MODEL.friction_torque(q_dot)) / MODEL.inertia_kg_m2;
             q_dot += accel * dt;
             let r = observer.update(&MODEL, k_r, q_dot, tau, dt);
             if at_time_constant.is_none() && (k as f64) * dt >= 1.0 / k_r {

@@ -36,8 +36,7 @@ pub fn variable_damping(
 ) -> f64 {
     let human = law.alpha_human_per_n * human_force_n.abs();
     let environment = law.alpha_environment_per_n * environment_force_n.abs();
-    let transition =
-        phi * law.alpha_transition_per_n * (desired_force_n + environment_force_n).abs();
+    let transition = phi * law.alpha_transition_per_n * (desired_force_n + environment_force_n).abs();
     (law.base_ns_per_m * (1.0 - human + environment - transition)).max(law.min_ns_per_m)
 }
 
@@ -94,8 +93,7 @@ pub fn integrate_motion_command(
     dt_s: f64,
 ) -> MotionCommand {
     let explicit = commanded_acceleration(z, phi, desired, command.position_m, 0.0, target_force_n);
-    let velocity = (command.velocity_m_per_s + dt_s * explicit)
-        / (1.0 + dt_s * z.damping_ns_per_m / z.inertia_kg);
+    let velocity = (command.velocity_m_per_s + dt_s * explicit) / (1.0 + dt_s * z.damping_ns_per_m / z.inertia_kg);
     MotionCommand {
         position_m: command.position_m + dt_s * velocity,
         velocity_m_per_s: velocity,
@@ -119,19 +117,14 @@ mod tests {
     fn target_force_is_the_amplified_human_force_in_agm_and_the_desired_force_in_autm() {
         assert_eq!(modified_target_force(0.0, 3.0, -18.5, -55.5, 55.5), 0.0);
         assert_eq!(modified_target_force(1.0, 3.0, 0.0, -55.5, 50.0), -5.5);
-        assert!(
-            (modified_target_force(0.5, 2.0, 10.0, 4.0, 1.0) - (10.0 + 2.0 + 1.0)).abs() < 1e-12
-        );
+        assert!((modified_target_force(0.5, 2.0, 10.0, 4.0, 1.0) - (10.0 + 2.0 + 1.0)).abs() < 1e-12);
     }
 
     #[test]
     fn damping_follows_eq_10_by_hand() {
         // 200 [1 - 0.01·18.5 + 0.09·55 - 0.5·0.02·|−55.5 + 55|] = 200 · (1 − 0.185 + 4.95 − 0.005)
         let b = variable_damping(&PAPER_Z, 0.5, -18.5, 55.0, -55.5);
-        assert!(
-            (b - 200.0 * (1.0 - 0.185 + 4.95 - 0.005)).abs() < 1e-9,
-            "{b}"
-        );
+        assert!((b - 200.0 * (1.0 - 0.185 + 4.95 - 0.005)).abs() < 1e-9, "{b}");
     }
 
     #[test]
@@ -156,8 +149,7 @@ mod tests {
         };
         let mut command = MotionCommand::default();
         for _ in 0..2000 {
-            command =
-                integrate_motion_command(&command, &z, 0.0, &DesiredMotion::default(), 10.0, 0.002);
+            command = integrate_motion_command(&command, &z, 0.0, &DesiredMotion::default(), 10.0, 0.002);
         }
         assert!((command.velocity_m_per_s - 10.0 / 200.0).abs() < 1e-9);
     }

@@ -164,14 +164,7 @@ mod tests {
         assert_eq!(state.latched_position_m, x);
         assert_eq!(state.desired_force_n, Axes::new(0.0, 0.0, -55.5));
         assert_eq!(state.desired_position(&Axes::zeros()), x);
-        state.advance(
-            Mode::Autonomous,
-            &Axes::zeros(),
-            &Axes::zeros(),
-            &roles,
-            0.2,
-            0.002,
-        );
+        state.advance(Mode::Autonomous, &Axes::zeros(), &Axes::zeros(), &roles, 0.2, 0.002);
         assert!(!state.switched_this_step);
         assert_eq!(state.desired_force_n.z, -55.5, "F_d stays latched");
     }

@@ -106,8 +106,7 @@ impl Plant {
             velocity_m_per_s: Axes::zeros(),
             previous_encoder_rad: Axes::zeros(),
             sensor_filtered_n: Axes::zeros(),
-            pending_commands: [ActuatorCommand::default();
-                MAX_ACTUATION_DELAY_SAMPLES as usize + 1],
+            pending_commands: [ActuatorCommand::default(); MAX_ACTUATION_DELAY_SAMPLES as usize + 1],
             truth: PlantTruth::default(),
             rng: ChaCha8Rng::seed_from_u64(seed),
         };
@@ -123,8 +122,7 @@ impl Plant {
     /// Shaft angles as the encoder reports them (quantised).
     fn encoder_reading(&self) -> Axes {
         let count_rad = std::f64::consts::TAU / self.params.encoder_counts_per_rev;
-        (self.position_m.component_div(&self.params.pulley_radius_m) / count_rad).map(f64::round)
-            * count_rad
+        (self.position_m.component_div(&self.params.pulley_radius_m) / count_rad).map(f64::round) * count_rad
     }
 
     /// What the machine measures now. The shaft speed is the encoder difference over the sample.
@@ -132,8 +130,8 @@ impl Plant {
         let encoder = self.encoder_reading();
         let velocity = (encoder - self.previous_encoder_rad) / sample_time_s;
         self.previous_encoder_rad = encoder;
-        let noise = Normal::new(0.0, self.params.sensor.noise_std_n.max(0.0))
-            .expect("a finite, non-negative deviation");
+        let noise =
+            Normal::new(0.0, self.params.sensor.noise_std_n.max(0.0)).expect("a finite, non-negative deviation");
         let mut force = self.sensor_filtered_n + self.params.sensor.bias_n;
         for axis in 0..3 {
             force[axis] += noise.sample(&mut self.rng);
@@ -193,8 +191,7 @@ impl Plant {
                 }
                 let (friction, stuck) = karnopp_friction(v[axis], driving, coulomb);
                 if axis != VERTICAL_AXIS && normal > 0.0 {
-                    let share =
-                        p.platform.friction_coefficient * normal / coulomb.max(f64::MIN_POSITIVE);
+                    let share = p.platform.friction_coefficient * normal / coulomb.max(f64::MIN_POSITIVE);
                     contact_force[axis] = friction * share;
                 }
                 if stuck {
@@ -205,9 +202,8 @@ impl Plant {
             }
             self.position_m += self.velocity_m_per_s * h;
             self.sensor_filtered_n += (hand_force - self.sensor_filtered_n) * sensor_smoothing;
-            self.truth.end_stop_hit |= (0..3).any(|a| {
-                self.position_m[a] < p.travel_min_m[a] || self.position_m[a] > p.travel_max_m[a]
-            });
+            self.truth.end_stop_hit |=
+                (0..3).any(|a| self.position_m[a] < p.travel_min_m[a] || self.position_m[a] > p.travel_max_m[a]);
         }
         self.truth.position_m = self.position_m;
         self.truth.velocity_m_per_s = self.velocity_m_per_s;

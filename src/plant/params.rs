@@ -174,10 +174,7 @@ const fn spec(
     min: f64,
     max: f64,
     help: &'static str,
-    access: (
-        fn(&PlantParams) -> &[f64],
-        fn(&mut PlantParams) -> &mut [f64],
-    ),
+    access: (fn(&PlantParams) -> &[f64], fn(&mut PlantParams) -> &mut [f64]),
 ) -> ParamSpec<PlantParams> {
     ParamSpec {
         path,
@@ -203,10 +200,7 @@ pub const PLANT_SPECS: &[ParamSpec<PlantParams>] = &[
         0.1,
         500.0,
         "Mass moved by each axis.",
-        (
-            |p| p.moving_mass_kg.as_slice(),
-            |p| p.moving_mass_kg.as_mut_slice(),
-        ),
+        (|p| p.moving_mass_kg.as_slice(), |p| p.moving_mass_kg.as_mut_slice()),
     ),
     spec(
         "rotor_inertia_kg_m2",
@@ -229,10 +223,7 @@ pub const PLANT_SPECS: &[ParamSpec<PlantParams>] = &[
         1e-3,
         0.2,
         "Belt pulley radius.",
-        (
-            |p| p.pulley_radius_m.as_slice(),
-            |p| p.pulley_radius_m.as_mut_slice(),
-        ),
+        (|p| p.pulley_radius_m.as_slice(), |p| p.pulley_radius_m.as_mut_slice()),
     ),
     spec(
         "viscous_friction_ns_per_m",
@@ -268,10 +259,7 @@ pub const PLANT_SPECS: &[ParamSpec<PlantParams>] = &[
         0.01,
         100.0,
         "Peak motor torque.",
-        (
-            |p| p.torque_limit_nm.as_slice(),
-            |p| p.torque_limit_nm.as_mut_slice(),
-        ),
+        (|p| p.torque_limit_nm.as_slice(), |p| p.torque_limit_nm.as_mut_slice()),
     ),
     spec(
         "travel_min_m",
@@ -281,10 +269,7 @@ pub const PLANT_SPECS: &[ParamSpec<PlantParams>] = &[
         -10.0,
         10.0,
         "Lower end stop.",
-        (
-            |p| p.travel_min_m.as_slice(),
-            |p| p.travel_min_m.as_mut_slice(),
-        ),
+        (|p| p.travel_min_m.as_slice(), |p| p.travel_min_m.as_mut_slice()),
     ),
     spec(
         "travel_max_m",
@@ -294,10 +279,7 @@ pub const PLANT_SPECS: &[ParamSpec<PlantParams>] = &[
         -10.0,
         10.0,
         "Upper end stop.",
-        (
-            |p| p.travel_max_m.as_slice(),
-            |p| p.travel_max_m.as_mut_slice(),
-        ),
+        (|p| p.travel_max_m.as_slice(), |p| p.travel_max_m.as_mut_slice()),
     ),
     spec(
         "end_stop_stiffness_n_per_m",
@@ -387,10 +369,7 @@ pub const PLANT_SPECS: &[ParamSpec<PlantParams>] = &[
         -50.0,
         50.0,
         "F/T offset after taring.",
-        (
-            |p| p.sensor.bias_n.as_slice(),
-            |p| p.sensor.bias_n.as_mut_slice(),
-        ),
+        (|p| p.sensor.bias_n.as_slice(), |p| p.sensor.bias_n.as_mut_slice()),
     ),
     spec(
         "sensor.filter_cutoff_hz",
