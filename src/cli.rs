@@ -1,0 +1,300 @@
+//! The command line: `run`, `table1`, `sweep` (and, with no subcommand, the GUI).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use clap::{Args, Parser, Subcommand};
+use rayon::prelude::*;
+use serde::Serialize;
+
+use handoff::control::ControllerKind;
+use handoff::experiments::{self, RunSummary, TableRow};
+use handoff::metrics::TransitionMetrics;
+use handoff::params::Preset;
+use handoff::scenario::{RunSetup, SHIPPED, Scenario};
+
+#[derive(Parser, Debug)]
+#[command(name = "handoff", version, about = "Smooth AgM ⇄ AutM transition control for a collaborative gantry")]
+pub struct Cli {
+    /// Preset to open in the GUI (default: the paper's).
+    #[arg(long, global = false)]
+    pub preset: Option<PathBuf>,
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Run one scenario headless and print its transition metrics.
+    Run(RunArgs),
+    /// Run the paper's three experiments with the proposed scheme and its baselines (Table I).
+    Table1(Table1Args),
+    /// Run a grid of overrides on all cores and print one row of metrics per point.
+    Sweep(SweepArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct SetupArgs {
+    /// Scenario file, or the name of a shipped one (exp1, exp2, exp3).
+    #[arg(long)]
+    pub scenario: String,
+    /// Preset file (default: presets/paper.json, compiled in).
+    #[arg(long)]
+    pub preset: Option<PathBuf>,
+    /// Override a field by dotted path, e.g. `plant.platform.stiffness_n_per_m=2e5` or
+    /// `controller.outer.alpha_transition_per_n.z=0` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+}
+
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub setup: SetupArgs,
+    /// Control law: proposed, vac or force-position.
+    #[arg(long, default_value = "proposed")]
+    pub controller: ControllerKind,
+    /// Write the whole trace as CSV (header row with units).
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct Table1Args {
+    /// Preset file (default: the paper's).
+    #[arg(long)]
+    pub preset: Option<PathBuf>,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct SweepArgs {
+    #[command(flatten)]
+    pub setup: SetupArgs,
+    /// A swept field and its values, `KEY=V1,V2,...` (repeatable; the grid is their product).
+    #[arg(long = "grid", value_name = "KEY=V1,V2,...", required = true)]
+    pub grid: Vec<String>,
+    /// Controllers to run at every point (repeatable; default proposed and vac).
+    #[arg(long = "controller")]
+    pub controllers: Vec<ControllerKind>,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs a parsed command (the GUI case is handled by `main`).
+pub fn execute(command: Command) -> anyhow::Result<()> {
+    match command {
+        Command::Run(args) => run(args),
+        Command::Table1(args) => table1(args),
+        Command::Sweep(args) => sweep(args),
+    }
+}
+
+fn load_preset(path: Option<&Path>) -> anyhow::Result<Preset> {
+    Ok(match path {
+        Some(path) => Preset::load(path)?,
+        None => Preset::paper(),
+    })
+}
+
+/// A scenario from a file, or a shipped one by name when no such file exists.
+fn load_scenario(name: &str) -> anyhow::Result<Scenario> {
+    let path = Path::new(name);
+    if path.exists() {
+        return Ok(Scenario::load(path)?);
+    }
+    let file = if name.ends_with(".json") { name.to_string() } else { format!("{name}.json") };
+    if SHIPPED.iter().any(|(n, _)| *n == file) {
+        return Ok(Scenario::shipped(&file)?);
+    }
+    bail!("{name}: cannot read: no such file (shipped scenarios: exp1, exp2, exp3)")
+}
+
+fn load_setup(args: &SetupArgs) -> anyhow::Result<RunSetup> {
+    let mut setup = RunSetup { preset: load_preset(args.preset.as_deref())?, scenario: load_scenario(&args.scenario)? };
+    for assignment in &args.set {
+        setup.set(assignment)?;
+    }
+    Ok(setup)
+}
+
+fn run(args: RunArgs) -> anyhow::Result<()> {
+    let setup = load_setup(&args.setup)?;
+    let outcome = experiments::run(&setup, args.controller).map_err(|e| anyhow::anyhow!("run stopped: {e}"))?;
+    if let Some(path) = &args.csv {
+        outcome.record.write_csv(path, None).with_context(|| format!("{}: cannot write", path.display()))?;
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&outcome.summary)?);
+    } else {
+        print_summary(&outcome.summary);
+        if let Some(path) = &args.csv {
+            println!("trace: {} ({} samples)", path.display(), outcome.record.samples.len());
+        }
+    }
+    Ok(())
+}
+
+fn fmt_opt(value: Option<f64>, digits: usize) -> String {
+    value.map_or_else(|| "–".to_string(), |v| format!("{v:.digits$}"))
+}
+
+fn print_summary(s: &RunSummary) {
+    println!(
+        "{} with {}: {} ({:.1} s simulated in {:.3} s, {:.0}× real time)",
+        s.scenario,
+        s.controller,
+        if s.stable { "stable" } else { "NOT STABLE" },
+        s.sim_time_s,
+        s.wall_time_s,
+        s.sim_time_s / s.wall_time_s.max(1e-9)
+    );
+    if s.transitions.is_empty() {
+        println!("  no switch to AutM in this run");
+    }
+    for (truth, estimate) in s.transitions.iter().zip(&s.transitions_estimated) {
+        println!("  switch to AutM at {:.3} s (true signals | controller's estimates):", truth.switch_time_s);
+        let row = |name: &str, unit: &str, f: &dyn Fn(&TransitionMetrics) -> String| {
+            println!("    {name:<26} {:>10} | {:>10} {unit}", f(truth), f(estimate));
+        };
+        row("position overshoot", "mm", &|m| format!("{:.3}", m.position_overshoot_mm));
+        row("position oscillations", "", &|m| m.position_oscillation_count.to_string());
+        row("contact force at switch", "N", &|m| fmt_opt(m.contact_force_at_switch_n, 2));
+        row("force drop", "N", &|m| fmt_opt(m.force_drop_n, 2));
+        row("force overshoot", "N", &|m| fmt_opt(m.force_overshoot_n, 2));
+        row("settling time (±5 %)", "s", &|m| fmt_opt(m.settling_time_s, 3));
+        row("settled force", "N", &|m| fmt_opt(m.settled_force_n, 2));
+        row("steady-state error", "N", &|m| fmt_opt(m.steady_state_error_n, 2));
+        row("steady-state error", "%", &|m| fmt_opt(m.steady_state_error_pct, 2));
+        row("force oscillations", "", &|m| m.oscillation_count.map_or("–".into(), |c| c.to_string()));
+        row("min contact force", "N", &|m| fmt_opt(m.min_contact_force_n, 2));
+    }
+}
+
+fn table1(args: Table1Args) -> anyhow::Result<()> {
+    let preset = load_preset(args.preset.as_deref())?;
+    let rows = experiments::table1(&preset)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+        return Ok(());
+    }
+    println!("Table I, simulated gantry, preset `{}` (true plant signals)\n", preset.name);
+    println!("| exp | controller | position overshoot | force drop | force overshoot | settling | steady-state error | stable | paper |");
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for row in &rows {
+        print_table_row(row, &row.proposed, row.paper_proposed);
+        print_table_row(row, &row.baseline, row.paper_baseline);
+    }
+    Ok(())
+}
+
+fn print_table_row(row: &TableRow, s: &RunSummary, paper: &str) {
+    let m = s.first();
+    let get = |f: fn(&TransitionMetrics) -> Option<f64>| m.and_then(f);
+    println!(
+        "| {} | {} | {} mm ({} osc.) | {} N | {} N | {} s | {} N ({} %) | {} | {} |",
+        row.experiment,
+        s.controller,
+        fmt_opt(m.map(|m| m.position_overshoot_mm), 2),
+        m.map_or(0, |m| m.position_oscillation_count),
+        fmt_opt(get(|m| m.force_drop_n), 2),
+        fmt_opt(get(|m| m.force_overshoot_n), 2),
+        fmt_opt(get(|m| m.settling_time_s), 2),
+        fmt_opt(get(|m| m.steady_state_error_n), 2),
+        fmt_opt(get(|m| m.steady_state_error_pct), 2),
+        if s.stable { "yes" } else { "NO" },
+        paper
+    );
+}
+
+/// One point of a sweep and its results.
+#[derive(Serialize)]
+struct SweepRow {
+    point: Vec<(String, String)>,
+    controller: ControllerKind,
+    stable: bool,
+    metrics: Option<TransitionMetrics>,
+}
+
+fn parse_grid(grid: &[String]) -> anyhow::Result<Vec<Vec<(String, String)>>> {
+    let mut points: Vec<Vec<(String, String)>> = vec![Vec::new()];
+    for axis in grid {
+        let (key, values) = axis.split_once('=').with_context(|| format!("--grid `{axis}` is not KEY=V1,V2,..."))?;
+        let values: Vec<&str> = values.split(',').map(str::trim).filter(|v| !v.is_empty()).collect();
+        if values.is_empty() {
+            bail!("--grid `{axis}` has no values");
+        }
+        points = points
+            .into_iter()
+            .flat_map(|point| {
+                values.iter().map(move |v| {
+                    let mut p = point.clone();
+                    p.push((key.trim().to_string(), v.to_string()));
+                    p
+                })
+            })
+            .collect();
+    }
+    Ok(points)
+}
+
+fn sweep(args: SweepArgs) -> anyhow::Result<()> {
+    let base = load_setup(&args.setup)?;
+    let controllers =
+        if args.controllers.is_empty() { vec![ControllerKind::Proposed, ControllerKind::Vac] } else { args.controllers.clone() };
+    let points = parse_grid(&args.grid)?;
+    let setups = points
+        .iter()
+        .map(|point| {
+            let mut setup = base.clone();
+            for (key, value) in point {
+                setup.set(&format!("{key}={value}"))?;
+            }
+            Ok((point.clone(), setup))
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let jobs: Vec<_> = setups.iter().flat_map(|(p, s)| controllers.iter().map(move |k| (p, s, *k))).collect();
+    let rows = jobs
+        .par_iter()
+        .map(|(point, setup, kind)| {
+            let outcome = experiments::run(setup, *kind).map_err(|e| anyhow::anyhow!("run stopped: {e}"))?;
+            Ok(SweepRow {
+                point: (*point).clone(),
+                controller: *kind,
+                stable: outcome.summary.stable,
+                metrics: outcome.summary.transitions.into_iter().next(),
+            })
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+        return Ok(());
+    }
+    let keys: Vec<&str> = points[0].iter().map(|(k, _)| k.as_str()).collect();
+    println!(
+        "| {} | controller | stable | pos. overshoot [mm] | force drop [N] | force overshoot [N] | settling [s] | ss error [%] |",
+        keys.join(" | ")
+    );
+    println!("|{}", "---|".repeat(keys.len() + 7));
+    for row in &rows {
+        let m = row.metrics.as_ref();
+        println!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} |",
+            row.point.iter().map(|(_, v)| v.as_str()).collect::<Vec<_>>().join(" | "),
+            row.controller,
+            if row.stable { "yes" } else { "NO" },
+            fmt_opt(m.map(|m| m.position_overshoot_mm), 3),
+            fmt_opt(m.and_then(|m| m.force_drop_n), 2),
+            fmt_opt(m.and_then(|m| m.force_overshoot_n), 2),
+            fmt_opt(m.and_then(|m| m.settling_time_s), 3),
+            fmt_opt(m.and_then(|m| m.steady_state_error_pct), 2),
+        );
+    }
+    Ok(())
+}
