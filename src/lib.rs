@@ -28,6 +28,7 @@ pub mod operator;
 pub mod params;
 pub mod plant;
 pub mod record;
+pub mod runtime;
 pub mod safety;
 pub mod scenario;
 pub mod signals;

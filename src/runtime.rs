@@ -1,0 +1,1 @@
+//! The real-time control thread that hosts a [`crate::control_loop::ControlLoop`] for the GUI.
