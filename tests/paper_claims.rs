@@ -1,0 +1,110 @@
+//! Property tests of the paper's claims about its equations.
+
+use handoff::axes::Axes;
+use handoff::control::observer::{JointModel, MomentumObserver};
+use handoff::control::outer::{DesiredMotion, MotionCommand, TargetImpedance, integrate_motion_command};
+use handoff::control::transition::{Mode, ramp_transition_factor};
+use proptest::prelude::*;
+
+proptest! {
+    /// Eq. (18): in AgM the admittance is passive — the energy put in through F_ta is never less
+    /// than the kinetic energy stored, `∫ ẋ_m F_ta ≥ V_s(t) − V_s(0)`, for any force history and any
+    /// positive damping.
+    #[test]
+    fn the_agm_admittance_stores_no_more_energy_than_is_put_in(
+        inertia_kg in 0.5..100.0f64,
+        damping in prop::collection::vec(1.0..5000.0f64, 200),
+        force in prop::collection::vec(-200.0..200.0f64, 200),
+        initial_velocity in -0.5..0.5f64,
+    ) {
+        let dt = 0.002;
+        let mut command = MotionCommand { velocity_m_per_s: initial_velocity, ..MotionCommand::default() };
+        let stored = |c: &MotionCommand| 0.5 * inertia_kg * c.velocity_m_per_s * c.velocity_m_per_s;
+        let initial_energy = stored(&command);
+        let mut energy_in = 0.0;
+        for (b, f) in damping.iter().zip(&force) {
+            let z = TargetImpedance { inertia_kg, damping_ns_per_m: *b, stiffness_n_per_m: 0.0 };
+            command = integrate_motion_command(&command, &z, 0.0, &DesiredMotion::default(), *f, dt);
+            energy_in += f * command.velocity_m_per_s * dt;
+            prop_assert!(energy_in >= stored(&command) - initial_energy - 1e-12,
+                "energy in {energy_in} < stored {}", stored(&command) - initial_energy);
+        }
+    }
+
+    /// Eq. (8): Φ stays within [0, 1] and moves monotonically toward the requested mode, whatever
+    /// the sequence of switches.
+    #[test]
+    fn phi_is_monotone_toward_the_requested_mode_and_stays_in_the_unit_interval(
+        requests in prop::collection::vec(any::<bool>(), 1..400),
+        duration_s in 0.002..2.0f64,
+    ) {
+        let mut phi = 0.0;
+        for autonomous in requests {
+            let target = if autonomous { Mode::Autonomous } else { Mode::Augmentation };
+            let next = ramp_transition_factor(phi, target, duration_s, 0.002);
+            prop_assert!((0.0..=1.0).contains(&next));
+            match target {
+                Mode::Autonomous => prop_assert!(next >= phi),
+                Mode::Augmentation => prop_assert!(next <= phi),
+            }
+            prop_assert!((next - phi).abs() <= 0.002 / duration_s + 1e-12, "slope is at most 1/t_t");
+            phi = next;
+        }
+    }
+
+    /// Eqs. (3)-(4): the observer converges to a constant external torque as a first-order lag
+    /// with time constant 1/K_r: after one time constant it has covered 1 − e⁻¹ of the way, after
+    /// five it is within 1 %.
+    #[test]
+    fn the_observer_converges_to_a_constant_external_force_with_time_constant_one_over_k_r(
+        k_r in 5.0..60.0f64,
+        inertia in 1e-3..2e-2f64,
+        external_torque in -2.0..2.0f64,
+        motor_torque in -1.0..1.0f64,
+    ) {
+        prop_assume!(external_torque.abs() > 0.05);
+        let model = JointModel { inertia_kg_m2: inertia, viscous_friction_nm_s_per_rad: 0.01, coulomb_friction_nm: 0.0, gravity_torque_nm: 0.0 };
+        let dt = 1e-4;
+        let mut velocity = 0.0;
+        let mut observer = MomentumObserver::start(&model, velocity);
+        let time_constant_steps = (1.0 / k_r / dt).round() as usize;
+        let mut residual = 0.0;
+        for k in 1..=5 * time_constant_steps {
+            velocity += dt * (motor_torque + external_torque - model.friction_torque(velocity)) / inertia;
+            residual = observer.update(&model, k_r, velocity, motor_torque, dt);
+            if k == time_constant_steps {
+                let fraction = residual / external_torque;
+                prop_assert!((fraction - (1.0 - (-1.0f64).exp())).abs() < 0.02, "after 1/K_r: {fraction}");
+            }
+        }
+        prop_assert!(((residual - external_torque) / external_torque).abs() < 0.01);
+    }
+}
+
+/// Eq. (7) at Φ = 1: the impedance holds the latched position against a constant estimated
+/// disturbance with the static error F/K_d, and with no disturbance it returns to x_d.
+#[test]
+fn autm_impedance_returns_to_the_latched_position_without_overshoot() {
+    let z = TargetImpedance {
+        inertia_kg: 45.0,
+        damping_ns_per_m: 180.0,
+        stiffness_n_per_m: 50.0,
+    };
+    let desired = DesiredMotion {
+        position_m: 0.30,
+        ..DesiredMotion::default()
+    };
+    let mut command = MotionCommand {
+        position_m: 0.31,
+        ..MotionCommand::default()
+    };
+    let mut lowest = f64::INFINITY;
+    for _ in 0..50_000 {
+        command = integrate_motion_command(&command, &z, 1.0, &desired, 0.0, 0.002);
+        lowest = lowest.min(command.position_m);
+    }
+    // ζ = B / (2 √(K M)) = 180 / (2 √(50·45)) ≈ 1.9: overdamped, so no crossing of x_d.
+    assert!(lowest >= 0.30 - 1e-9, "crossed x_d: {lowest}");
+    assert!((command.position_m - 0.30).abs() < 1e-6);
+    let _ = Axes::zeros();
+}
