@@ -14,7 +14,11 @@ use handoff::params::Preset;
 use handoff::scenario::{RunSetup, SHIPPED, Scenario};
 
 #[derive(Parser, Debug)]
-#[command(name = "handoff", version, about = "Smooth AgM ⇄ AutM transition control for a collaborative gantry")]
+#[command(
+    name = "handoff",
+    version,
+    about = "Smooth AgM ⇄ AutM transition control for a collaborative gantry"
+)]
 pub struct Cli {
     /// Preset to open in the GUI (default: the paper's).
     #[arg(long, global = false)]
@@ -109,7 +113,11 @@ fn load_scenario(name: &str) -> anyhow::Result<Scenario> {
     if path.exists() {
         return Ok(Scenario::load(path)?);
     }
-    let file = if name.ends_with(".json") { name.to_string() } else { format!("{name}.json") };
+    let file = if name.ends_with(".json") {
+        name.to_string()
+    } else {
+        format!("{name}.json")
+    };
     if SHIPPED.iter().any(|(n, _)| *n == file) {
         return Ok(Scenario::shipped(&file)?);
     }
@@ -117,7 +125,10 @@ fn load_scenario(name: &str) -> anyhow::Result<Scenario> {
 }
 
 fn load_setup(args: &SetupArgs) -> anyhow::Result<RunSetup> {
-    let mut setup = RunSetup { preset: load_preset(args.preset.as_deref())?, scenario: load_scenario(&args.scenario)? };
+    let mut setup = RunSetup {
+        preset: load_preset(args.preset.as_deref())?,
+        scenario: load_scenario(&args.scenario)?,
+    };
     for assignment in &args.set {
         setup.set(assignment)?;
     }
@@ -128,7 +139,10 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
     let setup = load_setup(&args.setup)?;
     let outcome = experiments::run(&setup, args.controller).map_err(|e| anyhow::anyhow!("run stopped: {e}"))?;
     if let Some(path) = &args.csv {
-        outcome.record.write_csv(path, None).with_context(|| format!("{}: cannot write", path.display()))?;
+        outcome
+            .record
+            .write_csv(path, None)
+            .with_context(|| format!("{}: cannot write", path.display()))?;
     }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&outcome.summary)?);
@@ -159,20 +173,31 @@ fn print_summary(s: &RunSummary) {
         println!("  no switch to AutM in this run");
     }
     for (truth, estimate) in s.transitions.iter().zip(&s.transitions_estimated) {
-        println!("  switch to AutM at {:.3} s (true signals | controller's estimates):", truth.switch_time_s);
+        println!(
+            "  switch to AutM at {:.3} s (true signals | controller's estimates):",
+            truth.switch_time_s
+        );
         let row = |name: &str, unit: &str, f: &dyn Fn(&TransitionMetrics) -> String| {
             println!("    {name:<26} {:>10} | {:>10} {unit}", f(truth), f(estimate));
         };
-        row("position overshoot", "mm", &|m| format!("{:.3}", m.position_overshoot_mm));
-        row("position oscillations", "", &|m| m.position_oscillation_count.to_string());
-        row("contact force at switch", "N", &|m| fmt_opt(m.contact_force_at_switch_n, 2));
+        row("position overshoot", "mm", &|m| {
+            format!("{:.3}", m.position_overshoot_mm)
+        });
+        row("position oscillations", "", &|m| {
+            m.position_oscillation_count.to_string()
+        });
+        row("contact force at switch", "N", &|m| {
+            fmt_opt(m.contact_force_at_switch_n, 2)
+        });
         row("force drop", "N", &|m| fmt_opt(m.force_drop_n, 2));
         row("force overshoot", "N", &|m| fmt_opt(m.force_overshoot_n, 2));
         row("settling time (±5 %)", "s", &|m| fmt_opt(m.settling_time_s, 3));
         row("settled force", "N", &|m| fmt_opt(m.settled_force_n, 2));
         row("steady-state error", "N", &|m| fmt_opt(m.steady_state_error_n, 2));
         row("steady-state error", "%", &|m| fmt_opt(m.steady_state_error_pct, 2));
-        row("force oscillations", "", &|m| m.oscillation_count.map_or("–".into(), |c| c.to_string()));
+        row("force oscillations", "", &|m| {
+            m.oscillation_count.map_or("–".into(), |c| c.to_string())
+        });
         row("min contact force", "N", &|m| fmt_opt(m.min_contact_force_n, 2));
     }
 }
@@ -184,8 +209,13 @@ fn table1(args: Table1Args) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(&rows)?);
         return Ok(());
     }
-    println!("Table I, simulated gantry, preset `{}` (true plant signals)\n", preset.name);
-    println!("| exp | controller | position overshoot | force drop | force overshoot | settling | steady-state error | stable | paper |");
+    println!(
+        "Table I, simulated gantry, preset `{}` (true plant signals)\n",
+        preset.name
+    );
+    println!(
+        "| exp | controller | position overshoot | force drop | force overshoot | settling | steady-state error | stable | paper |"
+    );
     println!("|---|---|---|---|---|---|---|---|---|");
     for row in &rows {
         print_table_row(row, &row.proposed, row.paper_proposed);
@@ -225,7 +255,9 @@ struct SweepRow {
 fn parse_grid(grid: &[String]) -> anyhow::Result<Vec<Vec<(String, String)>>> {
     let mut points: Vec<Vec<(String, String)>> = vec![Vec::new()];
     for axis in grid {
-        let (key, values) = axis.split_once('=').with_context(|| format!("--grid `{axis}` is not KEY=V1,V2,..."))?;
+        let (key, values) = axis
+            .split_once('=')
+            .with_context(|| format!("--grid `{axis}` is not KEY=V1,V2,..."))?;
         let values: Vec<&str> = values.split(',').map(str::trim).filter(|v| !v.is_empty()).collect();
         if values.is_empty() {
             bail!("--grid `{axis}` has no values");
@@ -246,8 +278,11 @@ fn parse_grid(grid: &[String]) -> anyhow::Result<Vec<Vec<(String, String)>>> {
 
 fn sweep(args: SweepArgs) -> anyhow::Result<()> {
     let base = load_setup(&args.setup)?;
-    let controllers =
-        if args.controllers.is_empty() { vec![ControllerKind::Proposed, ControllerKind::Vac] } else { args.controllers.clone() };
+    let controllers = if args.controllers.is_empty() {
+        vec![ControllerKind::Proposed, ControllerKind::Vac]
+    } else {
+        args.controllers.clone()
+    };
     let points = parse_grid(&args.grid)?;
     let setups = points
         .iter()
@@ -259,7 +294,10 @@ fn sweep(args: SweepArgs) -> anyhow::Result<()> {
             Ok((point.clone(), setup))
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
-    let jobs: Vec<_> = setups.iter().flat_map(|(p, s)| controllers.iter().map(move |k| (p, s, *k))).collect();
+    let jobs: Vec<_> = setups
+        .iter()
+        .flat_map(|(p, s)| controllers.iter().map(move |k| (p, s, *k)))
+        .collect();
     let rows = jobs
         .par_iter()
         .map(|(point, setup, kind)| {
@@ -286,7 +324,11 @@ fn sweep(args: SweepArgs) -> anyhow::Result<()> {
         let m = row.metrics.as_ref();
         println!(
             "| {} | {} | {} | {} | {} | {} | {} | {} |",
-            row.point.iter().map(|(_, v)| v.as_str()).collect::<Vec<_>>().join(" | "),
+            row.point
+                .iter()
+                .map(|(_, v)| v.as_str())
+                .collect::<Vec<_>>()
+                .join(" | "),
             row.controller,
             if row.stable { "yes" } else { "NO" },
             fmt_opt(m.map(|m| m.position_overshoot_mm), 3),
