@@ -21,6 +21,10 @@ pub enum BackendFault {
     Sensor(String),
     #[error("machine reports: {0}")]
     Machine(String),
+    /// A fault the backend detected and names with a code (watchdog, sequence gap, F/T status,
+    /// the machine's fault bit); the loop latches exactly this reason.
+    #[error("{0}")]
+    Stop(crate::safety::FaultReason),
 }
 
 /// Counters of a link's health, shown in the GUI and the CLI.
@@ -32,6 +36,12 @@ pub struct LinkHealth {
     pub packets_malformed: u64,
     pub round_trip_s: f64,
     pub packet_rate_hz: f64,
+    /// Packets from any address other than the configured peer (dropped).
+    pub packets_foreign: u64,
+    /// Samples in which the machine had no fresh command (it reports the count).
+    pub machine_commands_missed: u64,
+    /// Sequence number of the latest accepted state packet: joins host records with the machine's.
+    pub last_state_sequence: u32,
 }
 
 /// A machine the control loop can drive.
