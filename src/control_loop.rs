@@ -1,12 +1,20 @@
 //! One tick of the control loop, read → update → write, over any backend. The headless runner,
 //! the GUI's control thread and the hardware link all step this same loop.
+//!
+//! Every step checks the [`SafetyLimits`] (on the measurement before the controller runs, on the
+//! controller's output before it is written), so the simulated gantry meets the same limits as a
+//! real one. A tripped limit, a backend fault or the emergency stop latches a fault stop: the
+//! command becomes the safe state (drives disabled), the controller holds, and only
+//! [`ControlLoop::reset_fault`] clears it. Faults, resets and mode switches go into a bounded
+//! [`EventLog`] that is allocated once.
 
 use crate::axes::Axes;
 use crate::backend::{Backend, BackendFault};
 use crate::control::{ControlOutput, Controller, ControllerKind, Diagnostics, Mode};
 use crate::params::ControllerParams;
 use crate::plant::PlantTruth;
-use crate::safety::{Fault, FaultReason};
+use crate::record::Event;
+use crate::safety::{Fault, FaultReason, SafetyLimits};
 use crate::signals::{ActuatorCommand, Measurement};
 
 /// Everything recorded about one sample.
@@ -30,11 +38,108 @@ pub struct ControlLoop {
     backend: Box<dyn Backend>,
     pub controller: Controller,
     pub params: ControllerParams,
+    /// The limits checked every step.
+    pub limits: SafetyLimits,
     requested_mode: Mode,
     switch_level: bool,
     steps: u64,
     fault: Option<Fault>,
     last_backend_fault: Option<BackendFault>,
+    events: EventLog,
+}
+
+/// What happened, for the event log.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LoopEventKind {
+    /// The controller switched its target mode (the operator's switch or the tool's button).
+    Switched { to: Mode },
+    /// A fault stop latched.
+    FaultLatched(FaultReason),
+    /// The operator cleared the fault stop.
+    FaultReset,
+}
+
+impl std::fmt::Display for LoopEventKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LoopEventKind::Switched { to } => write!(f, "switch to {}", to.short_name()),
+            LoopEventKind::FaultLatched(reason) => write!(f, "fault stop: {reason}"),
+            LoopEventKind::FaultReset => f.write_str("fault reset"),
+        }
+    }
+}
+
+/// One entry of the event log: plain data, so it can be copied out of the loop's thread.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LoopEvent {
+    /// Loop time of the sample in which it happened.
+    pub time_s: f64,
+    pub kind: LoopEventKind,
+}
+
+impl LoopEvent {
+    /// The entry as the record's CSV writes it (allocates; not for the real-time path).
+    pub fn to_record_event(&self) -> Event {
+        Event {
+            time_s: self.time_s,
+            text: self.kind.to_string(),
+        }
+    }
+}
+
+/// A bounded event log, allocated once: when full, the oldest entries are overwritten. Entries
+/// are numbered from 0 in the order they were logged, so a reader that remembers how many it has
+/// seen can fetch only the new ones with [`EventLog::since`].
+#[derive(Clone, Debug)]
+pub struct EventLog {
+    entries: Vec<LoopEvent>,
+    capacity: usize,
+    total: u64,
+}
+
+impl EventLog {
+    /// Entries kept by a control loop's log.
+    pub const DEFAULT_CAPACITY: usize = 1024;
+
+    pub fn with_capacity(capacity: usize) -> Self {
+        let capacity = capacity.max(1);
+        Self {
+            entries: Vec::with_capacity(capacity),
+            capacity,
+            total: 0,
+        }
+    }
+
+    /// Appends an entry; never allocates after construction.
+    pub fn push(&mut self, event: LoopEvent) {
+        if self.entries.len() < self.capacity {
+            self.entries.push(event);
+        } else {
+            self.entries[(self.total % self.capacity as u64) as usize] = event;
+        }
+        self.total += 1;
+    }
+
+    /// Number of entries ever logged (including those overwritten).
+    pub fn total(&self) -> u64 {
+        self.total
+    }
+
+    /// The entries numbered `seen` and later that are still kept, oldest first.
+    pub fn since(&self, seen: u64) -> impl Iterator<Item = &LoopEvent> + '_ {
+        let oldest_kept = self.total.saturating_sub(self.entries.len() as u64);
+        (seen.max(oldest_kept)..self.total).map(move |n| &self.entries[(n % self.capacity as u64) as usize])
+    }
+
+    /// Every kept entry, oldest first.
+    pub fn iter(&self) -> impl Iterator<Item = &LoopEvent> + '_ {
+        self.since(0)
+    }
+
+    /// The kept entries as record events, for the CSV export.
+    pub fn to_record_events(&self) -> Vec<Event> {
+        self.iter().map(LoopEvent::to_record_event).collect()
+    }
 }
 
 impl ControlLoop {
@@ -48,7 +153,14 @@ impl ControlLoop {
             steps: 0,
             fault: None,
             last_backend_fault: None,
+            limits: SafetyLimits::default(),
+            events: EventLog::with_capacity(EventLog::DEFAULT_CAPACITY),
         }
+    }
+
+    /// The event log: fault stops, resets and mode switches with their times.
+    pub fn events(&self) -> &EventLog {
+        &self.events
     }
 
     pub fn backend(&self) -> &dyn Backend {
@@ -90,9 +202,11 @@ impl ControlLoop {
     /// Latches a fault stop (the GUI's emergency stop, or a check that tripped).
     pub fn trip(&mut self, reason: FaultReason) {
         if self.fault.is_none() {
-            self.fault = Some(Fault {
-                time_s: self.time_s(),
-                reason,
+            let time_s = self.time_s();
+            self.fault = Some(Fault { time_s, reason });
+            self.events.push(LoopEvent {
+                time_s,
+                kind: LoopEventKind::FaultLatched(reason),
             });
         }
     }
@@ -100,15 +214,21 @@ impl ControlLoop {
     /// Clears a fault stop. The controller restarts from the current measurement in AgM, so the
     /// robot does not jump toward where it was before the fault.
     pub fn reset_fault(&mut self) {
+        if self.fault.is_some() {
+            self.events.push(LoopEvent {
+                time_s: self.time_s(),
+                kind: LoopEventKind::FaultReset,
+            });
+        }
         self.fault = None;
         self.last_backend_fault = None;
         self.requested_mode = Mode::Augmentation;
         self.controller = Controller::new(self.controller.kind);
     }
 
-    /// One sample: read the machine, step the controller, write the command. In a fault stop the
-    /// command is the safe state (drives disabled). A backend error latches a fault stop and is
-    /// also returned, so a headless run can end there.
+    /// One sample: read the machine, check the limits, step the controller, check its output,
+    /// write the command. In a fault stop the command is the safe state (drives disabled). A
+    /// backend error latches a fault stop and is also returned, so a headless run can end there.
     pub fn step(&mut self) -> Result<Sample, BackendFault> {
         let measurement = match self.backend.read() {
             Ok(m) => m,
@@ -117,26 +237,42 @@ impl ControlLoop {
         if !is_finite(&measurement) {
             self.trip(FaultReason::NonFiniteMeasurement);
         }
+        if self.fault.is_none() {
+            let position_m = measurement
+                .joint_position_rad
+                .component_mul(&self.params.model.transmission_m_per_rad);
+            if let Some(reason) = self.limits.check_measurement(
+                &position_m,
+                &measurement.joint_velocity_rad_per_s,
+                &measurement.human_force_n,
+            ) {
+                self.trip(reason);
+            }
+        }
         if measurement.switch_pressed && !self.switch_level {
             self.toggle_mode();
         }
         self.switch_level = measurement.switch_pressed;
         let time_s = self.time_s();
         let truth = self.backend.truth();
-        let output = if self.fault.is_some() {
-            ControlOutput {
-                command: ActuatorCommand {
-                    joint_torque_nm: Axes::zeros(),
-                    enable: false,
-                },
-                diagnostics: Diagnostics {
-                    target_mode: self.requested_mode,
-                    ..Diagnostics::default()
-                },
-            }
+        let mut output = if self.fault.is_some() {
+            self.safe_output()
         } else {
             self.controller.step(&self.params, &measurement, self.requested_mode)
         };
+        if self.fault.is_none() {
+            let d = &output.diagnostics;
+            if let Some(reason) = self.limits.check_controller(&d.environment_force_n, &d.torque_nm) {
+                self.trip(reason);
+                // Keep the diagnostics of the step that tripped (they show why); send the safe state.
+                output.command = SAFE_COMMAND;
+            } else if d.switched {
+                self.events.push(LoopEvent {
+                    time_s,
+                    kind: LoopEventKind::Switched { to: d.target_mode },
+                });
+            }
+        }
         if let Err(error) = self.backend.write(&output.command) {
             return Err(self.backend_failed(error));
         }
@@ -150,12 +286,33 @@ impl ControlLoop {
         })
     }
 
+    fn safe_output(&self) -> ControlOutput {
+        ControlOutput {
+            command: SAFE_COMMAND,
+            diagnostics: Diagnostics {
+                target_mode: self.requested_mode,
+                ..Diagnostics::default()
+            },
+        }
+    }
+
     fn backend_failed(&mut self, error: BackendFault) -> BackendFault {
-        self.trip(FaultReason::Backend);
+        let reason = match error {
+            BackendFault::Stop(reason) => reason,
+            BackendFault::Timeout { waited_s } => FaultReason::LinkTimeout { waited_s },
+            _ => FaultReason::Backend,
+        };
+        self.trip(reason);
         self.last_backend_fault = Some(error.clone());
         error
     }
 }
+
+/// The command of a fault stop: drives disabled (the backend maps this to brake or zero torque).
+const SAFE_COMMAND: ActuatorCommand = ActuatorCommand {
+    joint_torque_nm: Axes::new(0.0, 0.0, 0.0),
+    enable: false,
+};
 
 fn is_finite(m: &Measurement) -> bool {
     m.joint_position_rad
