@@ -4,7 +4,11 @@
 //! real machine, whose state packets arrive at the sample rate) blocks in `read`; the simulated
 //! gantry advances one sample in `write` and is paced, if at all, by the loop.
 
+pub mod gantry_sim;
+pub mod netft;
+pub mod protocol;
 pub mod sim;
+pub mod udp;
 
 use crate::plant::{HandInput, PlantTruth};
 use crate::signals::{ActuatorCommand, Measurement};
