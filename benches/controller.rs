@@ -1,1 +1,54 @@
-fn main() {}
+//! Speed of the real-time path: one controller step, one full simulated sample (controller plus
+//! plant sub-steps and the scripted operator), and a whole Exp3 run against real time.
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use handoff::backend::Backend;
+use handoff::backend::sim::SimulatedGantry;
+use handoff::control::{Controller, ControllerKind, Mode};
+use handoff::control_loop::ControlLoop;
+use handoff::experiments;
+use handoff::params::Preset;
+use handoff::scenario::{RunSetup, Scenario};
+
+fn controller_step(c: &mut Criterion) {
+    let params = Preset::paper().controller;
+    let scenario = Scenario::shipped("exp2.json").unwrap();
+    for kind in ControllerKind::ALL {
+        let mut gantry = SimulatedGantry::from_scenario(&scenario, params.sample_time_s);
+        let mut controller = Controller::new(kind);
+        let measurement = gantry.read().unwrap();
+        controller.step(&params, &measurement, Mode::Augmentation);
+        c.bench_function(&format!("controller step ({kind})"), |b| {
+            b.iter(|| controller.step(black_box(&params), black_box(&measurement), Mode::Autonomous))
+        });
+    }
+}
+
+fn full_sample(c: &mut Criterion) {
+    let params = Preset::paper().controller;
+    let scenario = Scenario::shipped("exp2.json").unwrap();
+    let gantry = SimulatedGantry::from_scenario(&scenario, params.sample_time_s);
+    let mut control = ControlLoop::new(Box::new(gantry), ControllerKind::Proposed, params);
+    c.bench_function("full sample (controller + 20 plant sub-steps)", |b| {
+        b.iter(|| control.step().unwrap())
+    });
+}
+
+fn exp3_run(c: &mut Criterion) {
+    let setup = RunSetup {
+        preset: Preset::paper(),
+        scenario: Scenario::shipped("exp3.json").unwrap(),
+    };
+    let mut group = c.benchmark_group("whole run");
+    group.sample_size(10).measurement_time(Duration::from_secs(8));
+    group.bench_function("exp3 (43 s simulated)", |b| {
+        b.iter(|| experiments::run(&setup, ControllerKind::Proposed).unwrap())
+    });
+    group.finish();
+}
+
+criterion_group!(benches, controller_step, full_sample, exp3_run);
+criterion_main!(benches);
