@@ -1,6 +1,31 @@
 //! The desktop tool (eframe/egui). Lives in the binary: the library knows nothing of egui.
+//!
+//! - [`app`]: settings, the frame, and the actions panels return.
+//! - [`tuning`], [`hand_view`], [`plots`], [`presets`], [`metrics_panel`]: one panel each.
+//! - [`history`]: the session's samples, columnar, with min/max decimation for drawing.
+//! - [`measure`]: the timed measurement runs behind `HANDOFF_MEASURE`.
+//!
+//! The control loop runs on its own thread ([`handoff::runtime`]); the GUI only sends commands
+//! and reads samples.
+
+use eframe::egui;
+mod app;
+mod hand_view;
+mod history;
+mod measure;
+mod metrics_panel;
+mod plots;
+mod presets;
+mod tuning;
+
+#[cfg(test)]
+mod tests;
 
 use std::path::PathBuf;
+
+use handoff::params::Preset;
+
+pub use app::{HandoffApp, Settings};
 
 /// What the command line passes to the GUI.
 #[derive(Clone, Debug, Default)]
@@ -9,7 +34,61 @@ pub struct LaunchOptions {
     pub preset: Option<PathBuf>,
 }
 
+/// The preset to start with: the command line's, else the last one used, else the paper's.
+fn initial_preset(options: &LaunchOptions, settings: &Settings) -> anyhow::Result<(Preset, String, Option<String>)> {
+    if let Some(path) = &options.preset {
+        // An explicit preset that fails is an error of the command line.
+        let preset = Preset::load(path)?;
+        return Ok((preset, path.display().to_string(), None));
+    }
+    if let Some(path) = &settings.last_preset_path {
+        match Preset::load(path) {
+            Ok(preset) => return Ok((preset, path.display().to_string(), None)),
+            Err(e) => {
+                return Ok((
+                    Preset::paper(),
+                    "presets/paper.json (built in)".into(),
+                    Some(format!("last preset not loaded, using the paper's: {e}")),
+                ));
+            }
+        }
+    }
+    Ok((Preset::paper(), "presets/paper.json (built in)".into(), None))
+}
+
 /// Opens the window and runs until it is closed.
-pub fn run(_options: LaunchOptions) -> anyhow::Result<()> {
-    anyhow::bail!("the GUI is not built yet")
+pub fn run(options: LaunchOptions) -> anyhow::Result<()> {
+    let measure = std::env::var("HANDOFF_MEASURE").ok();
+    let measurement = measure.as_deref().map(measure::Measurement::parse).transpose()?;
+    let native_options = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default()
+            .with_title("Handoff")
+            .with_inner_size([1400.0, 900.0])
+            .with_min_inner_size([900.0, 600.0]),
+        persist_window: true,
+        ..Default::default()
+    };
+    eframe::run_native(
+        "Handoff",
+        native_options,
+        Box::new(move |cc| {
+            let settings: Settings = if measurement.is_some() {
+                Settings::default()
+            } else {
+                cc.storage
+                    .and_then(|s| eframe::get_value(s, eframe::APP_KEY))
+                    .unwrap_or_default()
+            };
+            let (preset, source, warning) = initial_preset(&options, &settings)?;
+            let mut app = HandoffApp::new(settings, preset, source, true)?;
+            if let Some(warning) = warning {
+                app.message = Some(app::Message {
+                    text: warning,
+                    is_error: true,
+                });
+            }
+            Ok(Box::new(measure::Measured::new(app, measurement)))
+        }),
+    )
+    .map_err(|e| anyhow::anyhow!("the window could not open: {e}"))
 }

@@ -1,0 +1,826 @@
+//! The application: persisted settings, the runtime's host end, and the frame.
+//!
+//! Each frame first takes what the control thread produced (ticks into the history, the status),
+//! then draws. Panels return [`Action`]s; [`HandoffApp::apply`] turns them into commands for the
+//! control thread or file operations. The GUI computes nothing the control thread computed.
+
+use eframe::egui;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use egui::{Color32, RichText, Ui};
+use handoff::axes::Axes;
+use handoff::backend::sim::{Operator, SimulatedGantry};
+use handoff::control::{ControllerKind, Mode};
+use handoff::params::{ControllerParams, Preset};
+use handoff::plant::{HandInput, PlantParams};
+use handoff::runtime::{Command, LoopStatus, Pace, PacingConfig, Rig, Runtime, Tick};
+use handoff::scenario::Scenario;
+use serde::{Deserialize, Serialize};
+
+use super::hand_view::{self, HandSettings, HandView};
+use super::history::History;
+use super::metrics_panel::MetricsPanel;
+use super::plots::{self, PlotSettings};
+use super::presets::{self, PresetRequest};
+use super::tuning;
+
+/// Where the interactive gantry starts: above the platform centre.
+pub const START_POSITION_M: [f64; 3] = [0.4, 0.3, 0.12];
+
+/// What survives a restart (eframe persistence). Runtime state is not in here.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Settings {
+    pub last_preset_path: Option<PathBuf>,
+    pub preset_path_field: String,
+    pub export_path: String,
+    pub gain_ramp_s: f64,
+    pub hand: HandSettings,
+    pub plots: PlotSettings,
+    pub speed: f64,
+    pub as_fast_as_possible: bool,
+    pub block_switch_while_moving: bool,
+    pub compare_with: Option<ControllerKind>,
+    pub show_tuning: bool,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Self {
+            last_preset_path: None,
+            preset_path_field: "presets/paper.json".into(),
+            export_path: "handoff-run.csv".into(),
+            gain_ramp_s: 0.3,
+            hand: HandSettings::default(),
+            plots: PlotSettings::default(),
+            speed: 1.0,
+            as_fast_as_possible: false,
+            block_switch_while_moving: false,
+            compare_with: None,
+            show_tuning: true,
+        }
+    }
+}
+
+/// What the panels ask for.
+#[derive(Debug)]
+pub enum Action {
+    ToggleMode,
+    SetPaused(bool),
+    StepOnce,
+    Reset,
+    ApplyPace,
+    EmergencyStop,
+    ResetFault,
+    ResetTiming,
+    ParamsEdited,
+    PlantEdited,
+    RevertParams,
+    RevertPlant,
+    LoadPreset(PathBuf),
+    LoadPresetText { text: String, source: String },
+    SavePreset(PathBuf),
+    ExportCsv { path: PathBuf, range_s: Option<(f64, f64)> },
+    StartDemo(&'static str),
+    StopDemo,
+    SetCompare(Option<ControllerKind>),
+    Hand(HandInput),
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Message {
+    pub text: String,
+    pub is_error: bool,
+}
+
+/// Frame timing, for the fps readout (and the measurement run).
+#[derive(Default)]
+pub struct FrameStats {
+    last_frame: Option<Instant>,
+    intervals_s: Vec<f64>,
+    ui_times_s: Vec<f64>,
+    pub all_intervals_s: Vec<f64>,
+    pub all_ui_times_s: Vec<f64>,
+}
+
+impl FrameStats {
+    fn record(&mut self, ui_time_s: f64) {
+        let now = Instant::now();
+        if let Some(last) = self.last_frame {
+            let dt = (now - last).as_secs_f64();
+            self.intervals_s.push(dt);
+            self.all_intervals_s.push(dt);
+        }
+        self.last_frame = Some(now);
+        self.ui_times_s.push(ui_time_s);
+        self.all_ui_times_s.push(ui_time_s);
+        if self.intervals_s.len() > 120 {
+            self.intervals_s.remove(0);
+        }
+        if self.ui_times_s.len() > 120 {
+            self.ui_times_s.remove(0);
+        }
+    }
+
+    pub fn fps(&self) -> f64 {
+        let n = self.intervals_s.len();
+        if n == 0 {
+            0.0
+        } else {
+            n as f64 / self.intervals_s.iter().sum::<f64>()
+        }
+    }
+
+    pub fn mean_ui_ms(&self) -> f64 {
+        let n = self.ui_times_s.len().max(1);
+        1000.0 * self.ui_times_s.iter().sum::<f64>() / n as f64
+    }
+}
+
+/// What the current run is.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RunKind {
+    Interactive,
+    Demo(&'static str),
+}
+
+pub struct HandoffApp {
+    pub settings: Settings,
+    pub runtime: Runtime,
+    /// The loaded preset (the reference of "modified").
+    pub preset: Preset,
+    pub preset_source: String,
+    /// The edited parameter set (what the GUI asked the control thread for).
+    pub params: ControllerParams,
+    /// The run's plant (defaults, or the scenario's), the reference of the plant knobs.
+    pub plant_reference: PlantParams,
+    pub plant: PlantParams,
+    pub history: History,
+    pub ghost_history: Option<History>,
+    pub latest: Option<Tick>,
+    pub status: LoopStatus,
+    generation: u64,
+    pub hand_view: HandView,
+    last_hand: HandInput,
+    pub message: Option<Message>,
+    pub metrics: MetricsPanel,
+    pub frames: FrameStats,
+    pub run: RunKind,
+    /// Runs with a ghost: the baseline of the current run.
+    pub ghost_kind: Option<ControllerKind>,
+    /// Manual runtime (tests): samples stepped per frame.
+    pub manual_steps_per_frame: usize,
+    native_dialogs: bool,
+    available_presets: Vec<PathBuf>,
+    presets_listed: Option<Instant>,
+    paused: bool,
+}
+
+fn interactive_gantry(plant: PlantParams, dt: f64) -> SimulatedGantry {
+    SimulatedGantry::new(
+        plant,
+        Axes::from(START_POSITION_M),
+        1,
+        Operator::Interactive(HandInput::RELEASED),
+        dt,
+    )
+}
+
+impl HandoffApp {
+    /// The app over a runtime. `threaded` spawns the control thread; otherwise the runtime is
+    /// stepped by the frame (tests).
+    pub fn new(settings: Settings, preset: Preset, preset_source: String, threaded: bool) -> anyhow::Result<Self> {
+        let plant = PlantParams::default();
+        let params = preset.controller;
+        let rig = Rig::simulated(
+            interactive_gantry(plant, params.sample_time_s),
+            ControllerKind::Proposed,
+            params,
+        );
+        let runtime = if threaded {
+            Runtime::spawn(rig, pace_of(&settings), PacingConfig::default())?
+        } else {
+            Runtime::manual(rig)
+        };
+        let mut app = Self {
+            settings,
+            runtime,
+            params,
+            preset,
+            preset_source,
+            plant_reference: plant,
+            plant,
+            history: History::new(),
+            ghost_history: None,
+            latest: None,
+            status: LoopStatus::default(),
+            generation: 0,
+            hand_view: HandView::default(),
+            last_hand: HandInput::RELEASED,
+            message: None,
+            metrics: MetricsPanel::default(),
+            frames: FrameStats::default(),
+            run: RunKind::Interactive,
+            ghost_kind: None,
+            manual_steps_per_frame: 10,
+            native_dialogs: threaded,
+            available_presets: Vec::new(),
+            presets_listed: None,
+            paused: false,
+        };
+        if app.settings.compare_with.is_some() {
+            app.apply(Action::Reset);
+        }
+        Ok(app)
+    }
+
+    fn send(&mut self, command: Command) {
+        if let Err(command) = self.runtime.send(command) {
+            self.message = Some(Message {
+                text: format!("control thread busy, command dropped: {command:?}"),
+                is_error: true,
+            });
+        }
+    }
+
+    /// Takes what the control thread produced since the last frame.
+    pub fn poll_runtime(&mut self) {
+        if self.runtime.is_manual() {
+            self.runtime.step_manually(self.manual_steps_per_frame);
+        }
+        let mut latest = None;
+        let generation = &mut self.generation;
+        let history = &mut self.history;
+        let ghost_history = &mut self.ghost_history;
+        let metrics = &mut self.metrics;
+        self.runtime.drain_ticks(|tick| {
+            if tick.rig_generation != *generation {
+                *generation = tick.rig_generation;
+                *history = History::new();
+                *ghost_history = tick.ghost.map(|_| History::new());
+                metrics.clear();
+            }
+            history.push(&tick.main);
+            if let (Some(g), Some(h)) = (&tick.ghost, ghost_history.as_mut()) {
+                h.push(g);
+            }
+            latest = Some(*tick);
+        });
+        if latest.is_some() {
+            self.latest = latest;
+        }
+        self.status = *self.runtime.status();
+        self.runtime.drop_retired_rigs();
+        let ghost = self.ghost_history.as_ref().zip(self.ghost_kind);
+        self.metrics.refresh(&self.history, ghost, &self.params, false);
+    }
+
+    pub fn mode_label(&self) -> (String, f64) {
+        let Some(tick) = &self.latest else {
+            return ("–".into(), 0.0);
+        };
+        let c = &tick.main.controller;
+        let text = if c.phi <= 0.0 {
+            "AgM — augmentation".to_string()
+        } else if c.phi >= 1.0 {
+            "AutM — autonomous".to_string()
+        } else {
+            format!("transition → {} (Φ = {:.2})", c.target_mode.short_name(), c.phi)
+        };
+        (text, c.phi)
+    }
+
+    fn build_rig(&self) -> Result<(Rig, PlantParams), String> {
+        let dt = self.params.sample_time_s;
+        match &self.run {
+            RunKind::Interactive => {
+                let mut rig = Rig::simulated(
+                    interactive_gantry(self.plant, dt),
+                    ControllerKind::Proposed,
+                    self.params,
+                );
+                if let Some(kind) = self.settings.compare_with {
+                    rig = rig.with_ghost(interactive_gantry(self.plant, dt), kind);
+                }
+                Ok((rig, self.plant_reference))
+            }
+            RunKind::Demo(name) => {
+                let scenario = Scenario::shipped(name).map_err(|e| e.to_string())?;
+                let mut rig = Rig::simulated(
+                    SimulatedGantry::from_scenario(&scenario, dt),
+                    ControllerKind::Proposed,
+                    self.params,
+                )
+                .with_stop_at(Some(scenario.duration_s));
+                if let Some(kind) = self.settings.compare_with {
+                    rig = rig.with_ghost(SimulatedGantry::from_scenario(&scenario, dt), kind);
+                }
+                Ok((rig, scenario.plant))
+            }
+        }
+    }
+
+    fn info(&mut self, text: impl Into<String>) {
+        self.message = Some(Message {
+            text: text.into(),
+            is_error: false,
+        });
+    }
+
+    fn error(&mut self, text: impl Into<String>) {
+        self.message = Some(Message {
+            text: text.into(),
+            is_error: true,
+        });
+    }
+
+    fn adopt_preset(&mut self, preset: Preset, source: String) {
+        self.params = preset.controller;
+        self.preset = preset;
+        self.preset_source = source;
+        let params = self.params;
+        self.send(Command::SetParams {
+            params,
+            ramp_s: self.settings.gain_ramp_s,
+        });
+    }
+
+    pub fn apply(&mut self, action: Action) {
+        match action {
+            Action::ToggleMode => {
+                let moving = self.latest.is_some_and(|t| !t.main_stationary);
+                if moving && self.settings.block_switch_while_moving {
+                    self.error("Switch blocked: the robot is moving (ẋ_m ≉ 0). Hold still, then switch.");
+                    return;
+                }
+                if moving {
+                    self.error("Switched while moving: Theorem 1 assumes ẋ_m ≈ 0, the transition may not be smooth.");
+                }
+                self.send(Command::ToggleMode);
+            }
+            Action::SetPaused(paused) => {
+                self.paused = paused;
+                self.send(Command::SetPaused(paused));
+            }
+            Action::StepOnce => self.send(Command::StepOnce),
+            Action::Reset => match self.build_rig() {
+                Ok((rig, plant_reference)) => {
+                    self.ghost_kind = self.settings.compare_with;
+                    if self.run != RunKind::Interactive {
+                        self.plant = plant_reference;
+                    }
+                    self.plant_reference = plant_reference;
+                    self.hand_view = HandView::default();
+                    self.last_hand = HandInput::RELEASED;
+                    self.send(Command::Replace(Box::new(rig)));
+                    if self.paused {
+                        self.paused = false;
+                        self.send(Command::SetPaused(false));
+                    }
+                }
+                Err(e) => self.error(e),
+            },
+            Action::ApplyPace => {
+                let pace = pace_of(&self.settings);
+                self.send(Command::SetPace(pace));
+            }
+            Action::EmergencyStop => self.send(Command::EmergencyStop),
+            Action::ResetFault => self.send(Command::ResetFault),
+            Action::ResetTiming => self.send(Command::ResetTimingStats),
+            Action::ParamsEdited => match self.params.validate() {
+                Ok(()) => {
+                    let params = self.params;
+                    self.send(Command::SetParams {
+                        params,
+                        ramp_s: self.settings.gain_ramp_s,
+                    });
+                }
+                Err(e) => self.error(format!("not applied: {e}")),
+            },
+            Action::PlantEdited => match self.plant.validate() {
+                Ok(()) => self.send(Command::SetPlant(self.plant)),
+                Err(e) => self.error(format!("plant not applied: {e}")),
+            },
+            Action::RevertParams => {
+                self.params = self.preset.controller;
+                self.apply(Action::ParamsEdited);
+            }
+            Action::RevertPlant => {
+                self.plant = self.plant_reference;
+                self.apply(Action::PlantEdited);
+            }
+            Action::LoadPreset(path) => match Preset::load(&path) {
+                Ok(preset) => {
+                    let name = preset.name.clone();
+                    self.adopt_preset(preset, path.display().to_string());
+                    self.settings.last_preset_path = Some(path.clone());
+                    self.info(format!("loaded preset `{name}` from {}", path.display()));
+                }
+                Err(e) => self.error(format!("preset refused, parameters unchanged: {e}")),
+            },
+            Action::LoadPresetText { text, source } => match Preset::from_json(&text, &source) {
+                Ok(preset) => {
+                    let name = preset.name.clone();
+                    self.adopt_preset(preset, source.clone());
+                    self.info(format!("loaded preset `{name}` from {source}"));
+                }
+                Err(e) => self.error(format!("preset refused, parameters unchanged: {e}")),
+            },
+            Action::SavePreset(path) => {
+                let mut preset = self.preset.clone();
+                preset.controller = self.params;
+                if let Some(stem) = path.file_stem() {
+                    preset.name = stem.to_string_lossy().into_owned();
+                }
+                match preset.save(&path) {
+                    Ok(()) => {
+                        self.settings.last_preset_path = Some(path.clone());
+                        self.preset_source = path.display().to_string();
+                        self.preset = preset;
+                        self.info(format!("saved preset to {}", path.display()));
+                    }
+                    Err(e) => self.error(format!("could not save {}: {e}", path.display())),
+                }
+            }
+            Action::ExportCsv { path, range_s } => match self.history.write_csv(&path, range_s) {
+                Ok(rows) => self.info(format!("exported {rows} samples to {}", path.display())),
+                Err(e) => self.error(format!("could not export to {}: {e}", path.display())),
+            },
+            Action::StartDemo(name) => {
+                self.run = RunKind::Demo(name);
+                self.apply(Action::Reset);
+            }
+            Action::StopDemo => {
+                self.run = RunKind::Interactive;
+                self.plant = PlantParams::default();
+                self.apply(Action::Reset);
+            }
+            Action::SetCompare(kind) => {
+                self.settings.compare_with = kind;
+                self.apply(Action::Reset);
+            }
+            Action::Hand(hand) => {
+                if hand != self.last_hand {
+                    self.last_hand = hand;
+                    self.send(Command::SetHand(hand));
+                }
+            }
+        }
+    }
+
+    fn refresh_preset_list(&mut self) {
+        if self.presets_listed.is_none_or(|t| t.elapsed() > Duration::from_secs(2)) {
+            self.available_presets = presets::list_presets(std::path::Path::new("presets"));
+            self.presets_listed = Some(Instant::now());
+        }
+    }
+
+    /// The whole window. Returns nothing: every change goes through [`Self::apply`].
+    pub fn draw(&mut self, ui: &mut Ui) {
+        let started = Instant::now();
+        let mut actions = Vec::new();
+        let ctx = ui.ctx().clone();
+
+        // Space switches the mode, unless a text field has the keyboard. It is consumed here so
+        // that no focused button also sees it.
+        if !ctx.egui_wants_keyboard_input() && ctx.input_mut(|i| i.consume_key(egui::Modifiers::NONE, egui::Key::Space))
+        {
+            actions.push(Action::ToggleMode);
+        }
+        for file in ctx.input(|i| i.raw.dropped_files.clone()) {
+            let path = file.path();
+            if path.is_file() {
+                actions.push(Action::LoadPreset(path.to_path_buf()));
+            } else {
+                match file.bytes() {
+                    Ok(bytes) => actions.push(Action::LoadPresetText {
+                        text: String::from_utf8_lossy(&bytes).into_owned(),
+                        source: path.display().to_string(),
+                    }),
+                    Err(e) => self.error(format!("dropped file not read: {e}")),
+                }
+            }
+        }
+        self.refresh_preset_list();
+
+        egui::Panel::top("toolbar").show(ui, |ui| self.toolbar(ui, &mut actions));
+        egui::Panel::bottom("status").show(ui, |ui| self.status_bar(ui, &mut actions));
+        if self.settings.show_tuning {
+            egui::Panel::left("tuning")
+                .resizable(true)
+                .default_size(340.0)
+                .show(ui, |ui| {
+                    egui::ScrollArea::vertical().show(ui, |ui| {
+                        let outcome = tuning::show(
+                            ui,
+                            &mut self.params,
+                            &self.preset.controller,
+                            &mut self.plant,
+                            &self.plant_reference,
+                            &mut self.settings.gain_ramp_s,
+                        );
+                        if outcome.params_changed {
+                            actions.push(Action::ParamsEdited);
+                        }
+                        if outcome.plant_changed {
+                            actions.push(Action::PlantEdited);
+                        }
+                        if outcome.revert_params {
+                            actions.push(Action::RevertParams);
+                        }
+                        if outcome.revert_plant {
+                            actions.push(Action::RevertPlant);
+                        }
+                    });
+                });
+        }
+        egui::Panel::right("operator")
+            .resizable(true)
+            .default_size(370.0)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| self.operator_panel(ui, &mut actions));
+            });
+        egui::CentralPanel::default().show(ui, |ui| {
+            plots::controls(ui, &mut self.settings.plots);
+            ui.horizontal_wrapped(|ui| {
+                ui.label("Export");
+                ui.add(egui::TextEdit::singleline(&mut self.settings.export_path).desired_width(160.0));
+                if ui.button("Export CSV (whole run)").clicked() {
+                    actions.push(Action::ExportCsv {
+                        path: PathBuf::from(self.settings.export_path.trim()),
+                        range_s: None,
+                    });
+                }
+                let end = self.history.last_time_s().unwrap_or(0.0);
+                if let Some(window) = self.settings.plots.window_s
+                    && ui.button(format!("Export last {window:.0} s")).clicked()
+                {
+                    actions.push(Action::ExportCsv {
+                        path: PathBuf::from(self.settings.export_path.trim()),
+                        range_s: Some((end - window, end + 1.0)),
+                    });
+                }
+                ui.weak(format!(
+                    "{} samples, {:.1} s recorded",
+                    self.history.len(),
+                    self.history.duration_s()
+                ));
+            });
+            plots::show(ui, &self.settings.plots, &self.history, self.ghost_history.as_ref());
+        });
+
+        for action in actions {
+            self.apply(action);
+        }
+        self.frames.record(started.elapsed().as_secs_f64());
+    }
+
+    fn toolbar(&mut self, ui: &mut Ui, actions: &mut Vec<Action>) {
+        ui.horizontal_wrapped(|ui| {
+            ui.strong("Handoff");
+            ui.separator();
+            if let Some(request) = presets::bar(
+                ui,
+                &mut self.settings.preset_path_field,
+                &self.available_presets,
+                self.native_dialogs,
+            ) {
+                actions.push(match request {
+                    PresetRequest::Load(p) => Action::LoadPreset(p),
+                    PresetRequest::Save(p) => Action::SavePreset(p),
+                });
+            }
+            ui.separator();
+            ui.label(format!("running: {}", self.preset.name))
+                .on_hover_text(&self.preset_source);
+            if self.params != self.preset.controller {
+                ui.label(RichText::new("● modified").color(tuning::MODIFIED_COLOR));
+            }
+        });
+        ui.horizontal_wrapped(|ui| {
+            ui.label("Backend");
+            let _ = ui.selectable_label(true, "simulated gantry");
+            ui.add_enabled(false, egui::Button::new("UDP link…"))
+                .on_disabled_hover_text("The hardware link is not wired into the GUI yet; use `handoff` CLI for it");
+            ui.separator();
+            ui.label("Speed");
+            let slider = egui::Slider::new(&mut self.settings.speed, Pace::MIN_SPEED..=Pace::MAX_SPEED)
+                .logarithmic(true)
+                .suffix("×");
+            if ui.add_enabled(!self.settings.as_fast_as_possible, slider).changed() {
+                actions.push(Action::ApplyPace);
+            }
+            if ui
+                .checkbox(&mut self.settings.as_fast_as_possible, "as fast as possible")
+                .on_hover_text("No pacing: for scripted demo runs")
+                .changed()
+            {
+                actions.push(Action::ApplyPace);
+            }
+            ui.separator();
+            let paused = self.status.paused;
+            if ui.button(if paused { "▶ Run" } else { "Pause" }).clicked() {
+                actions.push(Action::SetPaused(!paused));
+            }
+            if ui.add_enabled(paused, egui::Button::new("Step")).clicked() {
+                actions.push(Action::StepOnce);
+            }
+            if ui
+                .button("⟲ Reset")
+                .on_hover_text("Restart the run from rest")
+                .clicked()
+            {
+                actions.push(Action::Reset);
+            }
+            ui.separator();
+            let stop = egui::Button::new(RichText::new("EMERGENCY STOP").strong().color(Color32::WHITE))
+                .fill(Color32::from_rgb(190, 30, 30));
+            if ui.add(stop).clicked() {
+                actions.push(Action::EmergencyStop);
+            }
+            if self.status.fault.is_some() && ui.button("Reset fault").clicked() {
+                actions.push(Action::ResetFault);
+            }
+            ui.checkbox(&mut self.settings.show_tuning, "tuning panel");
+        });
+    }
+
+    fn status_bar(&mut self, ui: &mut Ui, actions: &mut Vec<Action>) {
+        ui.horizontal_wrapped(|ui| {
+            let s = &self.status;
+            let t = &s.timing;
+            ui.label(format!("t = {:.2} s", s.sim_time_s));
+            ui.separator();
+            match s.pace {
+                Some(Pace::RealTime { speed }) => ui.label(format!("{speed:.2}× real time")),
+                Some(Pace::AsFastAsPossible) => ui.label("as fast as possible"),
+                None => ui.label("–"),
+            };
+            ui.separator();
+            let jitter_ok = t.period_error_p99_s < 0.5e-3 && t.missed_steps == 0;
+            ui.colored_label(
+                if jitter_ok {
+                    Color32::from_rgb(120, 200, 120)
+                } else {
+                    Color32::from_rgb(240, 150, 60)
+                },
+                format!(
+                    "period error p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms over {:.0} s",
+                    t.period_error_p50_s * 1e3,
+                    t.period_error_p99_s * 1e3,
+                    t.period_error_max_s * 1e3,
+                    t.wall_s
+                ),
+            )
+            .on_hover_text("|actual − nominal| control period, measured on the control thread");
+            ui.label(format!("missed steps {}, overruns {}", t.missed_steps, t.overruns));
+            if s.dropped_ticks > 0 {
+                ui.colored_label(
+                    Color32::from_rgb(240, 150, 60),
+                    format!("{} samples not recorded", s.dropped_ticks),
+                );
+            }
+            if ui.small_button("reset stats").clicked() {
+                actions.push(Action::ResetTiming);
+            }
+            ui.separator();
+            ui.label(format!(
+                "{:.0} fps, UI {:.1} ms/frame",
+                self.frames.fps(),
+                self.frames.mean_ui_ms()
+            ));
+            if let Some(message) = &self.message {
+                ui.separator();
+                let color = if message.is_error {
+                    Color32::from_rgb(240, 110, 90)
+                } else {
+                    ui.visuals().text_color()
+                };
+                ui.colored_label(color, &message.text);
+            }
+        });
+    }
+
+    fn operator_panel(&mut self, ui: &mut Ui, actions: &mut Vec<Action>) {
+        // The mode switch.
+        let (mode_text, phi) = self.mode_label();
+        let requested = self.status.requested_mode;
+        let button_text = match requested {
+            Mode::Augmentation => "Switch to AutM  (Space)",
+            Mode::Autonomous => "Switch to AgM  (Space)",
+        };
+        let button = egui::Button::new(RichText::new(button_text).size(20.0).strong())
+            .min_size(egui::vec2(ui.available_width(), 44.0));
+        if ui.add(button).clicked() {
+            actions.push(Action::ToggleMode);
+        }
+        ui.label(RichText::new(mode_text).size(18.0).strong());
+        ui.add(egui::ProgressBar::new(phi as f32).text(format!("Φ = {phi:.2}")));
+        let stationary = self.latest.is_some_and(|t| t.main_stationary);
+        ui.horizontal(|ui| {
+            let (color, text) = if stationary {
+                (Color32::from_rgb(80, 200, 90), "ready: robot stationary (ẋ_m ≈ 0)")
+            } else {
+                (
+                    Color32::from_rgb(230, 160, 40),
+                    "moving: a switch now breaks Theorem 1's condition",
+                )
+            };
+            let (rect, _) = ui.allocate_exact_size(egui::vec2(14.0, 14.0), egui::Sense::hover());
+            ui.painter().circle_filled(rect.center(), 6.0, color);
+            ui.label(text);
+        });
+        ui.checkbox(
+            &mut self.settings.block_switch_while_moving,
+            "block a switch while moving",
+        );
+        if let Some(fault) = self.status.fault {
+            ui.colored_label(
+                Color32::from_rgb(240, 90, 80),
+                format!("FAULT STOP at {:.2} s: {}", fault.time_s, fault.reason),
+            );
+        }
+        ui.separator();
+
+        // The virtual hand.
+        ui.heading("Virtual hand");
+        ui.weak("Drag the holder (blue ring). Top view: scroll while dragging to press down in Z.");
+        let tick = self.latest;
+        if let Some(hand) = hand_view::show(
+            ui,
+            &mut self.hand_view,
+            tick.as_ref(),
+            &self.plant,
+            &mut self.settings.hand,
+        ) {
+            actions.push(Action::Hand(hand));
+        }
+        ui.separator();
+
+        // Demo and compare.
+        ui.heading("Demo and compare");
+        ui.horizontal(|ui| {
+            for (name, label) in [("exp1.json", "Exp1"), ("exp2.json", "Exp2"), ("exp3.json", "Exp3")] {
+                let active = self.run == RunKind::Demo(name);
+                if ui
+                    .selectable_label(active, format!("▶ {label}"))
+                    .on_hover_text("Play the paper's experiment with the scripted operator")
+                    .clicked()
+                {
+                    actions.push(Action::StartDemo(name));
+                }
+            }
+            if self.run != RunKind::Interactive && ui.button("Interactive").clicked() {
+                actions.push(Action::StopDemo);
+            }
+        });
+        if self.status.finished {
+            ui.label("Scenario finished.");
+        }
+        ui.horizontal(|ui| {
+            ui.label("Compare with");
+            let mut choice = self.settings.compare_with;
+            ui.selectable_value(&mut choice, None, "none");
+            ui.selectable_value(&mut choice, Some(ControllerKind::Vac), "vac");
+            ui.selectable_value(&mut choice, Some(ControllerKind::ForcePosition), "force-position");
+            if choice != self.settings.compare_with {
+                actions.push(Action::SetCompare(choice));
+            }
+        });
+        if let Some(kind) = self.ghost_kind {
+            ui.weak(format!(
+                "Ghost: {kind} on a twin plant, same hand (its own spring to the same cursor) or same script; dashed in the plots, grey ring in the views."
+            ));
+        }
+        ui.separator();
+        self.metrics.show(ui, ControllerKind::Proposed, self.ghost_kind);
+    }
+}
+
+fn pace_of(settings: &Settings) -> Pace {
+    if settings.as_fast_as_possible {
+        Pace::AsFastAsPossible
+    } else {
+        Pace::RealTime {
+            speed: settings.speed.clamp(Pace::MIN_SPEED, Pace::MAX_SPEED),
+        }
+    }
+}
+
+impl eframe::App for HandoffApp {
+    fn logic(&mut self, ctx: &egui::Context, _frame: &mut eframe::Frame) {
+        self.poll_runtime();
+        // About 60 frames per second: plots are live, and an unthrottled loop under a display
+        // without vsync would take a core from the control thread.
+        ctx.request_repaint_after(Duration::from_millis(15));
+    }
+
+    fn ui(&mut self, ui: &mut Ui, _frame: &mut eframe::Frame) {
+        self.draw(ui);
+    }
+
+    fn save(&mut self, storage: &mut dyn eframe::Storage) {
+        eframe::set_value(storage, eframe::APP_KEY, &self.settings);
+    }
+}

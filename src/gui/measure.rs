@@ -1,0 +1,170 @@
+//! Timed measurement runs of the real window, for the figures in the README.
+//!
+//! `HANDOFF_MEASURE=jitter:60` runs the interactive gantry in real time for 60 s with all plots
+//! drawn, then prints the control period error (p50/p99/max), missed steps and the frame rate to
+//! stderr and closes the window. `HANDOFF_MEASURE=history:1800` first fills the history with
+//! 1800 s of samples (the loop as fast as possible), then shows the whole run in the plots and
+//! measures the frame rate for 20 s.
+
+use eframe::egui;
+use std::time::{Duration, Instant};
+
+use egui::Ui;
+use handoff::runtime::Command;
+
+use super::app::{Action, HandoffApp};
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Measurement {
+    Jitter { seconds: f64 },
+    LongHistory { history_s: f64 },
+}
+
+impl Measurement {
+    pub fn parse(text: &str) -> anyhow::Result<Self> {
+        let (kind, value) = text
+            .split_once(':')
+            .ok_or_else(|| anyhow::anyhow!("HANDOFF_MEASURE: expected jitter:SECONDS or history:SECONDS"))?;
+        let value: f64 = value.parse()?;
+        match kind {
+            "jitter" => Ok(Self::Jitter { seconds: value }),
+            "history" => Ok(Self::LongHistory { history_s: value }),
+            _ => anyhow::bail!("HANDOFF_MEASURE: unknown measurement `{kind}`"),
+        }
+    }
+}
+
+const FRAME_WINDOW: Duration = Duration::from_secs(20);
+
+#[derive(Debug, PartialEq)]
+enum Stage {
+    Warmup,
+    Filling,
+    Measuring,
+    Done,
+}
+
+/// The app, watched by an optional measurement.
+pub struct Measured {
+    app: HandoffApp,
+    measurement: Option<Measurement>,
+    stage: Stage,
+    stage_started: Instant,
+    frames_at_start: usize,
+}
+
+impl Measured {
+    pub fn new(app: HandoffApp, measurement: Option<Measurement>) -> Self {
+        Self {
+            app,
+            measurement,
+            stage: Stage::Warmup,
+            stage_started: Instant::now(),
+            frames_at_start: 0,
+        }
+    }
+
+    fn next_stage(&mut self, stage: Stage) {
+        self.stage = stage;
+        self.stage_started = Instant::now();
+        self.frames_at_start = self.app.frames.all_intervals_s.len();
+    }
+
+    fn report(&self, what: &str) {
+        let frames = &self.app.frames.all_intervals_s[self.frames_at_start..];
+        let uis = &self.app.frames.all_ui_times_s[self.frames_at_start.min(self.app.frames.all_ui_times_s.len())..];
+        let mut sorted = frames.to_vec();
+        sorted.sort_by(f64::total_cmp);
+        let pct = |p: f64| {
+            sorted
+                .get(((sorted.len() as f64 * p) as usize).min(sorted.len().saturating_sub(1)))
+                .copied()
+        };
+        let fps = frames.len() as f64 / frames.iter().sum::<f64>().max(1e-9);
+        let mut ui_sorted = uis.to_vec();
+        ui_sorted.sort_by(f64::total_cmp);
+        let ui_p99 = ui_sorted
+            .get((ui_sorted.len() as f64 * 0.99) as usize)
+            .copied()
+            .unwrap_or(0.0);
+        let t = self.app.status.timing;
+        eprintln!("HANDOFF_MEASURE {what}");
+        eprintln!(
+            "  control period error: p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms over {} periods ({:.1} s wall); missed steps {}, overruns {}, max cycle {:.3} ms",
+            t.period_error_p50_s * 1e3,
+            t.period_error_p99_s * 1e3,
+            t.period_error_max_s * 1e3,
+            t.periods,
+            t.wall_s,
+            t.missed_steps,
+            t.overruns,
+            t.max_cycle_s * 1e3
+        );
+        eprintln!(
+            "  frames: {} in {:.1} s = {:.1} fps; frame interval p50 {:.1} ms, p99 {:.1} ms; UI build p99 {:.1} ms; history {} samples ({:.0} s); dropped samples {}",
+            frames.len(),
+            self.stage_started.elapsed().as_secs_f64(),
+            fps,
+            pct(0.5).unwrap_or(0.0) * 1e3,
+            pct(0.99).unwrap_or(0.0) * 1e3,
+            ui_p99 * 1e3,
+            self.app.history.len(),
+            self.app.history.duration_s(),
+            self.app.status.dropped_ticks
+        );
+    }
+
+    fn advance(&mut self, ctx: &egui::Context) {
+        let Some(measurement) = self.measurement else { return };
+        let elapsed = self.stage_started.elapsed();
+        match (measurement, &self.stage) {
+            (_, Stage::Warmup) if elapsed > Duration::from_secs(2) => match measurement {
+                Measurement::Jitter { .. } => {
+                    let _ = self.app.runtime.send(Command::ResetTimingStats);
+                    self.next_stage(Stage::Measuring);
+                }
+                Measurement::LongHistory { .. } => {
+                    self.app.settings.as_fast_as_possible = true;
+                    self.app.apply(Action::ApplyPace);
+                    self.next_stage(Stage::Filling);
+                }
+            },
+            (Measurement::LongHistory { history_s }, Stage::Filling) if self.app.history.duration_s() >= history_s => {
+                self.app.apply(Action::SetPaused(true));
+                self.app.settings.as_fast_as_possible = false;
+                self.app.apply(Action::ApplyPace);
+                self.app.settings.plots.window_s = None;
+                self.app.apply(Action::SetPaused(false));
+                self.next_stage(Stage::Measuring);
+            }
+            (Measurement::Jitter { seconds }, Stage::Measuring) if elapsed.as_secs_f64() >= seconds => {
+                self.report(&format!("jitter:{seconds} (real time 1x, plots drawn, 10 s window)"));
+                self.next_stage(Stage::Done);
+                ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+            }
+            (Measurement::LongHistory { history_s }, Stage::Measuring) if elapsed >= FRAME_WINDOW => {
+                self.report(&format!("history:{history_s} (whole run shown in all plots)"));
+                self.next_stage(Stage::Done);
+                ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+            }
+            _ => {}
+        }
+    }
+}
+
+impl eframe::App for Measured {
+    fn logic(&mut self, ctx: &egui::Context, frame: &mut eframe::Frame) {
+        self.app.logic(ctx, frame);
+        self.advance(ctx);
+    }
+
+    fn ui(&mut self, ui: &mut Ui, frame: &mut eframe::Frame) {
+        self.app.ui(ui, frame);
+    }
+
+    fn save(&mut self, storage: &mut dyn eframe::Storage) {
+        if self.measurement.is_none() {
+            self.app.save(storage);
+        }
+    }
+}

@@ -1,0 +1,117 @@
+//! Transition metrics of the latest switch to AutM, as they develop.
+//!
+//! `handoff::metrics::transitions` runs on the window since that switch, rebuilt from the history,
+//! a few times per second (not every frame) and on the GUI thread (not the control thread).
+//! The window is capped so a long AutM hold does not grow the work without bound.
+
+use eframe::egui;
+use std::time::{Duration, Instant};
+
+use egui::Ui;
+use handoff::control::{ControllerKind, Mode};
+use handoff::metrics::{SignalSource, TransitionMetrics, transitions};
+use handoff::params::ControllerParams;
+
+use super::history::History;
+
+const REFRESH: Duration = Duration::from_millis(250);
+/// Longest window after a switch the metrics look at.
+const MAX_WINDOW_S: f64 = 30.0;
+
+#[derive(Default)]
+pub struct MetricsPanel {
+    pub main: Option<TransitionMetrics>,
+    pub ghost: Option<TransitionMetrics>,
+    last_refresh: Option<Instant>,
+    /// The history length seen at the last refresh, to skip work when nothing changed.
+    last_len: usize,
+}
+
+fn latest_window(history: &History, params: &ControllerParams, kind: ControllerKind) -> Option<TransitionMetrics> {
+    let &(start, _) = history.switches.iter().rev().find(|(_, m)| *m == Mode::Autonomous)?;
+    let start_time = history.sample(start).time_s;
+    let range = history.index_range(start_time, start_time + MAX_WINDOW_S);
+    // The metrics window ends at the next switch; include it so a switch back closes the window.
+    let samples = history.samples(range);
+    let source = if history.has_truth {
+        SignalSource::Truth
+    } else {
+        SignalSource::Estimate
+    };
+    transitions(&samples, &kind.effective_params(params), source)
+        .into_iter()
+        .next()
+}
+
+impl MetricsPanel {
+    pub fn clear(&mut self) {
+        *self = Self::default();
+    }
+
+    /// Recomputes at most every [`REFRESH`].
+    pub fn refresh(
+        &mut self,
+        history: &History,
+        ghost: Option<(&History, ControllerKind)>,
+        params: &ControllerParams,
+        force: bool,
+    ) {
+        if !force && (self.last_refresh.is_some_and(|t| t.elapsed() < REFRESH) || self.last_len == history.len()) {
+            return;
+        }
+        self.last_refresh = Some(Instant::now());
+        self.last_len = history.len();
+        self.main = latest_window(history, params, ControllerKind::Proposed);
+        self.ghost = ghost.and_then(|(h, kind)| latest_window(h, params, kind));
+    }
+
+    pub fn show(&self, ui: &mut Ui, main_kind: ControllerKind, ghost_kind: Option<ControllerKind>) {
+        ui.heading("Transition metrics");
+        let Some(main) = &self.main else {
+            ui.weak("Switch to AutM to see the metrics of the transition.");
+            return;
+        };
+        let columns = 1 + usize::from(ghost_kind.is_some());
+        egui::Grid::new("metrics")
+            .striped(true)
+            .num_columns(columns + 1)
+            .show(ui, |ui| {
+                ui.label("");
+                ui.strong(main_kind.name());
+                if let Some(kind) = ghost_kind {
+                    ui.strong(format!("{} (baseline)", kind.name()));
+                }
+                ui.end_row();
+                let rows: [(&str, fn(&TransitionMetrics) -> String); 8] = [
+                    ("switch at", |m| format!("{:.3} s", m.switch_time_s)),
+                    ("window", |m| format!("{:.2} s", m.window_s)),
+                    ("position overshoot", |m| format!("{:.2} mm", m.position_overshoot_mm)),
+                    ("contact force at switch", |m| opt(m.contact_force_at_switch_n, "N")),
+                    ("force drop", |m| opt(m.force_drop_n, "N")),
+                    ("force overshoot", |m| opt(m.force_overshoot_n, "N")),
+                    ("settling time", |m| opt(m.settling_time_s, "s")),
+                    ("steady-state error", |m| {
+                        match (m.steady_state_error_n, m.steady_state_error_pct) {
+                            (Some(n), Some(p)) => format!("{n:.2} N ({p:.1} %)"),
+                            _ => "–".into(),
+                        }
+                    }),
+                ];
+                for (name, value) in rows {
+                    ui.label(name);
+                    ui.monospace(value(main));
+                    if ghost_kind.is_some() {
+                        ui.monospace(self.ghost.as_ref().map_or("–".into(), value));
+                    }
+                    ui.end_row();
+                }
+            });
+        ui.weak(format!(
+            "From the true plant signals; the window grows until the next switch (at most {MAX_WINDOW_S:.0} s)."
+        ));
+    }
+}
+
+fn opt(value: Option<f64>, unit: &str) -> String {
+    value.map_or("–".into(), |v| format!("{v:.2} {unit}"))
+}

@@ -1,0 +1,228 @@
+//! Stacked live plots sharing one time axis: forces, positions, the variable damping B̂_d and Φ.
+
+use eframe::egui;
+use egui::{Color32, Ui};
+use egui_plot::{Legend, Line, LineStyle, Plot, PlotPoints, VLine};
+use handoff::control::Mode;
+use serde::{Deserialize, Serialize};
+
+use super::history::{Channel, History, Series};
+
+/// Plot choices, persisted.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct PlotSettings {
+    /// Visible time span; `None` shows the whole run.
+    pub window_s: Option<f64>,
+    /// Axis shown (0 = X, 1 = Y, 2 = Z).
+    pub axis: usize,
+    /// Keep the newest sample in view.
+    pub follow: bool,
+}
+
+impl Default for PlotSettings {
+    fn default() -> Self {
+        Self {
+            window_s: Some(10.0),
+            axis: 2,
+            follow: true,
+        }
+    }
+}
+
+/// Points per drawn line: about two per pixel of a wide plot.
+const MAX_POINTS: usize = 4000;
+const WINDOWS_S: [f64; 5] = [5.0, 10.0, 30.0, 60.0, 300.0];
+
+fn line<'a>(name: &str, series: Series, color: Color32) -> Line<'a> {
+    Line::new(name.to_string(), PlotPoints::new(series.points))
+        .color(color)
+        .width(1.5)
+}
+
+fn ghost_line<'a>(name: &str, series: Series, color: Color32) -> Line<'a> {
+    Line::new(format!("{name} (baseline)"), PlotPoints::new(series.points))
+        .color(color.gamma_multiply(0.45))
+        .style(LineStyle::dashed_loose())
+        .width(1.5)
+}
+
+/// The plot controls (axis, window, follow).
+pub fn controls(ui: &mut Ui, settings: &mut PlotSettings) {
+    ui.horizontal_wrapped(|ui| {
+        ui.label("Axis");
+        for (i, name) in ["X", "Y", "Z"].iter().enumerate() {
+            ui.selectable_value(&mut settings.axis, i, *name);
+        }
+        ui.separator();
+        ui.label("Window");
+        for w in WINDOWS_S {
+            ui.selectable_value(&mut settings.window_s, Some(w), format!("{w:.0} s"));
+        }
+        ui.selectable_value(&mut settings.window_s, None, "whole run");
+        ui.separator();
+        ui.checkbox(&mut settings.follow, "follow")
+            .on_hover_text("Keep the newest sample in view; untick to zoom and pan freely");
+    });
+}
+
+/// Which lines a plot shows: (legend name, channel, color, scale).
+type Trace = (&'static str, Channel, Color32, f64);
+
+const FORCES: [Trace; 4] = [
+    (
+        "F_h (filtered)",
+        Channel::HumanForce,
+        Color32::from_rgb(90, 170, 255),
+        1.0,
+    ),
+    (
+        "F̂_en (estimate)",
+        Channel::EnvironmentForceEstimate,
+        Color32::from_rgb(255, 170, 40),
+        1.0,
+    ),
+    (
+        "contact force (true)",
+        Channel::TrueContactForce,
+        Color32::from_rgb(240, 90, 80),
+        1.0,
+    ),
+    ("F_d", Channel::DesiredForce, Color32::from_rgb(150, 220, 120), 1.0),
+];
+
+const POSITIONS: [Trace; 3] = [
+    ("x", Channel::Position, Color32::from_rgb(220, 220, 220), 1000.0),
+    (
+        "x_m (command)",
+        Channel::CommandPosition,
+        Color32::from_rgb(90, 170, 255),
+        1000.0,
+    ),
+    (
+        "x_d (latched)",
+        Channel::DesiredPosition,
+        Color32::from_rgb(150, 220, 120),
+        1000.0,
+    ),
+];
+
+const DAMPING: [Trace; 1] = [("B̂_d", Channel::Damping, Color32::from_rgb(200, 140, 255), 1.0)];
+
+/// Draws the stacked plots; returns the plot area (for a PNG export of it).
+pub fn show(ui: &mut Ui, settings: &PlotSettings, history: &History, ghost: Option<&History>) -> egui::Rect {
+    let axis = settings.axis;
+    let axis_name = ["X", "Y", "Z"][axis];
+    let end = history.last_time_s().unwrap_or(0.0);
+    let start = settings.window_s.map_or(0.0, |w| (end - w).max(0.0));
+    let span = (end - start).max(1.0);
+    let (from, to) = if settings.follow {
+        (start, start + span)
+    } else {
+        (0.0, end)
+    };
+    let link = ui.scope_id().with("time axis");
+    let plot_count = 4.0;
+    let height = ((ui.available_height() - 8.0 * plot_count) / plot_count).max(80.0);
+    let top = ui.cursor().min;
+    let switch_lines = |plot_ui: &mut egui_plot::PlotUi| {
+        for (t, mode) in history.switch_times() {
+            let (name, color) = match mode {
+                Mode::Autonomous => ("switch to AutM", Color32::from_rgb(150, 220, 120)),
+                Mode::Augmentation => ("switch to AgM", Color32::from_rgb(90, 170, 255)),
+            };
+            plot_ui.vline(
+                VLine::new(name, t)
+                    .color(color.gamma_multiply(0.6))
+                    .style(LineStyle::dashed_dense()),
+            );
+        }
+    };
+    let stack = |ui: &mut Ui, id: &str, y_label: String, traces: &[Trace], show_x: bool| {
+        let mut plot = Plot::new(id)
+            .height(height)
+            .legend(Legend::default().position(egui_plot::Corner::LeftTop))
+            .link_axis(link, [true, false])
+            .link_cursor(link, [true, false])
+            .y_axis_label(y_label)
+            .y_axis_min_width(48.0)
+            .show_axes([show_x, true])
+            .allow_scroll([true, false])
+            .auto_bounds([!settings.follow, true]);
+        if show_x {
+            plot = plot.x_axis_label("time [s]");
+        }
+        plot.show(ui, |plot_ui| {
+            if settings.follow {
+                plot_ui.set_plot_bounds_x(from..=to);
+            }
+            let (lo, hi) = if settings.follow {
+                (from, to)
+            } else {
+                let b = plot_ui.plot_bounds();
+                (b.min()[0], b.max()[0])
+            };
+            for &(name, channel, color, scale) in traces {
+                if channel == Channel::TrueContactForce && !history.has_truth {
+                    continue;
+                }
+                plot_ui.line(line(
+                    name,
+                    history.series(channel, axis, lo, hi, MAX_POINTS, scale),
+                    color,
+                ));
+                if let Some(ghost) = ghost {
+                    plot_ui.line(ghost_line(
+                        name,
+                        ghost.series(channel, axis, lo, hi, MAX_POINTS, scale),
+                        color,
+                    ));
+                }
+            }
+            switch_lines(plot_ui);
+        });
+    };
+    stack(ui, "forces", format!("force {axis_name} [N]"), &FORCES, false);
+    if axis == 2 {
+        ui.weak("Forces act on the robot: pressing down gives F_h,z < 0 and a positive contact force F_en,z > 0 (the pressing force).");
+    }
+    stack(ui, "positions", format!("position {axis_name} [mm]"), &POSITIONS, false);
+    stack(ui, "damping", format!("B̂_d {axis_name} [N·s/m]"), &DAMPING, false);
+    let phi_plot = Plot::new("phi")
+        .height(height)
+        .legend(Legend::default().position(egui_plot::Corner::LeftTop))
+        .link_axis(link, [true, false])
+        .link_cursor(link, [true, false])
+        .y_axis_label("Φ [-]")
+        .y_axis_min_width(48.0)
+        .x_axis_label("time [s]")
+        .include_y(0.0)
+        .include_y(1.0)
+        .allow_scroll([true, false])
+        .auto_bounds([!settings.follow, true]);
+    phi_plot.show(ui, |plot_ui| {
+        if settings.follow {
+            plot_ui.set_plot_bounds_x(from..=to);
+        }
+        let (lo, hi) = if settings.follow {
+            (from, to)
+        } else {
+            let b = plot_ui.plot_bounds();
+            (b.min()[0], b.max()[0])
+        };
+        plot_ui.line(line(
+            "Φ",
+            history.phi_series(lo, hi, MAX_POINTS),
+            Color32::from_rgb(255, 220, 90),
+        ));
+        if let Some(ghost) = ghost {
+            plot_ui.line(ghost_line(
+                "Φ",
+                ghost.phi_series(lo, hi, MAX_POINTS),
+                Color32::from_rgb(255, 220, 90),
+            ));
+        }
+        switch_lines(plot_ui);
+    });
+    egui::Rect::from_min_max(top, ui.cursor().min.max(top) + egui::vec2(ui.available_width(), 0.0))
+}
