@@ -53,7 +53,10 @@ impl Pace {
 pub enum Command {
     /// A new parameter set; the numeric fields ramp to it over `ramp_s` of simulated time
     /// (0 = at the next step), the others (roles, modes) apply at once.
-    SetParams { params: ControllerParams, ramp_s: f64 },
+    SetParams {
+        params: ControllerParams,
+        ramp_s: f64,
+    },
     /// New plant and environment knobs for the simulated gantry (and its twin).
     SetPlant(PlantParams),
     /// The virtual hand, for the main plant and its twin.
@@ -129,6 +132,8 @@ pub struct LoopStatus {
     pub params: Option<ControllerParams>,
     pub self_clocked: bool,
     pub health: Option<LinkHealth>,
+    /// Whether the control thread got its real-time (SCHED_FIFO) priority.
+    pub realtime_priority: bool,
 }
 
 /// The simulated gantry with a mailbox for live plant knobs, so they can reach it without a
@@ -298,6 +303,9 @@ pub struct PacingConfig {
     pub spin_s: f64,
     /// How often the status is published (wall time).
     pub status_interval_s: f64,
+    /// SCHED_FIFO priority to ask for (as ros2_control's controller manager does); `None` keeps
+    /// the default scheduler. Without the permission the thread runs on at normal priority.
+    pub realtime_priority: Option<i32>,
 }
 
 impl Default for PacingConfig {
@@ -305,6 +313,7 @@ impl Default for PacingConfig {
         Self {
             spin_s: 150.0e-6,
             status_interval_s: 0.05,
+            realtime_priority: Some(50),
         }
     }
 }
@@ -336,6 +345,7 @@ struct ControlCore {
     dropped_ticks: u64,
     commands_applied: u64,
     pace_changed: bool,
+    realtime_priority: bool,
 }
 
 impl ControlCore {
@@ -476,12 +486,16 @@ impl ControlCore {
             params: Some(rig.main.params),
             self_clocked: rig.main.backend().is_self_clocked(),
             health: rig.main.backend().health(),
+            realtime_priority: self.realtime_priority,
         };
         let _ = self.status.push(status);
     }
 
     /// The thread's loop: pacing around [`Self::step`].
     fn run(mut self, shutdown: &AtomicBool) {
+        if let Some(priority) = self.config.realtime_priority {
+            self.realtime_priority = set_realtime_priority(priority);
+        }
         let mut deadline = Instant::now();
         let mut last_start: Option<Instant> = None;
         let mut last_status = Instant::now();
@@ -548,6 +562,21 @@ impl ControlCore {
             self.jitter.add((actual - nominal.as_secs_f64()).abs());
         }
     }
+}
+
+/// Asks for SCHED_FIFO at `priority` for the calling thread; false when not permitted.
+#[cfg(target_os = "linux")]
+fn set_realtime_priority(priority: i32) -> bool {
+    let param = libc::sched_param {
+        sched_priority: priority,
+    };
+    // SAFETY: plain system call on the current thread with a valid parameter block.
+    unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) == 0 }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn set_realtime_priority(_priority: i32) -> bool {
+    false
 }
 
 /// Sleeps until `spin_s` before `deadline`, then spins to it.
@@ -622,6 +651,7 @@ impl Runtime {
             dropped_ticks: 0,
             commands_applied: 0,
             pace_changed: true,
+            realtime_priority: false,
         };
         let runtime = Self {
             commands: command_tx,

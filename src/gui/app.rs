@@ -351,7 +351,7 @@ impl HandoffApp {
             Action::ToggleMode => {
                 let moving = self.latest.is_some_and(|t| !t.main_stationary);
                 if moving && self.settings.block_switch_while_moving {
-                    self.error("Switch blocked: the robot is moving (ẋ_m ≉ 0). Hold still, then switch.");
+                    self.error("Switch blocked: the robot is moving (ẋ_m is not ≈ 0). Hold still, then switch.");
                     return;
                 }
                 if moving {
@@ -467,6 +467,12 @@ impl HandoffApp {
                 }
             }
         }
+    }
+
+    /// Where the holder was last drawn in a projection (tests drag from there).
+    #[cfg(test)]
+    pub fn hand_view_holder_screen(&self, projection: hand_view::Projection) -> Option<egui::Pos2> {
+        self.hand_view.holder_screen[projection as usize]
     }
 
     fn refresh_preset_list(&mut self) {
@@ -595,7 +601,7 @@ impl HandoffApp {
             ui.label(format!("running: {}", self.preset.name))
                 .on_hover_text(&self.preset_source);
             if self.params != self.preset.controller {
-                ui.label(RichText::new("● modified").color(tuning::MODIFIED_COLOR));
+                ui.label(RichText::new("* modified").color(tuning::MODIFIED_COLOR));
             }
         });
         ui.horizontal_wrapped(|ui| {
@@ -620,17 +626,13 @@ impl HandoffApp {
             }
             ui.separator();
             let paused = self.status.paused;
-            if ui.button(if paused { "▶ Run" } else { "Pause" }).clicked() {
+            if ui.button(if paused { "Run" } else { "Pause" }).clicked() {
                 actions.push(Action::SetPaused(!paused));
             }
             if ui.add_enabled(paused, egui::Button::new("Step")).clicked() {
                 actions.push(Action::StepOnce);
             }
-            if ui
-                .button("⟲ Reset")
-                .on_hover_text("Restart the run from rest")
-                .clicked()
-            {
+            if ui.button("Reset").on_hover_text("Restart the run from rest").clicked() {
                 actions.push(Action::Reset);
             }
             ui.separator();
@@ -675,6 +677,10 @@ impl HandoffApp {
             )
             .on_hover_text("|actual − nominal| control period, measured on the control thread");
             ui.label(format!("missed steps {}, overruns {}", t.missed_steps, t.overruns));
+            if !s.realtime_priority && !self.runtime.is_manual() {
+                ui.weak("(normal priority)")
+                    .on_hover_text("The control thread could not get SCHED_FIFO; jitter may suffer under load");
+            }
             if s.dropped_ticks > 0 {
                 ui.colored_label(
                     Color32::from_rgb(240, 150, 60),
@@ -764,7 +770,7 @@ impl HandoffApp {
             for (name, label) in [("exp1.json", "Exp1"), ("exp2.json", "Exp2"), ("exp3.json", "Exp3")] {
                 let active = self.run == RunKind::Demo(name);
                 if ui
-                    .selectable_label(active, format!("▶ {label}"))
+                    .selectable_label(active, format!("Play {label}"))
                     .on_hover_text("Play the paper's experiment with the scripted operator")
                     .clicked()
                 {

@@ -51,6 +51,8 @@ pub struct HandView {
     grab_position_m: Axes,
     /// How far below the grab height the top view's reference sits (m).
     pub press_depth_m: f64,
+    /// Where the holder was drawn in the top and side views (screen points).
+    pub holder_screen: [Option<Pos2>; 2],
 }
 
 /// Pixels per newton of the force arrows.
@@ -169,6 +171,7 @@ fn projection_view(
         .truth
         .map_or(tick.main.controller.position_m, |t| t.position_m);
     let holder = t.to_screen(position[a], position[b]);
+    view.holder_screen[projection as usize] = Some(holder);
     if let Some(ghost) = &tick.ghost {
         let g = ghost.truth.map_or(ghost.controller.position_m, |t| t.position_m);
         painter.circle_stroke(t.to_screen(g[a], g[b]), 7.0, Stroke::new(2.0, Color32::from_gray(150)));
@@ -184,7 +187,7 @@ fn projection_view(
 
     let mut hand = None;
     if response.drag_started()
-        && let Some(pointer) = response.interact_pointer_pos()
+        && let Some(pointer) = ui.input(|i| i.pointer.press_origin())
         && pointer.distance(holder) <= GRAB_RADIUS_PX
     {
         view.grabbed = Some(projection);

@@ -44,7 +44,7 @@ pub fn bar(ui: &mut Ui, path_field: &mut String, available: &[PathBuf], native_d
     ui.horizontal(|ui| {
         ui.label("Preset");
         egui::ComboBox::from_id_salt("preset list")
-            .selected_text("presets/ ▾")
+            .selected_text("presets/")
             .show_ui(ui, |ui| {
                 for path in available {
                     let name = path

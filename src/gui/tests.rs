@@ -1,1 +1,202 @@
+//! The real UI driven through egui_kittest, with the runtime stepped synchronously (10 samples
+//! per frame) so every test is deterministic. Assertions read state: what reached the control
+//! loop (its status and samples), never pixels.
 
+use eframe::egui;
+use egui_kittest::Harness;
+use egui_kittest::kittest::Queryable;
+use handoff::control::Mode;
+use handoff::params::Preset;
+
+use super::app::{HandoffApp, Settings};
+
+fn app() -> HandoffApp {
+    let settings = Settings {
+        export_path: String::new(),
+        ..Settings::default()
+    };
+    HandoffApp::new(settings, Preset::paper(), "paper".into(), false).expect("a manual runtime")
+}
+
+fn harness() -> Harness<'static, HandoffApp> {
+    Harness::builder()
+        .with_size(egui::vec2(1400.0, 900.0))
+        // The spec tables' symbols (Γ₁, subscripts) need the system fonts the app loads at run
+        // time; the test fonts lack a few of them.
+        .allow_missing_glyphs()
+        .with_accessibility_check(false)
+        .build_ui_state(
+            |ui, app: &mut HandoffApp| {
+                app.poll_runtime();
+                app.draw(ui);
+            },
+            app(),
+        )
+}
+
+/// Lets the gantry settle for `frames` frames (10 samples each).
+fn settle(harness: &mut Harness<'static, HandoffApp>, frames: usize) {
+    for _ in 0..frames {
+        harness.step();
+    }
+}
+
+fn phi(harness: &Harness<'static, HandoffApp>) -> f64 {
+    harness.state().latest.expect("samples arrived").main.controller.phi
+}
+
+#[test]
+fn the_switch_button_changes_the_mode_and_phi_ramps_over_t_t() {
+    let mut harness = harness();
+    settle(&mut harness, 30);
+    assert_eq!(harness.state().status.requested_mode, Mode::Augmentation);
+    harness.get_by_label("Switch to AutM  (Space)").click();
+    settle(&mut harness, 3);
+    assert_eq!(harness.state().status.requested_mode, Mode::Autonomous);
+    let early = phi(&harness);
+    assert!(early > 0.0 && early < 1.0, "Φ is ramping: {early}");
+    // t_t = 0.2 s = 100 samples = 10 frames.
+    settle(&mut harness, 12);
+    assert_eq!(phi(&harness), 1.0);
+    assert!(
+        harness
+            .state()
+            .history
+            .switches
+            .iter()
+            .any(|&(_, m)| m == Mode::Autonomous)
+    );
+}
+
+#[test]
+fn the_space_key_switches_both_ways() {
+    let mut harness = harness();
+    settle(&mut harness, 30);
+    harness.key_press(egui::Key::Space);
+    settle(&mut harness, 15);
+    assert_eq!(harness.state().status.requested_mode, Mode::Autonomous);
+    assert_eq!(phi(&harness), 1.0);
+    harness.key_press(egui::Key::Space);
+    settle(&mut harness, 15);
+    assert_eq!(harness.state().status.requested_mode, Mode::Augmentation);
+    assert_eq!(phi(&harness), 0.0);
+}
+
+#[test]
+fn a_slider_edit_reaches_the_control_thread() {
+    let mut harness = harness();
+    settle(&mut harness, 2);
+    harness.state_mut().settings.gain_ramp_s = 0.0;
+    harness
+        .get_by_role_and_label(egui::accesskit::Role::Slider, "B_0 X")
+        .set_value_accesskit(250.0);
+    settle(&mut harness, 3);
+    let state = harness.state();
+    assert_eq!(state.params.outer.damping_base_ns_per_m.x, 250.0);
+    let running = state.status.params.expect("status arrived");
+    assert_eq!(running.outer.damping_base_ns_per_m.x, 250.0, "the running set changed");
+    assert_eq!(
+        running.outer.damping_base_ns_per_m.y, 300.0,
+        "the rest of the set is untouched"
+    );
+}
+
+#[test]
+fn a_drag_on_the_holder_pushes_with_a_capped_spring_force_of_the_right_sign() {
+    let mut harness = harness();
+    harness.state_mut().settings.hand.max_force_n = 30.0;
+    settle(&mut harness, 20);
+    // Find the holder on screen: the top view's rect from the painted response is not exposed,
+    // so locate it through the view transform the panel uses: drag from where the tool is drawn.
+    let holder = harness
+        .state()
+        .hand_view_holder_screen(super::hand_view::Projection::Top);
+    let holder = holder.expect("the top view was drawn");
+    harness.drag_at(holder);
+    harness.step();
+    // Pull 150 px to the right (+X) and hold there.
+    harness.hover_at(holder + egui::vec2(150.0, 0.0));
+    settle(&mut harness, 5);
+    let truth = harness.state().latest.unwrap().main.truth.unwrap();
+    assert!(
+        truth.human_force_n.x > 5.0,
+        "the hand pulls toward +X: {:?}",
+        truth.human_force_n
+    );
+    assert!(
+        truth.human_force_n.norm() <= 30.0 + 1e-9,
+        "capped at the maximum: {}",
+        truth.human_force_n.norm()
+    );
+    let sensed = harness.state().latest.unwrap().main.controller.human_force_n.x;
+    assert!(sensed > 1.0, "the controller sees it through the F/T sensor: {sensed}");
+    harness.drop_at(holder + egui::vec2(150.0, 0.0));
+    settle(&mut harness, 5);
+    let released = harness.state().latest.unwrap().main.truth.unwrap().human_force_n;
+    assert_eq!(released.norm(), 0.0, "releasing the mouse releases the hand");
+}
+
+#[test]
+fn a_bad_preset_shows_its_field_and_leaves_the_parameters_unchanged() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bad.json");
+    let mut json: serde_json::Value = serde_json::from_str(&Preset::paper().to_json()).unwrap();
+    json["controller"]["outer"]["inertia_kg"][2] = serde_json::json!(-5.0);
+    std::fs::write(&path, json.to_string()).unwrap();
+
+    let mut harness = harness();
+    settle(&mut harness, 2);
+    let before = harness.state().status.params.unwrap();
+    harness.state_mut().settings.preset_path_field = path.display().to_string();
+    harness.get_by_label("Load").click();
+    settle(&mut harness, 3);
+    let state = harness.state();
+    let message = state.message.clone().expect("an error is shown");
+    assert!(message.is_error);
+    assert!(
+        message.text.contains("controller.outer.inertia_kg.z"),
+        "{}",
+        message.text
+    );
+    assert_eq!(state.params, Preset::paper().controller);
+    assert_eq!(
+        state.status.params.unwrap(),
+        before,
+        "the running parameters stay as they were"
+    );
+    harness.get_by_label_contains("controller.outer.inertia_kg.z");
+}
+
+#[test]
+fn export_writes_a_csv_with_the_header_and_every_recorded_row() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.csv");
+    let mut harness = harness();
+    settle(&mut harness, 20);
+    harness.state_mut().settings.export_path = path.display().to_string();
+    harness.get_by_label("Export CSV (whole run)").click();
+    harness.step();
+    let recorded = harness.state().history.len();
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next().unwrap(), handoff::record::Record::csv_header());
+    let rows = lines.filter(|l| !l.starts_with('#')).count();
+    // The export ran inside the frame after `recorded` was counted at most one frame earlier.
+    assert!(rows > 0 && rows <= recorded, "{rows} rows for {recorded} samples");
+    assert!(text.contains("time [s]") && text.contains("F_h_z [N]"));
+}
+
+#[test]
+fn saving_a_preset_is_atomic_and_round_trips() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("mine.json");
+    let mut harness = harness();
+    settle(&mut harness, 2);
+    harness.state_mut().params.outer.human_force_gain.z = 4.0;
+    harness.state_mut().settings.preset_path_field = path.display().to_string();
+    harness.get_by_label("Save").click();
+    harness.step();
+    let saved = Preset::load(&path).expect("a valid preset was written");
+    assert_eq!(saved.controller.outer.human_force_gain.z, 4.0);
+    assert!(!harness.state().message.as_ref().unwrap().is_error);
+}

@@ -60,7 +60,7 @@ fn spec_rows<T>(ui: &mut Ui, spec: &ParamSpec<T>, value: &mut T, reference: &T) 
         ui.label(RichText::new(format!("[{}]  {}", spec.unit, spec.equation)).weak())
             .on_hover_text(&help);
         if any_modified {
-            ui.label(RichText::new("● modified").color(MODIFIED_COLOR))
+            ui.label(RichText::new("* modified").color(MODIFIED_COLOR))
                 .on_hover_text("Differs from the loaded preset");
         }
     });
@@ -82,13 +82,13 @@ fn spec_rows<T>(ui: &mut Ui, spec: &ParamSpec<T>, value: &mut T, reference: &T) 
             if modified {
                 text = text.color(MODIFIED_COLOR);
             }
-            let label = ui.label(text).on_hover_text(&help);
+            ui.label(text).on_hover_text(&help);
             let (lo, hi, logarithmic) = slider_range(spec.min, spec.max, *element);
             let slider = egui::Slider::new(element, lo..=hi)
                 .logarithmic(logarithmic)
                 .show_value(false)
                 .clamping(egui::SliderClamping::Never);
-            let response = ui.add(slider).labelled_by(label.id).on_hover_text(&help);
+            let response = ui.add(slider).on_hover_text(&help);
             changed |= response.changed();
             // The accessible name says which field this is (tests and screen readers).
             response.widget_info(|| egui::WidgetInfo::slider(ui.is_enabled(), *element, name.clone()));
@@ -172,7 +172,7 @@ pub fn show(
     ui.horizontal(|ui| {
         ui.heading("Tuning");
         if params_modified {
-            ui.label(RichText::new("● modified since preset").color(MODIFIED_COLOR));
+            ui.label(RichText::new("* modified since preset").color(MODIFIED_COLOR));
         }
     });
     ui.horizontal(|ui| {
@@ -192,7 +192,7 @@ pub fn show(
             .filter(|s| s.group == group)
             .any(|s| (s.get)(params) != (s.get)(reference_params));
         let title = if modified {
-            format!("{group} ●")
+            format!("{group} *")
         } else {
             group.to_string()
         };
