@@ -19,6 +19,7 @@
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::thread;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
@@ -134,6 +135,9 @@ fn actuator_command(packet: &CommandPacket) -> ActuatorCommand {
     }
 }
 
+/// How often the stand-in looks for commands while it waits for the next tick.
+const POLL_INTERVAL: Duration = Duration::from_micros(100);
+
 const BRAKED: ActuatorCommand = ActuatorCommand {
     joint_torque_nm: Axes::new(0.0, 0.0, 0.0),
     enable: false,
@@ -155,6 +159,7 @@ pub fn serve(options: GantrySimOptions) -> anyhow::Result<GantrySimReport> {
         bail!("--listen must be an explicit address, not {}", options.listen.ip());
     }
     let socket = UdpSocket::bind(options.listen).with_context(|| format!("bind {}", options.listen))?;
+    socket.set_nonblocking(true)?;
     let mut sim = SimulatedGantry::from_scenario(&options.scenario, options.sample_time_s);
     let mut rng = ChaCha8Rng::seed_from_u64(options.drop_seed);
     let period = Duration::from_secs_f64(options.sample_time_s / options.speed);
@@ -249,6 +254,8 @@ pub fn serve(options: GantrySimOptions) -> anyhow::Result<GantrySimReport> {
             round_trip_us,
             commands_missed: report.commands_missed as u32,
         };
+        // Stamped before sending: the answer may come back before this thread runs again.
+        last_sent = Some((sequence, Instant::now()));
         if rng.random_bool(options.drop_probability) {
             report.states_dropped += 1;
         } else {
@@ -256,7 +263,6 @@ pub fn serve(options: GantrySimOptions) -> anyhow::Result<GantrySimReport> {
             let _ = socket.send_to(&protocol::encode_state(&state), options.peer);
             report.states_sent += 1;
         }
-        last_sent = Some((sequence, Instant::now()));
         sequence = sequence.wrapping_add(1);
 
         // Wait for the next tick, taking commands as they arrive.
@@ -265,24 +271,25 @@ pub fn serve(options: GantrySimOptions) -> anyhow::Result<GantrySimReport> {
         if now > next_tick + period * 4 {
             next_tick = now; // Fell far behind (the machine was descheduled): resynchronise.
         }
+        // The socket is non-blocking and the wait is short sleeps: a receive timeout would be
+        // rounded up to the kernel's tick (up to 4 ms), longer than a sample.
         loop {
-            let now = Instant::now();
-            let Some(remaining) = next_tick.checked_duration_since(now).filter(|d| !d.is_zero()) else {
-                break;
-            };
-            socket.set_read_timeout(Some(remaining))?;
             let (len, from) = match socket.recv_from(&mut buf) {
                 Ok(received) => received,
+                // Nothing there (or a transient error: EINTR, an ICMP report of a host not up yet).
                 Err(e)
                     if matches!(
                         e.kind(),
                         std::io::ErrorKind::WouldBlock
-                            | std::io::ErrorKind::TimedOut
                             | std::io::ErrorKind::Interrupted
                             | std::io::ErrorKind::ConnectionRefused
                             | std::io::ErrorKind::ConnectionReset
                     ) =>
                 {
+                    let Some(remaining) = next_tick.checked_duration_since(Instant::now()) else {
+                        break;
+                    };
+                    thread::sleep(remaining.min(POLL_INTERVAL));
                     continue;
                 }
                 Err(e) => return Err(e).context("receive"),

@@ -1,0 +1,540 @@
+//! The UDP link on loopback, with `gantry-sim` standing in for the machine. Every socket is
+//! bound to 127.0.0.1; every test ends by itself within a few seconds.
+//!
+//! Print the measured figures with `cargo test --test udp_link -- --nocapture --test-threads 1`.
+
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::thread;
+use std::time::{Duration, Instant};
+
+use handoff::axes::Axes;
+use handoff::backend::gantry_sim::{self, GantrySimOptions, GantrySimReport};
+use handoff::backend::protocol::{self, StatePacket, status};
+use handoff::backend::udp::{self, LinkRun, UdpBackend, UdpLinkConfig};
+use handoff::backend::{Backend, BackendFault};
+use handoff::control::ControllerKind;
+use handoff::experiments;
+use handoff::metrics::TransitionMetrics;
+use handoff::params::Preset;
+use handoff::safety::{FaultReason, SafetyLimits};
+use handoff::scenario::{RunSetup, Scenario};
+
+/// A loopback address with a port that was free a moment ago.
+fn free_address() -> SocketAddr {
+    UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap()
+}
+
+fn exp2() -> RunSetup {
+    RunSetup {
+        preset: Preset::paper(),
+        scenario: Scenario::shipped("exp2.json").unwrap(),
+    }
+}
+
+/// A link whose timing allowances are generous: these tests are about counts and states, and the
+/// machine running them is shared.
+fn relaxed_link(machine: SocketAddr, local: SocketAddr) -> UdpLinkConfig {
+    let mut link = UdpLinkConfig::new(machine, local, 0.002);
+    link.watchdog_samples = 100;
+    link.max_sequence_gap = 100;
+    link.force_max_age_s = 0.2;
+    link.startup_timeout_s = 5.0;
+    link
+}
+
+fn start_stand_in(options: GantrySimOptions) -> thread::JoinHandle<GantrySimReport> {
+    thread::spawn(move || gantry_sim::serve(options).expect("the stand-in runs"))
+}
+
+fn stand_in_options(listen: SocketAddr, peer: SocketAddr, setup: &RunSetup, speed: f64) -> GantrySimOptions {
+    let mut options = GantrySimOptions::new(listen, peer, setup.scenario.clone(), 0.002);
+    options.speed = speed;
+    options.wait_for_host_s = Some(10.0);
+    options.record_truth = true;
+    // Long enough for a host that lost packets to see the scenario's full duration.
+    options.linger_s = 1.5;
+    options
+}
+
+/// |a − b| within `fraction` of |b|, or within `floor` for values near zero.
+fn close(a: f64, b: f64, fraction: f64, floor: f64) -> bool {
+    (a - b).abs() <= (fraction * b.abs()).max(floor)
+}
+
+fn compare(label: &str, over_udp: &TransitionMetrics, in_process: &TransitionMetrics) {
+    let pairs = [
+        (
+            "contact force at switch [N]",
+            over_udp.contact_force_at_switch_n,
+            in_process.contact_force_at_switch_n,
+            0.5,
+        ),
+        ("force drop [N]", over_udp.force_drop_n, in_process.force_drop_n, 0.5),
+        (
+            "settled force [N]",
+            over_udp.settled_force_n,
+            in_process.settled_force_n,
+            0.5,
+        ),
+        (
+            "steady-state error [N]",
+            over_udp.steady_state_error_n,
+            in_process.steady_state_error_n,
+            0.5,
+        ),
+        (
+            "force overshoot [N]",
+            over_udp.force_overshoot_n,
+            in_process.force_overshoot_n,
+            0.5,
+        ),
+    ];
+    for (name, udp, local, floor) in pairs {
+        let (udp, local) = (udp.unwrap(), local.unwrap());
+        println!("{label} {name:<28} over UDP {udp:>8.3}   in process {local:>8.3}");
+        assert!(
+            close(udp, local, 0.10, floor),
+            "{label} {name}: {udp} over UDP vs {local} in process"
+        );
+    }
+    println!(
+        "{label} {:<28} over UDP {:>8.3}   in process {:>8.3}",
+        "position overshoot [mm]", over_udp.position_overshoot_mm, in_process.position_overshoot_mm
+    );
+    assert!(close(
+        over_udp.position_overshoot_mm,
+        in_process.position_overshoot_mm,
+        0.10,
+        0.1
+    ));
+}
+
+fn run_exp2_over_udp(drop_probability: f64, speed: f64) -> (LinkRun, GantrySimReport, RunSetup) {
+    let setup = exp2();
+    let (machine, host) = (free_address(), free_address());
+    let mut options = stand_in_options(machine, host, &setup, speed);
+    options.drop_probability = drop_probability;
+    options.drop_seed = 42;
+    let stand_in = start_stand_in(options);
+    let mut run = udp::run_scenario(
+        &setup,
+        ControllerKind::Proposed,
+        relaxed_link(machine, host),
+        SafetyLimits::default(),
+    )
+    .expect("the link connects");
+    let report = stand_in.join().unwrap();
+    run.join_truth(&setup, &report.truth);
+    (run, report, setup)
+}
+
+/// Exp2 over UDP against the stand-in gives the in-process metrics within 10 %: from the
+/// controller's estimates (what a real machine gives), and from the truth the stand-in recorded,
+/// joined with the host's record by sequence number.
+#[test]
+fn exp2_over_udp_matches_the_in_process_run() {
+    let local = experiments::run(&exp2(), ControllerKind::Proposed).unwrap();
+    let (run, report, _) = run_exp2_over_udp(0.0, 2.0);
+    assert!(run.fault.is_none(), "{:?} {:?}", run.fault, run.backend_fault);
+    let s = &run.outcome.summary;
+    assert!(s.stable);
+    println!(
+        "exp2 over UDP at 2x: {} samples, host {:?}, stand-in late {} missed {}",
+        run.outcome.record.samples.len(),
+        run.health,
+        report.commands_late,
+        report.commands_missed
+    );
+    compare(
+        "estimate",
+        &s.transitions_estimated[0],
+        &local.summary.transitions_estimated[0],
+    );
+    compare("truth   ", &s.transitions[0], &local.summary.transitions[0]);
+    assert_eq!(
+        run.health.packets_malformed + run.health.packets_late + run.health.packets_foreign,
+        0
+    );
+}
+
+/// With 5 % of the packets dropped at random in each direction, the run stays stable and the
+/// host counts exactly the state packets the stand-in threw away after the start.
+#[test]
+fn five_percent_loss_is_counted_and_the_run_stays_stable() {
+    let (run, report, _) = run_exp2_over_udp(0.05, 4.0);
+    assert!(run.fault.is_none(), "{:?} {:?}", run.fault, run.backend_fault);
+    assert!(run.outcome.summary.stable);
+    let received = run.health.packets_received;
+    let lost = run.health.packets_lost;
+    println!(
+        "5 % drop: host received {received}, counted lost {lost} ({:.2} %); stand-in dropped {} states and {} \
+         commands, missed {} commands; machine reports {} missed",
+        100.0 * lost as f64 / (received + lost) as f64,
+        report.states_dropped,
+        report.commands_dropped,
+        report.commands_missed,
+        run.health.machine_commands_missed
+    );
+    assert!(lost > 0 && lost <= report.states_dropped);
+    let rate = lost as f64 / (received + lost) as f64;
+    assert!((0.03..0.07).contains(&rate), "loss rate {rate}");
+    assert!(report.commands_dropped > 0 && run.health.machine_commands_missed > 0);
+    let t = &run.outcome.summary.transitions_estimated[0];
+    println!(
+        "5 % drop: force drop {:?} N, settled {:?} N",
+        t.force_drop_n, t.settled_force_n
+    );
+}
+
+/// Killing the stand-in in the middle of a run fault-stops the host within the watchdog time
+/// (plus scheduling slack), and the fault names the watchdog.
+#[test]
+fn killing_the_stand_in_trips_the_watchdog_and_says_why() {
+    let setup = exp2();
+    let (machine, host) = (free_address(), free_address());
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut options = stand_in_options(machine, host, &setup, 1.0);
+    options.stop = Some(stop.clone());
+    let stand_in = start_stand_in(options);
+    let mut link = relaxed_link(machine, host);
+    link.watchdog_samples = 25; // 50 ms: long enough not to trip on a busy test machine.
+    let watchdog_s = link.watchdog_s();
+    let killed_at = Arc::new(std::sync::Mutex::new(None::<Instant>));
+    let killer = {
+        let (stop, killed_at) = (stop.clone(), killed_at.clone());
+        thread::spawn(move || {
+            thread::sleep(Duration::from_millis(1500));
+            *killed_at.lock().unwrap() = Some(Instant::now());
+            stop.store(true, Ordering::Release);
+        })
+    };
+    let run = udp::run_scenario(&setup, ControllerKind::Proposed, link, SafetyLimits::default()).unwrap();
+    killer.join().unwrap();
+    stand_in.join().unwrap();
+    let killed_at = killed_at.lock().unwrap().expect("the killer ran");
+    let detected_at = run.fault_detected_at.expect("a fault stop");
+    let latency_s = detected_at.duration_since(killed_at).as_secs_f64();
+    let fault = run.fault.expect("a latched fault");
+    println!(
+        "killed after {} samples: fault `{}` detected {:.1} ms after the kill (watchdog {:.0} ms); backend says `{}`",
+        run.outcome.record.samples.len(),
+        fault.reason,
+        latency_s * 1e3,
+        watchdog_s * 1e3,
+        run.backend_fault.as_ref().map(|f| f.to_string()).unwrap_or_default()
+    );
+    let FaultReason::LinkTimeout { waited_s } = fault.reason else {
+        panic!("expected the watchdog, got {}", fault.reason);
+    };
+    assert!(waited_s >= watchdog_s);
+    assert!(latency_s <= watchdog_s + 0.1, "latency {latency_s} s");
+    assert!(
+        run.outcome.record.samples.len() > 500,
+        "the run was going before the kill"
+    );
+    assert!(fault.reason.to_string().starts_with("watchdog: no state packet for"));
+    assert!(
+        run.outcome
+            .record
+            .events
+            .iter()
+            .any(|e| e.text.starts_with("fault stop: watchdog"))
+    );
+}
+
+/// A relay on loopback between host and stand-in that also floods the host with malformed,
+/// replayed and foreign packets from the machine's own address.
+struct FloodingRelay {
+    host_side: SocketAddr,
+    sent_malformed: Arc<AtomicU64>,
+    sent_replays: Arc<AtomicU64>,
+    sent_foreign: Arc<AtomicU64>,
+    stop: Arc<AtomicBool>,
+    threads: Vec<thread::JoinHandle<()>>,
+}
+
+impl FloodingRelay {
+    fn start(host: SocketAddr, stand_in: SocketAddr) -> (Self, SocketAddr) {
+        let host_facing = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let machine_facing = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let machine_facing_addr = machine_facing.local_addr().unwrap();
+        let stop = Arc::new(AtomicBool::new(false));
+        for s in [&host_facing, &machine_facing] {
+            s.set_read_timeout(Some(Duration::from_millis(20))).unwrap();
+        }
+        let last_state = Arc::new(std::sync::Mutex::new(None::<Vec<u8>>));
+        // The flood starts once the host answers: before that its socket may not be bound yet.
+        let host_answered = Arc::new(AtomicBool::new(false));
+        let mut threads = Vec::new();
+        // Machine → host, remembering a state packet to replay later.
+        {
+            let (from, to, stop, last_state) = (
+                machine_facing.try_clone().unwrap(),
+                host_facing.try_clone().unwrap(),
+                stop.clone(),
+                last_state.clone(),
+            );
+            threads.push(thread::spawn(move || {
+                let mut buf = [0u8; 256];
+                let mut n = 0u64;
+                while !stop.load(Ordering::Acquire) {
+                    if let Ok((len, _)) = from.recv_from(&mut buf) {
+                        let _ = to.send_to(&buf[..len], host);
+                        n += 1;
+                        if n % 50 == 0 {
+                            *last_state.lock().unwrap() = Some(buf[..len].to_vec());
+                        }
+                    }
+                }
+            }));
+        }
+        // Host → machine.
+        {
+            let (from, to, stop) = (
+                host_facing.try_clone().unwrap(),
+                machine_facing.try_clone().unwrap(),
+                stop.clone(),
+            );
+            let host_answered = host_answered.clone();
+            threads.push(thread::spawn(move || {
+                let mut buf = [0u8; 256];
+                while !stop.load(Ordering::Acquire) {
+                    if let Ok((len, _)) = from.recv_from(&mut buf) {
+                        host_answered.store(true, Ordering::Release);
+                        let _ = to.send_to(&buf[..len], stand_in);
+                    }
+                }
+            }));
+        }
+        let sent_malformed = Arc::new(AtomicU64::new(0));
+        let sent_replays = Arc::new(AtomicU64::new(0));
+        let sent_foreign = Arc::new(AtomicU64::new(0));
+        // The flood: five bad packets per millisecond for the first two seconds.
+        {
+            let (to, stop) = (host_facing.try_clone().unwrap(), stop.clone());
+            let (malformed, replays, foreign) = (sent_malformed.clone(), sent_replays.clone(), sent_foreign.clone());
+            let stranger = UdpSocket::bind("127.0.0.1:0").unwrap();
+            threads.push(thread::spawn(move || {
+                let good = protocol::encode_state(&StatePacket::default());
+                let mut wrong_version = good;
+                wrong_version[4] = 2;
+                let mut wrong_magic = good;
+                wrong_magic[0] = b'X';
+                let garbage: [&[u8]; 5] = [&good[..100], &[0u8; 137], &wrong_version, &wrong_magic, b"hello"];
+                while !host_answered.load(Ordering::Acquire) && !stop.load(Ordering::Acquire) {
+                    thread::sleep(Duration::from_millis(1));
+                }
+                let started = Instant::now();
+                let mut i = 0usize;
+                while !stop.load(Ordering::Acquire) && started.elapsed() < Duration::from_secs(2) {
+                    for g in garbage {
+                        if to.send_to(g, host).is_ok() {
+                            malformed.fetch_add(1, Ordering::Relaxed);
+                        }
+                    }
+                    if stranger.send_to(&good, host).is_ok() {
+                        foreign.fetch_add(1, Ordering::Relaxed);
+                    }
+                    if i % 10 == 0
+                        && let Some(old) = last_state.lock().unwrap().clone()
+                        && to.send_to(&old, host).is_ok()
+                    {
+                        replays.fetch_add(1, Ordering::Relaxed);
+                    }
+                    i += 1;
+                    thread::sleep(Duration::from_millis(1));
+                }
+            }));
+        }
+        let host_side = host_facing.local_addr().unwrap();
+        (
+            Self {
+                host_side,
+                sent_malformed,
+                sent_replays,
+                sent_foreign,
+                stop,
+                threads,
+            },
+            machine_facing_addr,
+        )
+    }
+
+    fn stop(self) -> (u64, u64, u64) {
+        self.stop.store(true, Ordering::Release);
+        for t in self.threads {
+            t.join().unwrap();
+        }
+        (
+            self.sent_malformed.load(Ordering::Relaxed),
+            self.sent_replays.load(Ordering::Relaxed),
+            self.sent_foreign.load(Ordering::Relaxed),
+        )
+    }
+}
+
+/// A flood of malformed, replayed and foreign packets changes nothing but the counters: each
+/// one is counted, the run is as stable and gives the same metrics as without it.
+#[test]
+fn a_flood_of_bad_packets_changes_nothing_but_the_counters() {
+    let setup = exp2();
+    let local = experiments::run(&setup, ControllerKind::Proposed).unwrap();
+    let (host, stand_in_addr) = (free_address(), free_address());
+    let (relay, relay_machine_facing) = FloodingRelay::start(host, stand_in_addr);
+    let stand_in = start_stand_in(stand_in_options(stand_in_addr, relay_machine_facing, &setup, 2.0));
+    let run = udp::run_scenario(
+        &setup,
+        ControllerKind::Proposed,
+        relaxed_link(relay.host_side, host),
+        SafetyLimits::default(),
+    )
+    .unwrap();
+    let _ = stand_in.join().unwrap();
+    let (malformed, replays, foreign) = relay.stop();
+    let h = run.health;
+    println!(
+        "flood: sent {malformed} malformed, {replays} replays, {foreign} foreign; host counted malformed {}, late {}, \
+         foreign {}, lost {}, received {}",
+        h.packets_malformed, h.packets_late, h.packets_foreign, h.packets_lost, h.packets_received
+    );
+    assert!(run.fault.is_none(), "{:?} {:?}", run.fault, run.backend_fault);
+    assert!(run.outcome.summary.stable);
+    assert!(malformed > 1000);
+    assert_eq!(h.packets_malformed, malformed);
+    assert_eq!(h.packets_late, replays);
+    assert_eq!(h.packets_foreign, foreign);
+    let (udp, in_process) = (
+        &run.outcome.summary.transitions_estimated[0],
+        &local.summary.transitions_estimated[0],
+    );
+    compare("flooded ", udp, in_process);
+}
+
+/// A hand-driven machine on loopback: sends crafted state packets to a `UdpBackend`.
+struct FakeMachine {
+    socket: UdpSocket,
+    host: SocketAddr,
+    sequence: u32,
+}
+
+impl FakeMachine {
+    fn send(&mut self, status_bits: u16, force_n: Axes) {
+        let packet = StatePacket {
+            status: status_bits,
+            sequence: self.sequence,
+            force_n,
+            ..StatePacket::default()
+        };
+        self.socket
+            .send_to(&protocol::encode_state(&packet), self.host)
+            .unwrap();
+        self.sequence = self.sequence.wrapping_add(1);
+    }
+}
+
+fn backend_with_fake_machine() -> (UdpBackend, FakeMachine) {
+    let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let host = free_address();
+    let mut link = relaxed_link(socket.local_addr().unwrap(), host);
+    link.max_sequence_gap = 3;
+    link.force_max_age_s = 0.05;
+    let backend = UdpBackend::connect(link).unwrap();
+    (
+        backend,
+        FakeMachine {
+            socket,
+            host,
+            sequence: 100,
+        },
+    )
+}
+
+fn stop_reason(result: Result<handoff::signals::Measurement, BackendFault>) -> FaultReason {
+    match result {
+        Err(BackendFault::Stop(reason)) => reason,
+        other => panic!("expected a coded fault, got {other:?}"),
+    }
+}
+
+/// The backend's own checks name the reason: sequence gap, machine fault bit, NaN and stale
+/// F/T readings; a duplicate is dropped as late; the switch bit comes through.
+#[test]
+fn the_backend_names_gaps_machine_faults_and_bad_force_readings() {
+    let (mut backend, mut machine) = backend_with_fake_machine();
+    let valid = status::FORCE_VALID;
+    machine.send(valid | status::SWITCH_PRESSED, Axes::new(0.0, 0.0, -5.0));
+    let m = backend.read().unwrap();
+    assert!(m.switch_pressed && m.human_force_n.z == -5.0);
+    backend.write(&Default::default()).unwrap();
+
+    machine.sequence -= 1; // A duplicate of the last one, then the next.
+    machine.send(valid, Axes::zeros());
+    machine.send(valid, Axes::zeros());
+    backend.read().unwrap();
+    assert_eq!(backend.health().unwrap().packets_late, 1);
+
+    machine.sequence += 4; // Four missing: beyond the limit of 3.
+    machine.send(valid, Axes::zeros());
+    assert_eq!(
+        stop_reason(backend.read()),
+        FaultReason::SequenceGap { missing: 4, limit: 3 }
+    );
+    assert_eq!(backend.health().unwrap().packets_lost, 4);
+
+    machine.send(valid | status::MACHINE_FAULT, Axes::zeros());
+    assert!(matches!(stop_reason(backend.read()), FaultReason::MachineFault { .. }));
+
+    machine.send(valid, Axes::new(f64::NAN, 0.0, 0.0));
+    assert_eq!(stop_reason(backend.read()), FaultReason::ForceSensorNonFinite);
+
+    // No valid force for longer than the allowed age (50 ms), within the watchdog (200 ms).
+    machine.send(valid, Axes::zeros());
+    backend.read().unwrap();
+    thread::sleep(Duration::from_millis(100));
+    machine.send(0, Axes::zeros());
+    assert!(matches!(
+        stop_reason(backend.read()),
+        FaultReason::ForceSensorStale { .. }
+    ));
+}
+
+/// The host tares a state-packet force on request, and sends nothing but answers.
+#[test]
+fn a_bias_request_tares_the_state_packet_force() {
+    let (mut backend, mut machine) = backend_with_fake_machine();
+    let bias = backend.force_bias_request();
+    machine.send(status::FORCE_VALID, Axes::new(1.0, 2.0, 3.0));
+    assert_eq!(backend.read().unwrap().human_force_n, Axes::new(1.0, 2.0, 3.0));
+    bias.request();
+    machine.send(status::FORCE_VALID, Axes::new(1.0, 2.0, 3.0));
+    assert_eq!(backend.read().unwrap().human_force_n, Axes::zeros());
+    machine.send(status::FORCE_VALID, Axes::new(1.0, 2.0, 13.0));
+    assert_eq!(backend.read().unwrap().human_force_n, Axes::new(0.0, 0.0, 10.0));
+    // The answer to the last state echoes its sequence and carries the enable bit.
+    backend
+        .write(&handoff::signals::ActuatorCommand {
+            joint_torque_nm: Axes::new(0.1, 0.0, 0.0),
+            enable: true,
+        })
+        .unwrap();
+    let mut buf = [0u8; 64];
+    machine.socket.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+    let (len, _) = machine.socket.recv_from(&mut buf).unwrap();
+    let command = protocol::decode_command(&buf[..len]).unwrap();
+    assert_eq!(command.sequence, machine.sequence - 1);
+    assert!(command.has(protocol::flags::ENABLE));
+}
+
+/// With no machine at all, the first read gives up after the startup timeout with the watchdog.
+#[test]
+fn no_machine_is_a_watchdog_fault_after_the_startup_timeout() {
+    let mut link = relaxed_link(free_address(), free_address());
+    link.startup_timeout_s = 0.1;
+    let mut backend = UdpBackend::connect(link).unwrap();
+    let started = Instant::now();
+    let reason = stop_reason(backend.read());
+    assert!(matches!(reason, FaultReason::LinkTimeout { waited_s } if waited_s >= 0.1));
+    assert!(started.elapsed() < Duration::from_secs(2));
+}
