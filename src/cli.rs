@@ -35,6 +35,8 @@ pub enum Command {
     Table1(Table1Args),
     /// Run a grid of overrides on all cores and print one row of metrics per point.
     Sweep(SweepArgs),
+    /// Run the simulated gantry behind the UDP protocol in real time (the stand-in for a machine).
+    GantrySim(GantrySimArgs),
 }
 
 #[derive(Args, Debug)]
@@ -62,6 +64,44 @@ pub struct RunArgs {
     #[arg(long)]
     pub csv: Option<PathBuf>,
     /// Print one JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+    /// Drive a machine over the UDP link (`udp://HOST:PORT`, see docs/protocol.md) instead of
+    /// the in-process simulation; the machine runs the plant and the operator.
+    #[arg(long, value_name = "udp://HOST:PORT")]
+    pub backend: Option<String>,
+    /// With --backend: the local address to bind (default 127.0.0.1:5006 for a loopback machine).
+    #[arg(long, value_name = "ADDR", requires = "backend")]
+    pub local: Option<std::net::SocketAddr>,
+    /// With --backend: fault stop after this many sample times without a state packet.
+    #[arg(long, default_value_t = 3, requires = "backend")]
+    pub watchdog_samples: u32,
+}
+
+#[derive(Args, Debug)]
+pub struct GantrySimArgs {
+    /// Address to receive commands on (explicit; e.g. 127.0.0.1:5005).
+    #[arg(long, value_name = "ADDR")]
+    pub listen: std::net::SocketAddr,
+    /// The host running `handoff run --backend`: state packets go there, and only its commands
+    /// are accepted.
+    #[arg(long, value_name = "ADDR", default_value = "127.0.0.1:5006")]
+    pub peer: std::net::SocketAddr,
+    #[command(flatten)]
+    pub setup: SetupArgs,
+    /// Wall-clock speed factor (1 = real time).
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
+    /// Drop this fraction of state and command packets at random (loss testing).
+    #[arg(long, default_value_t = 0.0)]
+    pub drop_probability: f64,
+    /// Seed of the packet drops.
+    #[arg(long, default_value_t = 1)]
+    pub drop_seed: u64,
+    /// Samples a missing command is held before the brakes go on.
+    #[arg(long, default_value_t = 3)]
+    pub hold_limit_samples: u32,
+    /// Print the final counters as JSON.
     #[arg(long)]
     pub json: bool,
 }
@@ -97,6 +137,7 @@ pub fn execute(command: Command) -> anyhow::Result<()> {
         Command::Run(args) => run(args),
         Command::Table1(args) => table1(args),
         Command::Sweep(args) => sweep(args),
+        Command::GantrySim(args) => gantry_sim(args),
     }
 }
 
@@ -137,6 +178,9 @@ fn load_setup(args: &SetupArgs) -> anyhow::Result<RunSetup> {
 
 fn run(args: RunArgs) -> anyhow::Result<()> {
     let setup = load_setup(&args.setup)?;
+    if let Some(url) = &args.backend {
+        return run_over_link(&args, &setup, url);
+    }
     let outcome = experiments::run(&setup, args.controller).map_err(|e| anyhow::anyhow!("run stopped: {e}"))?;
     if let Some(path) = &args.csv {
         outcome
@@ -336,6 +380,105 @@ fn sweep(args: SweepArgs) -> anyhow::Result<()> {
             fmt_opt(m.and_then(|m| m.force_overshoot_n), 2),
             fmt_opt(m.and_then(|m| m.settling_time_s), 3),
             fmt_opt(m.and_then(|m| m.steady_state_error_pct), 2),
+        );
+    }
+    Ok(())
+}
+
+/// `run --backend udp://...`: the controller side of the scenario over the link.
+fn run_over_link(args: &RunArgs, setup: &RunSetup, url: &str) -> anyhow::Result<()> {
+    use handoff::backend::udp::{self, UdpLinkConfig};
+    let mut link = UdpLinkConfig::from_url(url, args.local, setup.preset.controller.sample_time_s)?;
+    link.watchdog_samples = args.watchdog_samples;
+    let run = udp::run_scenario(setup, args.controller, link, handoff::safety::SafetyLimits::default())?;
+    if let Some(path) = &args.csv {
+        run.outcome
+            .record
+            .write_csv(path, None)
+            .with_context(|| format!("{}: cannot write", path.display()))?;
+    }
+    let h = run.health;
+    if args.json {
+        #[derive(Serialize)]
+        struct LinkRunJson<'a> {
+            summary: &'a RunSummary,
+            packets_received: u64,
+            packets_lost: u64,
+            packets_late: u64,
+            packets_malformed: u64,
+            packets_foreign: u64,
+            machine_commands_missed: u64,
+            round_trip_s: f64,
+            fault: Option<String>,
+        }
+        let json = LinkRunJson {
+            summary: &run.outcome.summary,
+            packets_received: h.packets_received,
+            packets_lost: h.packets_lost,
+            packets_late: h.packets_late,
+            packets_malformed: h.packets_malformed,
+            packets_foreign: h.packets_foreign,
+            machine_commands_missed: h.machine_commands_missed,
+            round_trip_s: h.round_trip_s,
+            fault: run.fault.map(|f| f.reason.to_string()),
+        };
+        println!("{}", serde_json::to_string_pretty(&json)?);
+    } else {
+        println!("over {url}: the machine has no ground truth, so both columns are the controller's estimates");
+        print_summary(&run.outcome.summary);
+        println!(
+            "  link: {} received, {} lost, {} late, {} malformed, {} foreign; machine missed {} commands; \
+             round trip {:.3} ms",
+            h.packets_received,
+            h.packets_lost,
+            h.packets_late,
+            h.packets_malformed,
+            h.packets_foreign,
+            h.machine_commands_missed,
+            h.round_trip_s * 1e3
+        );
+    }
+    if let Some(fault) = run.fault {
+        bail!("fault stop at {:.3} s: {}", fault.time_s, fault.reason);
+    }
+    Ok(())
+}
+
+/// `gantry-sim`: the simulated gantry behind the UDP protocol until the scenario ends.
+fn gantry_sim(args: GantrySimArgs) -> anyhow::Result<()> {
+    use handoff::backend::gantry_sim::{self, GantrySimOptions};
+    let setup = load_setup(&args.setup)?;
+    let mut options = GantrySimOptions::new(
+        args.listen,
+        args.peer,
+        setup.scenario.clone(),
+        setup.preset.controller.sample_time_s,
+    );
+    options.speed = args.speed;
+    options.drop_probability = args.drop_probability;
+    options.drop_seed = args.drop_seed;
+    options.hold_limit_samples = args.hold_limit_samples;
+    eprintln!(
+        "gantry-sim: {} on {}, state packets to {}; waiting for the host's first command",
+        setup.scenario.name, args.listen, args.peer
+    );
+    let report = gantry_sim::serve(options)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        println!(
+            "gantry-sim: {:.3} s simulated; states sent {} (dropped {}); commands received {}, dropped {}, \
+             late {}, missed {}, malformed {}, foreign {}; {} samples in the safe state",
+            report.sim_time_s,
+            report.states_sent,
+            report.states_dropped,
+            report.commands_received,
+            report.commands_dropped,
+            report.commands_late,
+            report.commands_missed,
+            report.commands_malformed,
+            report.commands_foreign,
+            report.safe_state_samples
         );
     }
     Ok(())
