@@ -673,6 +673,8 @@ impl Runtime {
 
     /// Hands every tick received since the last call to `each`.
     pub fn drain_ticks(&mut self, mut each: impl FnMut(&Tick)) -> usize {
+        // Reading the status here too keeps its queue from filling with old reports.
+        self.status();
         let mut n = 0;
         while let Ok(tick) = self.ticks.pop() {
             each(&tick);
