@@ -132,10 +132,10 @@ impl std::fmt::Display for FaultReason {
                 limit_nm
             ),
             FaultReason::ContactForceExceeded { force_n, limit_n } => {
-                write!(f, "contact force {force_n:.1} N beyond {limit_n:.1} N")
+                write!(f, "contact force {force_n:.2} N beyond {limit_n:.1} N")
             }
             FaultReason::OperatorForceExceeded { force_n, limit_n } => {
-                write!(f, "operator force {force_n:.1} N beyond {limit_n:.1} N")
+                write!(f, "operator force {force_n:.2} N beyond {limit_n:.1} N")
             }
         }
     }
@@ -335,7 +335,7 @@ mod tests {
             limit_n: 140.0,
         }
         .to_string();
-        assert_eq!(text, "contact force 150.0 N beyond 140.0 N");
+        assert_eq!(text, "contact force 150.00 N beyond 140.0 N");
     }
 
     #[test]
