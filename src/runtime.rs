@@ -48,8 +48,10 @@ impl Pace {
     pub const REAL_TIME: Pace = Pace::RealTime { speed: 1.0 };
 }
 
-/// What a host asks of the control thread. Plain values, so sending allocates nothing.
+/// What a host asks of the control thread. Plain values, so sending allocates nothing (hence the
+/// large parameter-set variants, by design).
 #[derive(Debug)]
+#[allow(clippy::large_enum_variant)]
 pub enum Command {
     /// A new parameter set; the numeric fields ramp to it over `ramp_s` of simulated time
     /// (0 = at the next step), the others (roles, modes) apply at once.
@@ -667,6 +669,7 @@ impl Runtime {
     }
 
     /// Sends a command without waiting. A full queue gives the command back.
+    #[allow(clippy::result_large_err)]
     pub fn send(&mut self, command: Command) -> Result<(), Command> {
         self.commands.push(command).map_err(|rtrb::PushError::Full(c)| c)
     }

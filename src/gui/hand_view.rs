@@ -165,7 +165,7 @@ fn projection_view(
         visuals.weak_text_color(),
     );
 
-    let Some(tick) = tick else { return None };
+    let tick = tick?;
     let position = tick
         .main
         .truth

@@ -51,7 +51,7 @@ impl Column {
         let index = self.values.len();
         self.values.push(value);
         for (level, &size) in self.levels.iter_mut().zip(&LEVEL_SIZES) {
-            if index % size == 0 {
+            if index.is_multiple_of(size) {
                 level.push([value, value]);
             } else if let Some(bucket) = level.last_mut() {
                 // NaN (a channel without data) never wins a comparison, so it stays out.
@@ -226,8 +226,8 @@ impl History {
         let first = range.start / size;
         let last = (range.end - 1) / size;
         points.reserve((last - first + 1) * 2);
-        for bucket in first..=last.min(buckets.len() - 1) {
-            let [lo, hi] = buckets[bucket];
+        let last = last.min(buckets.len() - 1);
+        for (bucket, &[lo, hi]) in buckets.iter().enumerate().take(last + 1).skip(first) {
             if !(lo.is_finite() && hi.is_finite()) {
                 continue;
             }

@@ -60,17 +60,19 @@ pub fn bar(ui: &mut Ui, path_field: &mut String, available: &[PathBuf], native_d
                     ui.weak("no presets/ folder here");
                 }
             });
-        if native_dialogs && ui.button("Open…").clicked() {
-            if let Some(path) = pick(false, "Open preset", "json", path_field) {
-                *path_field = path.display().to_string();
-                request = Some(PresetRequest::Load(path));
-            }
+        if native_dialogs
+            && ui.button("Open…").clicked()
+            && let Some(path) = pick(false, "Open preset", "json", path_field)
+        {
+            *path_field = path.display().to_string();
+            request = Some(PresetRequest::Load(path));
         }
-        if native_dialogs && ui.button("Save as…").clicked() {
-            if let Some(path) = pick(true, "Save preset", "json", path_field) {
-                *path_field = path.display().to_string();
-                request = Some(PresetRequest::Save(path));
-            }
+        if native_dialogs
+            && ui.button("Save as…").clicked()
+            && let Some(path) = pick(true, "Save preset", "json", path_field)
+        {
+            *path_field = path.display().to_string();
+            request = Some(PresetRequest::Save(path));
         }
         ui.add(
             egui::TextEdit::singleline(path_field)
