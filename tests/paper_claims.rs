@@ -70,7 +70,10 @@ proptest! {
         let time_constant_steps = (1.0 / k_r / dt).round() as usize;
         let mut residual = 0.0;
         for k in 1..=5 * time_constant_steps {
-            velocity += dt * (motor_torque + external_torque - model.friction_torque(velocity)) / inertia;
+            // The plant's viscous friction is taken at the end of the step, the speed the
+            // observer then sees, so the test measures the observer and not Euler's error.
+            let b = model.viscous_friction_nm_s_per_rad;
+            velocity = (velocity + dt * (motor_torque + external_torque) / inertia) / (1.0 + dt * b / inertia);
             residual = observer.update(&model, k_r, velocity, motor_torque, dt);
             if k == time_constant_steps {
                 let fraction = residual / external_torque;

@@ -166,6 +166,11 @@ macro_rules! scalar {
     };
 }
 
+/// Read and write access to one field of the plant parameters.
+type Access = (fn(&PlantParams) -> &[f64], fn(&mut PlantParams) -> &mut [f64]);
+
+/// A row of [`PLANT_SPECS`]; the arguments are the table's columns.
+#[allow(clippy::too_many_arguments)]
 const fn spec(
     path: &'static str,
     group: &'static str,
@@ -174,7 +179,7 @@ const fn spec(
     min: f64,
     max: f64,
     help: &'static str,
-    access: (fn(&PlantParams) -> &[f64], fn(&mut PlantParams) -> &mut [f64]),
+    access: Access,
 ) -> ParamSpec<PlantParams> {
     ParamSpec {
         path,
