@@ -21,6 +21,15 @@ use handoff::params::Preset;
 use handoff::safety::{FaultReason, SafetyLimits};
 use handoff::scenario::{RunSetup, Scenario};
 
+/// The real-time tests run one at a time: on a 2-core machine, several stand-ins and hosts at once
+/// make commands miss their sample, which is a real effect of a loaded host but not what these
+/// tests measure.
+static REAL_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    REAL_TIME.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
 /// A loopback address with a port that was free a moment ago.
 fn free_address() -> SocketAddr {
     UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap()
@@ -135,6 +144,7 @@ fn run_exp2_over_udp(drop_probability: f64, speed: f64) -> (LinkRun, GantrySimRe
 /// joined with the host's record by sequence number.
 #[test]
 fn exp2_over_udp_matches_the_in_process_run() {
+    let _serial = one_at_a_time();
     let local = experiments::run(&exp2(), ControllerKind::Proposed).unwrap();
     let (run, report, _) = run_exp2_over_udp(0.0, 2.0);
     assert!(run.fault.is_none(), "{:?} {:?}", run.fault, run.backend_fault);
@@ -163,6 +173,7 @@ fn exp2_over_udp_matches_the_in_process_run() {
 /// host counts exactly the state packets the stand-in threw away after the start.
 #[test]
 fn five_percent_loss_is_counted_and_the_run_stays_stable() {
+    let _serial = one_at_a_time();
     let (run, report, _) = run_exp2_over_udp(0.05, 4.0);
     assert!(run.fault.is_none(), "{:?} {:?}", run.fault, run.backend_fault);
     assert!(run.outcome.summary.stable);
@@ -192,6 +203,7 @@ fn five_percent_loss_is_counted_and_the_run_stays_stable() {
 /// (plus scheduling slack), and the fault names the watchdog.
 #[test]
 fn killing_the_stand_in_trips_the_watchdog_and_says_why() {
+    let _serial = one_at_a_time();
     let setup = exp2();
     let (machine, host) = (free_address(), free_address());
     let stop = Arc::new(AtomicBool::new(false));
@@ -379,6 +391,7 @@ impl FloodingRelay {
 /// one is counted, the run is as stable and gives the same metrics as without it.
 #[test]
 fn a_flood_of_bad_packets_changes_nothing_but_the_counters() {
+    let _serial = one_at_a_time();
     let setup = exp2();
     let local = experiments::run(&setup, ControllerKind::Proposed).unwrap();
     let (host, stand_in_addr) = (free_address(), free_address());
