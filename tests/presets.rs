@@ -25,7 +25,7 @@ fn presets_round_trip_exactly_through_a_file() {
     let path = dir.path().join("tuned.json");
     let mut preset = Preset::paper();
     preset.name = "tuned".into();
-    preset.controller.outer.damping_base_ns_per_m.z = 187.123456789012345;
+    preset.controller.outer.damping_base_ns_per_m.z = 187.0 + 1.0 / 3.0; // every mantissa bit in use
     preset.save(&path).unwrap();
     let back = Preset::load(&path).unwrap();
     assert_eq!(back, preset);
