@@ -362,7 +362,12 @@ impl UdpBackend {
             packet_flags |= flags::BRAKE;
         }
         if enable {
+            // The loop only enables again after the operator's reset: that reset also clears a
+            // Net F/T status latched here.
             self.reported_fault = None;
+            if let Some(netft) = &mut self.netft {
+                netft.clear_fault();
+            }
         }
         let packet = CommandPacket {
             flags: packet_flags,
