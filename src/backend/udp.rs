@@ -362,12 +362,7 @@ impl UdpBackend {
             packet_flags |= flags::BRAKE;
         }
         if enable {
-            // The loop only enables again after the operator's reset: that reset also clears a
-            // Net F/T status latched here.
             self.reported_fault = None;
-            if let Some(netft) = &mut self.netft {
-                netft.clear_fault();
-            }
         }
         let packet = CommandPacket {
             flags: packet_flags,
@@ -393,7 +388,17 @@ impl UdpBackend {
             if tare {
                 let _ = netft.bias();
             }
-            let reading = netft.poll()?;
+            let reading = match netft.poll() {
+                Ok(reading) => reading,
+                Err(reason @ FaultReason::ForceSensorStatus { .. }) => {
+                    // The control loop latches the fault until the operator resets it; the
+                    // client's own latch is cleared so that after the reset only a status that
+                    // is still non-zero trips again.
+                    netft.clear_fault();
+                    return Err(reason);
+                }
+                Err(reason) => return Err(reason),
+            };
             return if reading.force_n.iter().all(|f| f.is_finite()) {
                 Ok(reading.force_n)
             } else {
