@@ -194,6 +194,37 @@ pub fn parse_json<T: serde::de::DeserializeOwned>(text: &str, source_name: &str)
     })
 }
 
+/// Parses a versioned file: its JSON (naming a bad field), then its `format_version`.
+pub fn parse_versioned<T: serde::de::DeserializeOwned>(
+    text: &str,
+    source_name: &str,
+    expected_version: u32,
+    version_of: impl Fn(&T) -> u32,
+) -> Result<T, FileError> {
+    let value: T = parse_json(text, source_name)?;
+    let found = version_of(&value);
+    if found != expected_version {
+        return Err(FileError::Version {
+            source_name: source_name.into(),
+            found,
+            expected: expected_version,
+        });
+    }
+    Ok(value)
+}
+
+/// Reads a text file; returns its display name and contents, naming the file on failure.
+pub fn read_text(path: &Path) -> Result<(String, String), FileError> {
+    let name = path.display().to_string();
+    match std::fs::read_to_string(path) {
+        Ok(text) => Ok((name, text)),
+        Err(error) => Err(FileError::Io {
+            source_name: name,
+            error,
+        }),
+    }
+}
+
 /// Writes `text` to `path` atomically: a temporary file in the same folder, then a rename, so
 /// the previous file stays intact until the new one is complete.
 pub fn write_atomically(path: &Path, text: &str) -> std::io::Result<()> {
@@ -242,14 +273,7 @@ impl Preset {
 
     /// Parses and validates a preset.
     pub fn from_json(text: &str, source_name: &str) -> Result<Self, FileError> {
-        let preset: Preset = parse_json(text, source_name)?;
-        if preset.format_version != PRESET_FORMAT_VERSION {
-            return Err(FileError::Version {
-                source_name: source_name.into(),
-                found: preset.format_version,
-                expected: PRESET_FORMAT_VERSION,
-            });
-        }
+        let preset: Preset = parse_versioned(text, source_name, PRESET_FORMAT_VERSION, |p: &Preset| p.format_version)?;
         preset.controller.validate().map_err(|error| FileError::Range {
             source_name: source_name.into(),
             error: prefix_field(error, "controller."),
@@ -259,11 +283,7 @@ impl Preset {
 
     /// Reads, parses and validates a preset file.
     pub fn load(path: &Path) -> Result<Self, FileError> {
-        let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|error| FileError::Io {
-            source_name: name.clone(),
-            error,
-        })?;
+        let (name, text) = read_text(path)?;
         Self::from_json(&text, &name)
     }
 

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::axes::Axes;
 use crate::operator::{MAX_REACTION_DELAY_S, OperatorScript};
-use crate::params::{FileError, Preset, parse_json, prefix_field};
+use crate::params::{FileError, Preset, parse_versioned, prefix_field, read_text};
 use crate::plant::PlantParams;
 
 /// Version of the scenario format written by this build.
@@ -52,24 +52,15 @@ impl Scenario {
     }
 
     pub fn from_json(text: &str, source_name: &str) -> Result<Self, FileError> {
-        let scenario: Scenario = parse_json(text, source_name)?;
-        if scenario.format_version != SCENARIO_FORMAT_VERSION {
-            return Err(FileError::Version {
-                source_name: source_name.into(),
-                found: scenario.format_version,
-                expected: SCENARIO_FORMAT_VERSION,
-            });
-        }
+        let scenario: Scenario = parse_versioned(text, source_name, SCENARIO_FORMAT_VERSION, |s: &Scenario| {
+            s.format_version
+        })?;
         scenario.validate(source_name)?;
         Ok(scenario)
     }
 
     pub fn load(path: &Path) -> Result<Self, FileError> {
-        let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|error| FileError::Io {
-            source_name: name.clone(),
-            error,
-        })?;
+        let (name, text) = read_text(path)?;
         Self::from_json(&text, &name)
     }
 
