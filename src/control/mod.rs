@@ -199,14 +199,8 @@ impl Controller {
         if !self.state.started {
             self.start(&p, measurement, &position);
         }
+        let human_force = self.condition_human_force(&p, &measurement.human_force_n);
         let s = &mut self.state;
-
-        let smoothing = 1.0 - (-2.0 * std::f64::consts::PI * p.human_force.filter_cutoff_hz * dt).exp();
-        s.human_force_filtered_n += (measurement.human_force_n - s.human_force_filtered_n) * smoothing;
-        let human_force = s
-            .human_force_filtered_n
-            .zip_map(&p.human_force.saturation_n, |f, limit| f.clamp(-limit, limit));
-
         let amplified_human_force = human_force.component_mul(&p.outer.human_force_gain);
         s.transition.advance(
             requested,
@@ -216,22 +210,17 @@ impl Controller {
             p.transition.duration_s,
             dt,
         );
-        let phi = s.transition.phi;
-        let desired_position = s.transition.desired_position(&position);
-        let desired_force = s.transition.desired_force_n;
-
         let mut d = Diagnostics {
-            phi,
+            phi: s.transition.phi,
             target_mode: s.transition.target,
             switched: s.transition.switched_this_step,
             position_m: position,
             velocity_m_per_s: velocity,
             human_force_n: human_force,
-            desired_position_m: desired_position,
-            desired_force_n: desired_force,
+            desired_position_m: s.transition.desired_position(&position),
+            desired_force_n: s.transition.desired_force_n,
             ..Diagnostics::default()
         };
-        let mut torque = Axes::zeros();
         for axis in 0..3 {
             let model = joint_model(&p, axis);
             let residual = s.observers[axis].update(
@@ -241,111 +230,34 @@ impl Controller {
                 measurement.joint_torque_nm[axis],
                 dt,
             );
-            let external = observer::external_force_estimate(residual, transmission[axis]);
-            let environment = observer::environment_force_estimate(external, human_force[axis]);
-            d.external_force_n[axis] = external;
-            d.environment_force_n[axis] = environment;
-
-            torque[axis] = match self.kind {
-                ControllerKind::ForcePosition => {
-                    let mass = model.inertia_kg_m2 / (transmission[axis] * transmission[axis]);
-                    let gains = baselines::position_gains(
-                        mass,
-                        p.force_position.position_bandwidth_hz,
-                        p.force_position.position_damping_ratio,
-                    );
-                    let damping = p.force_position.force_damping_ns_per_m[axis];
-                    let force = baselines::force_control(
-                        p.outer.human_force_gain[axis],
-                        human_force[axis],
-                        damping,
-                        velocity[axis],
-                    );
-                    let hold =
-                        baselines::position_control(gains, desired_position[axis], position[axis], velocity[axis]);
-                    s.motion[axis] = MotionCommand {
-                        position_m: desired_position[axis],
-                        ..MotionCommand::default()
-                    };
-                    d.damping_ns_per_m[axis] = damping;
-                    transmission[axis] * baselines::blended_command(phi, force, hold) + model.gravity_torque_nm
-                }
+            d.external_force_n[axis] = observer::external_force_estimate(residual, transmission[axis]);
+            d.environment_force_n[axis] =
+                observer::environment_force_estimate(d.external_force_n[axis], human_force[axis]);
+            d.torque_nm[axis] = match self.kind {
+                ControllerKind::ForcePosition => force_position_axis(&p, axis, &mut s.motion[axis], &mut d),
                 ControllerKind::Proposed | ControllerKind::Vac => {
-                    let law = DampingLaw {
-                        base_ns_per_m: p.outer.damping_base_ns_per_m[axis],
-                        min_ns_per_m: p.outer.damping_min_ns_per_m[axis],
-                        alpha_human_per_n: p.outer.alpha_human_per_n[axis],
-                        alpha_environment_per_n: p.outer.alpha_environment_per_n[axis],
-                        alpha_transition_per_n: p.outer.alpha_transition_per_n[axis],
-                    };
-                    let damping =
-                        outer::variable_damping(&law, phi, human_force[axis], environment, desired_force[axis]);
-                    let target_force = outer::modified_target_force(
-                        phi,
-                        p.outer.human_force_gain[axis],
-                        human_force[axis],
-                        desired_force[axis],
-                        environment,
-                    );
-                    let impedance = TargetImpedance {
-                        inertia_kg: p.outer.inertia_kg[axis],
-                        damping_ns_per_m: damping,
-                        stiffness_n_per_m: p.outer.stiffness_n_per_m[axis],
-                    };
-                    let desired = DesiredMotion {
-                        position_m: desired_position[axis],
-                        ..DesiredMotion::default()
-                    };
-                    s.motion[axis] =
-                        outer::integrate_motion_command(&s.motion[axis], &impedance, phi, &desired, target_force, dt);
-                    d.damping_ns_per_m[axis] = damping;
-                    d.target_force_n[axis] = target_force;
-
-                    let m = &s.motion[axis];
-                    let command = JointCommand {
-                        position_rad: m.position_m / transmission[axis],
-                        velocity_rad_per_s: m.velocity_m_per_s / transmission[axis],
-                        acceleration_rad_per_s2: m.acceleration_m_per_s2 / transmission[axis],
-                    };
-                    let gains = InnerGains {
-                        velocity_gain_per_s: p.inner.velocity_gain_per_s[axis],
-                        position_gain_per_s: p.inner.position_gain_per_s[axis],
-                        sliding_gain_nm_s_per_rad: p.inner.sliding_gain_nm_s_per_rad[axis],
-                        adaptation_gain: [
-                            p.inner.adaptation_gain_inertia[axis],
-                            p.inner.adaptation_gain_second[axis],
-                        ],
-                    };
-                    let inner_phi = match p.inner.mode {
-                        InnerLoopMode::Unified => phi,
-                        InnerLoopMode::VelocityOnly => 0.0,
-                    };
-                    s.inner[axis]
-                        .update(
-                            &gains,
-                            second_parameter(axis),
-                            inner_phi,
-                            &command,
-                            measurement.joint_position_rad[axis],
-                            measurement.joint_velocity_rad_per_s[axis],
-                            MIN_INERTIA_FRACTION * model.inertia_kg_m2,
-                            dt,
-                        )
-                        .torque_nm
+                    unified_axis(&p, axis, &mut s.motion[axis], &mut s.inner[axis], measurement, &mut d)
                 }
             };
             d.command_position_m[axis] = s.motion[axis].position_m;
             d.command_velocity_m_per_s[axis] = s.motion[axis].velocity_m_per_s;
             d.adaptive_parameters[axis] = s.inner[axis].parameters;
         }
-        d.torque_nm = torque;
         ControlOutput {
             command: ActuatorCommand {
-                joint_torque_nm: torque,
+                joint_torque_nm: d.torque_nm,
                 enable: true,
             },
             diagnostics: d,
         }
+    }
+
+    /// The paper's practical note: F_h through a first-order low-pass, then saturated per axis.
+    fn condition_human_force(&mut self, p: &ControllerParams, measured_n: &Axes) -> Axes {
+        let smoothing = 1.0 - (-std::f64::consts::TAU * p.human_force.filter_cutoff_hz * p.sample_time_s).exp();
+        let filtered = &mut self.state.human_force_filtered_n;
+        *filtered += (measured_n - *filtered) * smoothing;
+        filtered.zip_map(&p.human_force.saturation_n, |f, limit| f.clamp(-limit, limit))
     }
 
     fn start(&mut self, p: &ControllerParams, measurement: &Measurement, position: &Axes) {
@@ -363,4 +275,97 @@ impl Controller {
             s.inner[axis] = InnerLoopJoint::start(initial_parameters(p, axis));
         }
     }
+}
+
+/// The unified law of one axis: eqs. (9)-(12) for the motion command, then eqs. (19)-(25) for
+/// the torque that tracks it. Returns τ.
+fn unified_axis(
+    p: &ControllerParams,
+    axis: usize,
+    motion: &mut MotionCommand,
+    inner: &mut InnerLoopJoint,
+    measurement: &Measurement,
+    d: &mut Diagnostics,
+) -> f64 {
+    let (phi, environment, desired_force) = (d.phi, d.environment_force_n[axis], d.desired_force_n[axis]);
+    let law = DampingLaw {
+        base_ns_per_m: p.outer.damping_base_ns_per_m[axis],
+        min_ns_per_m: p.outer.damping_min_ns_per_m[axis],
+        alpha_human_per_n: p.outer.alpha_human_per_n[axis],
+        alpha_environment_per_n: p.outer.alpha_environment_per_n[axis],
+        alpha_transition_per_n: p.outer.alpha_transition_per_n[axis],
+    };
+    let damping = outer::variable_damping(&law, phi, d.human_force_n[axis], environment, desired_force);
+    let target_force = outer::modified_target_force(
+        phi,
+        p.outer.human_force_gain[axis],
+        d.human_force_n[axis],
+        desired_force,
+        environment,
+    );
+    let impedance = TargetImpedance {
+        inertia_kg: p.outer.inertia_kg[axis],
+        damping_ns_per_m: damping,
+        stiffness_n_per_m: p.outer.stiffness_n_per_m[axis],
+    };
+    let desired = DesiredMotion {
+        position_m: d.desired_position_m[axis],
+        ..DesiredMotion::default()
+    };
+    *motion = outer::integrate_motion_command(motion, &impedance, phi, &desired, target_force, p.sample_time_s);
+    d.damping_ns_per_m[axis] = damping;
+    d.target_force_n[axis] = target_force;
+
+    let j = p.model.transmission_m_per_rad[axis];
+    let command = JointCommand {
+        position_rad: motion.position_m / j,
+        velocity_rad_per_s: motion.velocity_m_per_s / j,
+        acceleration_rad_per_s2: motion.acceleration_m_per_s2 / j,
+    };
+    let gains = InnerGains {
+        velocity_gain_per_s: p.inner.velocity_gain_per_s[axis],
+        position_gain_per_s: p.inner.position_gain_per_s[axis],
+        sliding_gain_nm_s_per_rad: p.inner.sliding_gain_nm_s_per_rad[axis],
+        adaptation_gain: [
+            p.inner.adaptation_gain_inertia[axis],
+            p.inner.adaptation_gain_second[axis],
+        ],
+    };
+    let inner_phi = match p.inner.mode {
+        InnerLoopMode::Unified => phi,
+        InnerLoopMode::VelocityOnly => 0.0,
+    };
+    inner
+        .update(
+            &gains,
+            second_parameter(axis),
+            inner_phi,
+            &command,
+            measurement.joint_position_rad[axis],
+            measurement.joint_velocity_rad_per_s[axis],
+            MIN_INERTIA_FRACTION * p.model.inertia_kg_m2[axis],
+            p.sample_time_s,
+        )
+        .torque_nm
+}
+
+/// The force-position baseline of one axis (see [`baselines`]); gravity fed forward. Returns τ.
+fn force_position_axis(p: &ControllerParams, axis: usize, motion: &mut MotionCommand, d: &mut Diagnostics) -> f64 {
+    let j = p.model.transmission_m_per_rad[axis];
+    let mass = p.model.inertia_kg_m2[axis] / (j * j);
+    let gains = baselines::position_gains(
+        mass,
+        p.force_position.position_bandwidth_hz,
+        p.force_position.position_damping_ratio,
+    );
+    let damping = p.force_position.force_damping_ns_per_m[axis];
+    let (position, velocity) = (d.position_m[axis], d.velocity_m_per_s[axis]);
+    let force = baselines::force_control(p.outer.human_force_gain[axis], d.human_force_n[axis], damping, velocity);
+    let hold = baselines::position_control(gains, d.desired_position_m[axis], position, velocity);
+    *motion = MotionCommand {
+        position_m: d.desired_position_m[axis],
+        ..MotionCommand::default()
+    };
+    d.damping_ns_per_m[axis] = damping;
+    j * baselines::blended_command(d.phi, force, hold) + p.model.gravity_torque_nm[axis]
 }
