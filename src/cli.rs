@@ -213,6 +213,9 @@ fn print_summary(s: &RunSummary) {
         s.wall_time_s,
         s.sim_time_s / s.wall_time_s.max(1e-9)
     );
+    if let Some(fault) = &s.fault {
+        println!("  FAULT STOP: {fault}");
+    }
     if s.transitions.is_empty() {
         println!("  no switch to AutM in this run");
     }

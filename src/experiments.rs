@@ -10,7 +10,7 @@ use crate::control::ControllerKind;
 use crate::control_loop::ControlLoop;
 use crate::metrics::{self, SignalSource, TransitionMetrics};
 use crate::params::Preset;
-use crate::record::{Event, Record};
+use crate::record::Record;
 use crate::scenario::{RunSetup, Scenario};
 
 /// What a headless run gives.
@@ -27,6 +27,8 @@ pub struct RunSummary {
     pub scenario: String,
     pub controller: ControllerKind,
     pub stable: bool,
+    /// The first fault stop of the run (a limit, the watchdog), if any.
+    pub fault: Option<String>,
     pub sim_time_s: f64,
     pub wall_time_s: f64,
     /// Metrics of each switch to AutM from the true plant signals.
@@ -52,15 +54,9 @@ pub fn run(setup: &RunSetup, kind: ControllerKind) -> Result<RunOutcome, Backend
     let mut record = Record::with_capacity(steps);
     let started = Instant::now();
     for _ in 0..steps {
-        let sample = control.step()?;
-        if sample.controller.switched {
-            record.events.push(Event {
-                time_s: sample.time_s,
-                text: format!("switch to {}", sample.controller.target_mode.short_name()),
-            });
-        }
-        record.samples.push(sample);
+        record.samples.push(control.step()?);
     }
+    record.events = control.events().to_record_events();
     let wall_time_s = started.elapsed().as_secs_f64();
     Ok(summarize(setup, kind, record, wall_time_s))
 }
@@ -72,6 +68,7 @@ pub fn summarize(setup: &RunSetup, kind: ControllerKind, record: Record, wall_ti
         scenario: setup.scenario.name.clone(),
         controller: kind,
         stable: metrics::is_stable(&record.samples),
+        fault: record.samples.iter().find_map(|s| s.fault).map(|f| format!("{} at {:.3} s", f.reason, f.time_s)),
         sim_time_s: record.samples.len() as f64 * params.sample_time_s,
         wall_time_s,
         transitions: metrics::transitions(&record.samples, &params, SignalSource::Truth),
