@@ -27,7 +27,7 @@ use std::time::{Duration, Instant};
 use crate::backend::sim::SimulatedGantry;
 use crate::backend::{Backend, BackendFault, LinkHealth};
 use crate::control::{ControllerKind, Mode};
-use crate::control_loop::{ControlLoop, Sample};
+use crate::control_loop::{ControlLoop, LoopEvent, Sample};
 use crate::params::{CONTROLLER_SPECS, ControllerParams};
 use crate::plant::{HandInput, PlantParams, PlantTruth};
 use crate::safety::{Fault, FaultReason};
@@ -89,6 +89,14 @@ pub struct Tick {
     pub ghost: Option<Sample>,
 }
 
+/// An entry of the main loop's event log (switch, fault stop, reset), tagged with the rig it
+/// came from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RigEvent {
+    pub rig_generation: u64,
+    pub event: LoopEvent,
+}
+
 /// The |actual − nominal| period error histogram's resolution and range.
 const JITTER_BIN_S: f64 = 1.0e-6;
 const JITTER_BINS: usize = 50_000;
@@ -136,6 +144,47 @@ pub struct LoopStatus {
     pub health: Option<LinkHealth>,
     /// Whether the control thread got its real-time (SCHED_FIFO) priority.
     pub realtime_priority: bool,
+    /// Event-log entries the host did not read in time (event queue full).
+    pub dropped_events: u64,
+    /// The backend's own words for the latest backend fault (e.g. the link's socket error), when
+    /// the fault reason is [`FaultReason::Backend`]; a fixed-size copy so the status stays `Copy`.
+    pub backend_fault_text: Option<FaultText>,
+}
+
+/// A short text in a fixed buffer (the status crosses a lock-free queue as plain data).
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub struct FaultText {
+    bytes: [u8; 120],
+    len: u8,
+}
+
+impl FaultText {
+    /// The first 120 bytes of `text` (cut at a character boundary).
+    pub fn new(text: &str) -> Self {
+        let mut len = text.len().min(120);
+        while !text.is_char_boundary(len) {
+            len -= 1;
+        }
+        let mut bytes = [0u8; 120];
+        bytes[..len].copy_from_slice(&text.as_bytes()[..len]);
+        Self { bytes, len: len as u8 }
+    }
+
+    pub fn as_str(&self) -> &str {
+        std::str::from_utf8(&self.bytes[..self.len as usize]).unwrap_or("")
+    }
+}
+
+impl std::fmt::Debug for FaultText {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.as_str().fmt(f)
+    }
+}
+
+impl std::fmt::Display for FaultText {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
 }
 
 /// The simulated gantry with a mailbox for live plant knobs, so they can reach it without a
@@ -326,6 +375,7 @@ const COMMAND_CAPACITY: usize = 256;
 const TICK_CAPACITY: usize = 16_384;
 const STATUS_CAPACITY: usize = 64;
 const RETIRED_CAPACITY: usize = 16;
+const EVENT_CAPACITY: usize = 1024;
 
 /// The control thread's state: everything it owns.
 struct ControlCore {
@@ -335,6 +385,10 @@ struct ControlCore {
     ticks: rtrb::Producer<Tick>,
     status: rtrb::Producer<LoopStatus>,
     retired: rtrb::Producer<Box<Rig>>,
+    events: rtrb::Producer<RigEvent>,
+    /// Entries of the main loop's event log already forwarded.
+    events_seen: u64,
+    dropped_events: u64,
     ramp: Option<Ramp>,
     paused: bool,
     step_requested: bool,
@@ -405,6 +459,7 @@ impl ControlCore {
                 // rig is dropped here, which only costs time at a reset.
                 let _ = self.retired.push(old);
                 self.generation += 1;
+                self.events_seen = 0;
                 self.ramp = None;
                 self.finished = false;
                 self.pace_changed = true;
@@ -419,9 +474,33 @@ impl ControlCore {
     }
 
     fn drain_commands(&mut self) {
+        let mut any = false;
         while let Ok(command) = self.commands.pop() {
             self.apply(command);
+            any = true;
         }
+        if any {
+            self.forward_events();
+        }
+    }
+
+    /// Sends the main loop's new event-log entries to the host (no allocation: `Copy` values
+    /// into a preallocated ring).
+    fn forward_events(&mut self) {
+        let log = self.rig.main.events();
+        if log.total() == self.events_seen {
+            return;
+        }
+        for event in log.since(self.events_seen) {
+            let tagged = RigEvent {
+                rig_generation: self.generation,
+                event: *event,
+            };
+            if self.events.push(tagged).is_err() {
+                self.dropped_events += 1;
+            }
+        }
+        self.events_seen = log.total();
     }
 
     /// True when the loop should step now (running, or a single step was asked for).
@@ -444,10 +523,12 @@ impl ControlCore {
     fn step(&mut self) {
         self.step_requested = false;
         self.advance_ramp();
+        let result = self.rig.main.step();
+        self.forward_events();
         let rig = &mut *self.rig;
         // A backend error has already latched a fault stop in the loop; the sample of a failed
-        // step is not published (the fault shows in the status).
-        let Ok(main) = rig.main.step() else { return };
+        // step is not published (the fault shows in the status and the event log).
+        let Ok(main) = result else { return };
         let main_stationary = rig.main.controller.is_stationary(&rig.main.params);
         let ghost = rig.ghost.as_mut().and_then(|g| g.step().ok());
         let tick = Tick {
@@ -489,6 +570,13 @@ impl ControlCore {
             self_clocked: rig.main.backend().is_self_clocked(),
             health: rig.main.backend().health(),
             realtime_priority: self.realtime_priority,
+            dropped_events: self.dropped_events,
+            backend_fault_text: rig.main.last_backend_fault().map(|e| {
+                // Formatting into a stack buffer: no allocation on the control thread.
+                let mut buffer = StackText::default();
+                let _ = std::fmt::Write::write_fmt(&mut buffer, format_args!("{e}"));
+                FaultText::new(buffer.as_str())
+            }),
         };
         let _ = self.status.push(status);
     }
@@ -566,6 +654,39 @@ impl ControlCore {
     }
 }
 
+/// A fixed buffer that `write!` can format into (the text is cut when it is full).
+struct StackText {
+    bytes: [u8; 120],
+    len: usize,
+}
+
+impl Default for StackText {
+    fn default() -> Self {
+        Self {
+            bytes: [0; 120],
+            len: 0,
+        }
+    }
+}
+
+impl StackText {
+    fn as_str(&self) -> &str {
+        std::str::from_utf8(&self.bytes[..self.len]).unwrap_or("")
+    }
+}
+
+impl std::fmt::Write for StackText {
+    fn write_str(&mut self, s: &str) -> std::fmt::Result {
+        let mut take = s.len().min(self.bytes.len() - self.len);
+        while !s.is_char_boundary(take) {
+            take -= 1;
+        }
+        self.bytes[self.len..self.len + take].copy_from_slice(&s.as_bytes()[..take]);
+        self.len += take;
+        Ok(())
+    }
+}
+
 /// Asks for SCHED_FIFO at `priority` for the calling thread; false when not permitted.
 #[cfg(target_os = "linux")]
 fn set_realtime_priority(priority: i32) -> bool {
@@ -603,6 +724,7 @@ pub struct Runtime {
     ticks: rtrb::Consumer<Tick>,
     status: rtrb::Consumer<LoopStatus>,
     retired: rtrb::Consumer<Box<Rig>>,
+    events: rtrb::Consumer<RigEvent>,
     latest: LoopStatus,
     shutdown: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
@@ -634,6 +756,7 @@ impl Runtime {
         let (tick_tx, tick_rx) = rtrb::RingBuffer::new(TICK_CAPACITY);
         let (status_tx, status_rx) = rtrb::RingBuffer::new(STATUS_CAPACITY);
         let (retired_tx, retired_rx) = rtrb::RingBuffer::new(RETIRED_CAPACITY);
+        let (event_tx, event_rx) = rtrb::RingBuffer::new(EVENT_CAPACITY);
         let core = ControlCore {
             rig: Box::new(rig),
             generation: 0,
@@ -641,6 +764,9 @@ impl Runtime {
             ticks: tick_tx,
             status: status_tx,
             retired: retired_tx,
+            events: event_tx,
+            events_seen: 0,
+            dropped_events: 0,
             ramp: None,
             paused: false,
             step_requested: false,
@@ -660,6 +786,7 @@ impl Runtime {
             ticks: tick_rx,
             status: status_rx,
             retired: retired_rx,
+            events: event_rx,
             latest: LoopStatus::default(),
             shutdown: Arc::new(AtomicBool::new(false)),
             thread: None,
@@ -694,9 +821,24 @@ impl Runtime {
         &self.latest
     }
 
-    /// Drops, on the host's thread, the rigs that [`Command::Replace`] retired.
-    pub fn drop_retired_rigs(&mut self) {
-        while self.retired.pop().is_ok() {}
+    /// Hands every event-log entry of the main loop received since the last call to `each`.
+    pub fn drain_events(&mut self, mut each: impl FnMut(&RigEvent)) -> usize {
+        let mut n = 0;
+        while let Ok(event) = self.events.pop() {
+            each(&event);
+            n += 1;
+        }
+        n
+    }
+
+    /// Drops, on the host's thread, the rigs that [`Command::Replace`] retired; returns how many.
+    /// (Dropping a rig closes its backend, e.g. the link's socket.)
+    pub fn drop_retired_rigs(&mut self) -> usize {
+        let mut n = 0;
+        while self.retired.pop().is_ok() {
+            n += 1;
+        }
+        n
     }
 
     pub fn is_manual(&self) -> bool {
@@ -801,6 +943,39 @@ mod tests {
         runtime.send(Command::StepOnce).unwrap();
         runtime.step_manually(10);
         assert_eq!(runtime.status().steps, 1);
+    }
+
+    #[test]
+    fn fault_stops_and_resets_reach_the_host_as_events() {
+        use crate::control_loop::LoopEventKind;
+        let mut runtime = Runtime::manual(rig());
+        runtime.step_manually(5);
+        runtime.send(Command::EmergencyStop).unwrap();
+        runtime.step_manually(5);
+        assert_eq!(runtime.status().fault.unwrap().reason, FaultReason::EmergencyStop);
+        runtime.send(Command::ResetFault).unwrap();
+        runtime.step_manually(5);
+        let mut kinds = Vec::new();
+        runtime.drain_events(|e| kinds.push(e.event.kind));
+        assert_eq!(
+            kinds,
+            [
+                LoopEventKind::FaultLatched(FaultReason::EmergencyStop),
+                LoopEventKind::FaultReset
+            ]
+        );
+        assert!(runtime.status().fault.is_none());
+    }
+
+    #[test]
+    fn a_fault_text_is_cut_at_a_character_boundary() {
+        let text = "é".repeat(100);
+        let cut = FaultText::new(&text);
+        assert_eq!(cut.as_str().len(), 120);
+        assert!(text.starts_with(cut.as_str()));
+        let mut stack = StackText::default();
+        let _ = std::fmt::Write::write_fmt(&mut stack, format_args!("{text}"));
+        assert_eq!(stack.as_str(), cut.as_str());
     }
 
     #[test]

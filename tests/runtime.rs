@@ -69,3 +69,114 @@ fn measure_control_period_jitter() {
         status.dropped_ticks
     );
 }
+
+/// Two free loopback UDP ports (bound, read, released; a race with another process is unlikely).
+fn free_udp_ports() -> (u16, u16) {
+    let a = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let b = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    (a.local_addr().unwrap().port(), b.local_addr().unwrap().port())
+}
+
+/// Kills the stand-in when the test ends, however it ends.
+struct Child(std::process::Child);
+
+impl Drop for Child {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// The GUI's path to a machine: `UdpBackend::connect` in a rig on the threaded runtime, against
+/// the `handoff gantry-sim` stand-in on loopback. Samples arrive, the health counters move, and
+/// killing the stand-in latches a watchdog fault stop that the status and the event log name.
+#[test]
+fn a_udp_link_on_the_runtime_streams_and_a_killed_machine_fault_stops_it() {
+    use handoff::backend::udp::{UdpBackend, UdpLinkConfig};
+    use handoff::control_loop::{ControlLoop, LoopEventKind};
+    use handoff::safety::FaultReason;
+
+    let (machine_port, local_port) = free_udp_ports();
+    let machine: std::net::SocketAddr = format!("127.0.0.1:{machine_port}").parse().unwrap();
+    let local: std::net::SocketAddr = format!("127.0.0.1:{local_port}").parse().unwrap();
+    let mut child = Child(
+        std::process::Command::new(env!("CARGO_BIN_EXE_handoff"))
+            .args([
+                "gantry-sim",
+                "--listen",
+                &machine.to_string(),
+                "--peer",
+                &local.to_string(),
+            ])
+            .args(["--scenario", "exp2"])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .expect("the stand-in starts"),
+    );
+    let params = ControllerParams::paper();
+    let mut config = UdpLinkConfig::new(machine, local, params.sample_time_s);
+    // Generous for a loaded 2-core machine running other tests: 100 ms watchdog, 10 s to start.
+    config.watchdog_samples = 50;
+    config.startup_timeout_s = 10.0;
+    let backend = UdpBackend::connect(config).expect("binds the local address");
+    let rig = Rig::new(ControlLoop::new(Box::new(backend), ControllerKind::Proposed, params));
+    let mut runtime = Runtime::spawn(rig, Pace::REAL_TIME, PacingConfig::default()).unwrap();
+
+    let deadline = Instant::now() + Duration::from_secs(15);
+    let mut ticks = 0usize;
+    let mut last_time_s = 0.0;
+    while Instant::now() < deadline {
+        ticks += runtime.drain_ticks(|t| last_time_s = t.main.time_s);
+        let health = runtime.status().health.unwrap_or_default();
+        if health.packets_received >= 500 && health.packet_rate_hz > 0.0 {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let status = *runtime.status();
+    let health = status.health.expect("a link reports its health");
+    assert!(status.self_clocked, "the machine sets the pace");
+    assert!(ticks >= 400, "only {ticks} samples arrived");
+    assert!(health.packets_received >= 500, "{health:?}");
+    assert!(
+        (100.0..=1000.0).contains(&health.packet_rate_hz),
+        "about 500 packets/s: {health:?}"
+    );
+    assert!(
+        status.fault.is_none(),
+        "no fault while the machine runs: {:?}",
+        status.fault
+    );
+    assert!(last_time_s > 0.5, "the loop's clock advances: {last_time_s}");
+
+    // Kill the machine.
+    child.0.kill().unwrap();
+    let _ = child.0.wait();
+    let killed_at = Instant::now();
+    let mut fault = None;
+    while fault.is_none() && killed_at.elapsed() < Duration::from_secs(10) {
+        runtime.drain_ticks(|_| {});
+        fault = runtime.status().fault;
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let fault = fault.expect("a fault stop after the kill");
+    assert!(
+        matches!(fault.reason, FaultReason::LinkTimeout { .. }),
+        "the watchdog names it: {}",
+        fault.reason
+    );
+    let mut events = Vec::new();
+    runtime.drain_events(|e| events.push(*e));
+    assert!(
+        events.iter().any(|e| matches!(
+            e.event.kind,
+            LoopEventKind::FaultLatched(FaultReason::LinkTimeout { .. })
+        )),
+        "the event log has the fault: {events:?}"
+    );
+    // Counters stop moving once the machine is gone.
+    let received = runtime.status().health.unwrap().packets_received;
+    std::thread::sleep(Duration::from_millis(200));
+    assert_eq!(runtime.status().health.unwrap().packets_received, received);
+}

@@ -14,6 +14,9 @@ use handoff::params::ControllerParams;
 
 use super::history::History;
 
+/// A row of the metrics table: its label and how to format the value.
+type MetricRow = (&'static str, fn(&TransitionMetrics) -> String);
+
 const REFRESH: Duration = Duration::from_millis(250);
 /// Longest window after a switch the metrics look at.
 const MAX_WINDOW_S: f64 = 30.0;
@@ -82,7 +85,7 @@ impl MetricsPanel {
                     ui.strong(format!("{} (baseline)", kind.name()));
                 }
                 ui.end_row();
-                let rows: [(&str, fn(&TransitionMetrics) -> String); 8] = [
+                let rows: [MetricRow; 8] = [
                     ("switch at", |m| format!("{:.3} s", m.switch_time_s)),
                     ("window", |m| format!("{:.2} s", m.window_s)),
                     ("position overshoot", |m| format!("{:.2} mm", m.position_overshoot_mm)),
