@@ -10,8 +10,11 @@ use std::time::{Duration, Instant};
 
 use egui::{Color32, RichText, Ui};
 use handoff::axes::Axes;
+use handoff::backend::Backend as _;
 use handoff::backend::sim::{Operator, SimulatedGantry};
+use handoff::backend::udp::{ForceBiasRequest, UdpBackend};
 use handoff::control::{ControllerKind, Mode};
+use handoff::control_loop::{ControlLoop, LoopEvent, LoopEventKind};
 use handoff::params::{ControllerParams, Preset};
 use handoff::plant::{HandInput, PlantParams};
 use handoff::runtime::{Command, LoopStatus, Pace, PacingConfig, Rig, Runtime, Tick};
@@ -19,7 +22,8 @@ use handoff::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 
 use super::hand_view::{self, HandSettings, HandView};
-use super::history::History;
+use super::history::{self, History};
+use super::link::{self, LinkRequest, LinkSettings};
 use super::metrics_panel::MetricsPanel;
 use super::plots::{self, PlotSettings};
 use super::presets::{self, PresetRequest};
@@ -43,6 +47,10 @@ pub struct Settings {
     pub block_switch_while_moving: bool,
     pub compare_with: Option<ControllerKind>,
     pub show_tuning: bool,
+    /// The UDP link's form.
+    pub link: LinkSettings,
+    /// Whether the link's form is open ("UDP link…" selected).
+    pub show_link_form: bool,
 }
 
 impl Default for Settings {
@@ -59,6 +67,8 @@ impl Default for Settings {
             block_switch_while_moving: false,
             compare_with: None,
             show_tuning: true,
+            link: LinkSettings::default(),
+            show_link_form: false,
         }
     }
 }
@@ -79,13 +89,24 @@ pub enum Action {
     RevertParams,
     RevertPlant,
     LoadPreset(PathBuf),
-    LoadPresetText { text: String, source: String },
+    LoadPresetText {
+        text: String,
+        source: String,
+    },
     SavePreset(PathBuf),
-    ExportCsv { path: PathBuf, range_s: Option<(f64, f64)> },
+    ExportCsv {
+        path: PathBuf,
+        range_s: Option<(f64, f64)>,
+    },
     StartDemo(&'static str),
     StopDemo,
     SetCompare(Option<ControllerKind>),
     Hand(HandInput),
+    /// Connect the UDP link from the form (replacing the current backend).
+    ConnectLink,
+    /// Back to the simulated gantry.
+    DisconnectLink,
+    TareForce,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -143,7 +164,14 @@ impl FrameStats {
 pub enum RunKind {
     Interactive,
     Demo(&'static str),
+    /// A machine over the UDP link (`udp://…`).
+    Link(String),
 }
+
+/// How long a disconnect waits for the control thread to hand back the link's rig (its socket
+/// holds the local address). The thread sees the command after its current `read`, which waits
+/// at most the watchdog, or the startup timeout before the first packet.
+const RELEASE_TIMEOUT: Duration = Duration::from_secs(4);
 
 pub struct HandoffApp {
     pub settings: Settings,
@@ -175,7 +203,15 @@ pub struct HandoffApp {
     available_presets: Vec<PathBuf>,
     presets_listed: Option<Instant>,
     paused: bool,
+    /// The main loop's event log of the current run (switches, fault stops, resets).
+    pub events: Vec<LoopEvent>,
+    /// Why the last connect failed.
+    pub link_error: Option<String>,
+    force_bias: Option<ForceBiasRequest>,
 }
+
+/// Most events kept for the panel and the export.
+const MAX_EVENTS: usize = 10_000;
 
 fn interactive_gantry(plant: PlantParams, dt: f64) -> SimulatedGantry {
     SimulatedGantry::new(
@@ -228,6 +264,9 @@ impl HandoffApp {
             available_presets: Vec::new(),
             presets_listed: None,
             paused: false,
+            events: Vec::new(),
+            link_error: None,
+            force_bias: None,
         };
         if app.settings.compare_with.is_some() {
             app.apply(Action::Reset);
@@ -254,29 +293,74 @@ impl HandoffApp {
         let history = &mut self.history;
         let ghost_history = &mut self.ghost_history;
         let metrics = &mut self.metrics;
+        let events = &mut self.events;
+        let transmission = self.params.model.transmission_m_per_rad;
         self.runtime.drain_ticks(|tick| {
             if tick.rig_generation != *generation {
                 *generation = tick.rig_generation;
                 *history = History::new();
                 *ghost_history = tick.ghost.map(|_| History::new());
                 metrics.clear();
+                events.clear();
             }
+            if ghost_history.is_none() && tick.ghost.is_some() && history.is_empty() {
+                // The run began without a sample (see below); its twin's history starts here.
+                *ghost_history = Some(History::new());
+            }
+            // A fault stop's samples show the measured robot and gaps, not the zeros of the
+            // controller that holds.
+            let tick = Tick {
+                main: history::for_display(&tick.main, &transmission),
+                ghost: tick.ghost.map(|g| history::for_display(&g, &transmission)),
+                ..*tick
+            };
             history.push(&tick.main);
             if let (Some(g), Some(h)) = (&tick.ghost, ghost_history.as_mut()) {
                 h.push(g);
             }
-            latest = Some(*tick);
+            latest = Some(tick);
         });
         if latest.is_some() {
             self.latest = latest;
         }
         self.status = *self.runtime.status();
+        // A new rig that has delivered no sample yet (a link waiting for its machine): its run
+        // has begun all the same.
+        if self.status.rig_generation > self.generation {
+            self.begin_generation(self.status.rig_generation);
+        }
+        let mut new_events = Vec::new();
+        self.runtime.drain_events(|e| new_events.push(*e));
+        for e in new_events {
+            // Every tick of an older rig was drained above, so a newer rig's event starts its run.
+            if e.rig_generation > self.generation {
+                self.begin_generation(e.rig_generation);
+            }
+            if e.rig_generation == self.generation {
+                if self.events.len() >= MAX_EVENTS {
+                    self.events.remove(0);
+                }
+                self.events.push(e.event);
+            }
+        }
         self.runtime.drop_retired_rigs();
         let ghost = self.ghost_history.as_ref().zip(self.ghost_kind);
         self.metrics.refresh(&self.history, ghost, &self.params, false);
     }
 
+    fn begin_generation(&mut self, generation: u64) {
+        self.generation = generation;
+        self.history = History::new();
+        self.ghost_history = None;
+        self.latest = None;
+        self.metrics.clear();
+        self.events.clear();
+    }
+
     pub fn mode_label(&self) -> (String, f64) {
+        if self.status.fault.is_some() {
+            return ("FAULT STOP — drives off".into(), 0.0);
+        }
         let Some(tick) = &self.latest else {
             return ("–".into(), 0.0);
         };
@@ -318,7 +402,81 @@ impl HandoffApp {
                 }
                 Ok((rig, scenario.plant))
             }
+            RunKind::Link(_) => Err("a link is connected with Connect, not rebuilt".into()),
         }
+    }
+
+    /// Hands the current rig back to the simulated gantry and waits until the control thread
+    /// has retired the old one and it is dropped here (closing a link's socket, so its local
+    /// address can be bound again).
+    fn release_link(&mut self) {
+        let rig = Rig::simulated(
+            interactive_gantry(self.plant, self.params.sample_time_s),
+            ControllerKind::Proposed,
+            self.params,
+        );
+        self.send(Command::Replace(Box::new(rig)));
+        self.force_bias = None;
+        let started = Instant::now();
+        while started.elapsed() < RELEASE_TIMEOUT {
+            if self.runtime.is_manual() {
+                self.runtime.step_manually(0);
+            }
+            if self.runtime.drop_retired_rigs() > 0 {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        self.error("the control thread did not hand back the link in time");
+    }
+
+    /// Connects the UDP link from the form and hands it to the control thread.
+    fn connect_link(&mut self) {
+        let config = match self.settings.link.config(self.params.sample_time_s) {
+            Ok(config) => config,
+            Err(e) => {
+                self.link_error = Some(e);
+                return;
+            }
+        };
+        if matches!(self.run, RunKind::Link(_)) {
+            self.release_link();
+        }
+        match UdpBackend::connect(config) {
+            Ok(backend) => {
+                let description = backend.describe();
+                self.force_bias = Some(backend.force_bias_request());
+                let rig = Rig::new(ControlLoop::new(
+                    Box::new(backend),
+                    ControllerKind::Proposed,
+                    self.params,
+                ));
+                self.run = RunKind::Link(description.clone());
+                self.link_error = None;
+                self.ghost_kind = None;
+                self.hand_view = HandView::default();
+                self.last_hand = HandInput::RELEASED;
+                self.send(Command::Replace(Box::new(rig)));
+                if self.paused {
+                    self.paused = false;
+                    self.send(Command::SetPaused(false));
+                }
+                self.info(format!(
+                    "connected to {description}: waiting for state packets (fault stop after {:.1} s without one)",
+                    config.startup_timeout_s
+                ));
+            }
+            Err(e) => {
+                self.link_error = Some(e.to_string());
+                if matches!(self.run, RunKind::Link(_)) {
+                    self.run = RunKind::Interactive;
+                }
+            }
+        }
+    }
+
+    pub fn is_link(&self) -> bool {
+        matches!(self.run, RunKind::Link(_))
     }
 
     fn info(&mut self, text: impl Into<String>) {
@@ -364,6 +522,7 @@ impl HandoffApp {
                 self.send(Command::SetPaused(paused));
             }
             Action::StepOnce => self.send(Command::StepOnce),
+            Action::Reset if self.is_link() => self.connect_link(),
             Action::Reset => match self.build_rig() {
                 Ok((rig, plant_reference)) => {
                     self.ghost_kind = self.settings.compare_with;
@@ -443,7 +602,11 @@ impl HandoffApp {
                     Err(e) => self.error(format!("could not save {}: {e}", path.display())),
                 }
             }
-            Action::ExportCsv { path, range_s } => match self.history.write_csv(&path, range_s) {
+            Action::ExportCsv { path, range_s } => match self.history.write_csv(
+                &path,
+                range_s,
+                &self.events.iter().map(LoopEvent::to_record_event).collect::<Vec<_>>(),
+            ) {
                 Ok(rows) => self.info(format!("exported {rows} samples to {}", path.display())),
                 Err(e) => self.error(format!("could not export to {}: {e}", path.display())),
             },
@@ -459,6 +622,22 @@ impl HandoffApp {
             Action::SetCompare(kind) => {
                 self.settings.compare_with = kind;
                 self.apply(Action::Reset);
+            }
+            Action::ConnectLink => self.connect_link(),
+            Action::DisconnectLink => {
+                if self.is_link() {
+                    self.release_link();
+                }
+                self.run = RunKind::Interactive;
+                self.plant = PlantParams::default();
+                self.apply(Action::Reset);
+                self.info("disconnected: back on the simulated gantry");
+            }
+            Action::TareForce => {
+                if let Some(bias) = &self.force_bias {
+                    bias.request();
+                    self.info("F/T sensor tared");
+                }
             }
             Action::Hand(hand) => {
                 if hand != self.last_hand {
@@ -493,6 +672,10 @@ impl HandoffApp {
         if !ctx.egui_wants_keyboard_input() && ctx.input_mut(|i| i.consume_key(egui::Modifiers::NONE, egui::Key::Space))
         {
             actions.push(Action::ToggleMode);
+        }
+        // Esc is the emergency stop, always (also while a text field has the keyboard).
+        if ctx.input(|i| i.key_pressed(egui::Key::Escape)) {
+            actions.push(Action::EmergencyStop);
         }
         for file in ctx.input(|i| i.raw.dropped_files.clone()) {
             let path = file.path();
@@ -573,7 +756,13 @@ impl HandoffApp {
                     self.history.duration_s()
                 ));
             });
-            plots::show(ui, &self.settings.plots, &self.history, self.ghost_history.as_ref());
+            plots::show(
+                ui,
+                &self.settings.plots,
+                &self.history,
+                self.ghost_history.as_ref(),
+                &self.events,
+            );
         });
 
         for action in actions {
@@ -606,37 +795,61 @@ impl HandoffApp {
         });
         ui.horizontal_wrapped(|ui| {
             ui.label("Backend");
-            let _ = ui.selectable_label(true, "simulated gantry");
-            ui.add_enabled(false, egui::Button::new("UDP link…"))
-                .on_disabled_hover_text("The hardware link is not wired into the GUI yet; use `handoff` CLI for it");
-            ui.separator();
-            ui.label("Speed");
-            let slider = egui::Slider::new(&mut self.settings.speed, Pace::MIN_SPEED..=Pace::MAX_SPEED)
-                .logarithmic(true)
-                .suffix("×");
-            if ui.add_enabled(!self.settings.as_fast_as_possible, slider).changed() {
-                actions.push(Action::ApplyPace);
+            let link = self.is_link();
+            if ui
+                .selectable_label(!link && !self.settings.show_link_form, "simulated gantry")
+                .clicked()
+            {
+                self.settings.show_link_form = false;
+                if link {
+                    actions.push(Action::DisconnectLink);
+                }
             }
             if ui
-                .checkbox(&mut self.settings.as_fast_as_possible, "as fast as possible")
-                .on_hover_text("No pacing: for scripted demo runs")
-                .changed()
+                .selectable_label(link || self.settings.show_link_form, "UDP link…")
+                .on_hover_text("A real gantry's target, or `handoff gantry-sim`, over the UDP protocol")
+                .clicked()
             {
-                actions.push(Action::ApplyPace);
+                self.settings.show_link_form = true;
             }
             ui.separator();
-            let paused = self.status.paused;
-            if ui.button(if paused { "Run" } else { "Pause" }).clicked() {
-                actions.push(Action::SetPaused(!paused));
-            }
-            if ui.add_enabled(paused, egui::Button::new("Step")).clicked() {
-                actions.push(Action::StepOnce);
-            }
-            if ui.button("Reset").on_hover_text("Restart the run from rest").clicked() {
+            // On the link the machine is the clock: no speed, no pause, no single steps.
+            ui.add_enabled_ui(!link, |ui| {
+                ui.label("Speed");
+                let slider = egui::Slider::new(&mut self.settings.speed, Pace::MIN_SPEED..=Pace::MAX_SPEED)
+                    .logarithmic(true)
+                    .suffix("×");
+                if ui.add_enabled(!self.settings.as_fast_as_possible, slider).changed() {
+                    actions.push(Action::ApplyPace);
+                }
+                if ui
+                    .checkbox(&mut self.settings.as_fast_as_possible, "as fast as possible")
+                    .on_hover_text("No pacing: for scripted demo runs")
+                    .changed()
+                {
+                    actions.push(Action::ApplyPace);
+                }
+                ui.separator();
+                let paused = self.status.paused;
+                if ui.button(if paused { "Run" } else { "Pause" }).clicked() {
+                    actions.push(Action::SetPaused(!paused));
+                }
+                if ui.add_enabled(paused, egui::Button::new("Step")).clicked() {
+                    actions.push(Action::StepOnce);
+                }
+            })
+            .response
+            .on_disabled_hover_text("The machine sets the pace on the link");
+            let reset_hover = if link {
+                "Reconnect the link (a fresh run)"
+            } else {
+                "Restart the run from rest"
+            };
+            if ui.button("Reset").on_hover_text(reset_hover).clicked() {
                 actions.push(Action::Reset);
             }
             ui.separator();
-            let stop = egui::Button::new(RichText::new("EMERGENCY STOP").strong().color(Color32::WHITE))
+            let stop = egui::Button::new(RichText::new("EMERGENCY STOP (Esc)").strong().color(Color32::WHITE))
                 .fill(Color32::from_rgb(190, 30, 30));
             if ui.add(stop).clicked() {
                 actions.push(Action::EmergencyStop);
@@ -646,6 +859,27 @@ impl HandoffApp {
             }
             ui.checkbox(&mut self.settings.show_tuning, "tuning panel");
         });
+        if self.settings.show_link_form || self.is_link() {
+            let description = match &self.run {
+                RunKind::Link(d) => Some(d.as_str()),
+                _ => None,
+            };
+            let view = link::LinkView {
+                connected: description,
+                health: self.status.health,
+                error: self.link_error.as_deref(),
+                sample_time_s: self.params.sample_time_s,
+            };
+            match link::form(ui, &mut self.settings.link, &view) {
+                Some(LinkRequest::Connect) => actions.push(Action::ConnectLink),
+                Some(LinkRequest::Disconnect) => {
+                    self.settings.show_link_form = false;
+                    actions.push(Action::DisconnectLink);
+                }
+                Some(LinkRequest::Tare) => actions.push(Action::TareForce),
+                None => {}
+            }
+        }
     }
 
     fn status_bar(&mut self, ui: &mut Ui, actions: &mut Vec<Action>) {
@@ -676,7 +910,11 @@ impl HandoffApp {
                 ),
             )
             .on_hover_text("|actual − nominal| control period, measured on the control thread");
-            ui.label(format!("missed steps {}, overruns {}", t.missed_steps, t.overruns));
+            if s.self_clocked {
+                ui.label("paced by the machine");
+            } else {
+                ui.label(format!("missed steps {}, overruns {}", t.missed_steps, t.overruns));
+            }
             if !s.realtime_priority && !self.runtime.is_manual() {
                 ui.weak("(normal priority)")
                     .on_hover_text("The control thread could not get SCHED_FIFO; jitter may suffer under load");
@@ -742,16 +980,18 @@ impl HandoffApp {
             "block a switch while moving",
         );
         if let Some(fault) = self.status.fault {
-            ui.colored_label(
-                Color32::from_rgb(240, 90, 80),
-                format!("FAULT STOP at {:.2} s: {}", fault.time_s, fault.reason),
-            );
+            self.fault_banner(ui, &fault, actions);
         }
+        self.event_panel(ui);
         ui.separator();
 
         // The virtual hand.
         ui.heading("Virtual hand");
-        ui.weak("Drag the holder (blue ring). Top view: scroll while dragging to press down in Z.");
+        if self.is_link() {
+            ui.weak("On the link the operator's hand is real: the views show the measured position only.");
+        } else {
+            ui.weak("Drag the holder (blue ring). Top view: scroll while dragging to press down in Z.");
+        }
         let tick = self.latest;
         if let Some(hand) = hand_view::show(
             ui,
@@ -784,15 +1024,17 @@ impl HandoffApp {
         if self.status.finished {
             ui.label("Scenario finished.");
         }
-        ui.horizontal(|ui| {
-            ui.label("Compare with");
-            let mut choice = self.settings.compare_with;
-            ui.selectable_value(&mut choice, None, "none");
-            ui.selectable_value(&mut choice, Some(ControllerKind::Vac), "vac");
-            ui.selectable_value(&mut choice, Some(ControllerKind::ForcePosition), "force-position");
-            if choice != self.settings.compare_with {
-                actions.push(Action::SetCompare(choice));
-            }
+        ui.add_enabled_ui(!self.is_link(), |ui| {
+            ui.horizontal(|ui| {
+                ui.label("Compare with");
+                let mut choice = self.settings.compare_with;
+                ui.selectable_value(&mut choice, None, "none");
+                ui.selectable_value(&mut choice, Some(ControllerKind::Vac), "vac");
+                ui.selectable_value(&mut choice, Some(ControllerKind::ForcePosition), "force-position");
+                if choice != self.settings.compare_with {
+                    actions.push(Action::SetCompare(choice));
+                }
+            })
         });
         if let Some(kind) = self.ghost_kind {
             ui.weak(format!(
@@ -801,6 +1043,88 @@ impl HandoffApp {
         }
         ui.separator();
         self.metrics.show(ui, ControllerKind::Proposed, self.ghost_kind);
+    }
+}
+
+impl HandoffApp {
+    /// The fault stop: what tripped, what it means, and the way out, in one red box.
+    fn fault_banner(&self, ui: &mut Ui, fault: &handoff::safety::Fault, actions: &mut Vec<Action>) {
+        use handoff::safety::FaultReason;
+        egui::Frame::new()
+            .fill(Color32::from_rgb(80, 20, 20))
+            .stroke(egui::Stroke::new(1.5, link::ERROR_COLOR))
+            .inner_margin(8.0)
+            .corner_radius(4.0)
+            .show(ui, |ui| {
+                ui.label(
+                    RichText::new(format!("FAULT STOP at {:.2} s", fault.time_s))
+                        .size(18.0)
+                        .strong()
+                        .color(link::ERROR_COLOR),
+                );
+                ui.label(RichText::new(fault.reason.to_string()).color(Color32::WHITE).strong());
+                if let Some(text) = &self.status.backend_fault_text {
+                    ui.label(RichText::new(text.as_str()).color(Color32::WHITE));
+                }
+                let hint = match fault.reason {
+                    FaultReason::JointVelocityExceeded { .. } => {
+                        "The robot moved faster than the speed limit (0.25 m/s, ISO 10218-1 reduced speed). \
+                         Drag more gently, or lower the hand's max force under Hand spring."
+                    }
+                    FaultReason::OperatorForceExceeded { .. } => {
+                        "The hand pushed harder than the operator-force limit; lower the hand's max force."
+                    }
+                    FaultReason::ContactForceExceeded { .. } => {
+                        "The tool pressed harder on the platform than the contact-force limit."
+                    }
+                    FaultReason::WorkspaceExceeded { .. } => "The tool left the workspace box.",
+                    FaultReason::CommandTorqueExceeded { .. } => {
+                        "The controller asked for more torque than the drives' limit."
+                    }
+                    FaultReason::EmergencyStop => "Emergency stop (the button or Esc).",
+                    FaultReason::LinkTimeout { .. } | FaultReason::SequenceGap { .. } => {
+                        "The machine stopped answering: check that it runs and the addresses, then reset."
+                    }
+                    _ => "The drives are off and the controller holds.",
+                };
+                ui.label(RichText::new(hint).color(Color32::from_gray(230)));
+                let reset = egui::Button::new(RichText::new("Reset fault").strong().size(16.0))
+                    .min_size(egui::vec2(ui.available_width(), 30.0));
+                if ui
+                    .add(reset)
+                    .on_hover_text("Clear the fault stop: the controller restarts in AgM from where the robot is")
+                    .clicked()
+                {
+                    actions.push(Action::ResetFault);
+                }
+            });
+    }
+
+    /// The run's event log, newest first.
+    fn event_panel(&self, ui: &mut Ui) {
+        egui::CollapsingHeader::new(format!("Events ({})", self.events.len()))
+            .id_salt("events")
+            .default_open(true)
+            .show(ui, |ui| {
+                if self.events.is_empty() {
+                    ui.weak("Switches, fault stops and resets appear here (and in the CSV export).");
+                    return;
+                }
+                egui::ScrollArea::vertical()
+                    .id_salt("events scroll")
+                    .max_height(90.0)
+                    .show(ui, |ui| {
+                        for event in self.events.iter().rev() {
+                            let text = format!("{:8.3} s  {}", event.time_s, event.kind);
+                            let color = match event.kind {
+                                LoopEventKind::FaultLatched(_) => link::ERROR_COLOR,
+                                LoopEventKind::FaultReset => ui.visuals().weak_text_color(),
+                                LoopEventKind::Switched { .. } => ui.visuals().text_color(),
+                            };
+                            ui.label(RichText::new(text).monospace().color(color));
+                        }
+                    });
+            });
     }
 }
 

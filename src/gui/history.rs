@@ -12,7 +12,7 @@ use handoff::axes::Axes;
 use handoff::control::{Diagnostics, Mode};
 use handoff::control_loop::Sample;
 use handoff::plant::PlantTruth;
-use handoff::record::Record;
+use handoff::record::{Event, Record};
 
 /// Per-axis channels, in the order of the CSV export's columns.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -62,9 +62,56 @@ impl Column {
     }
 }
 
-/// A sampled channel: time and values, decimated to at most about `max_points` points.
+/// A sampled channel: time and values, decimated to at most about `max_points` points, split
+/// into segments where the channel has no data (a fault stop) or the samples stop (a link that
+/// delivered none), so a plot draws a gap there instead of a line across it.
 pub struct Series {
-    pub points: Vec<[f64; 2]>,
+    pub segments: Vec<Vec<[f64; 2]>>,
+}
+
+impl Series {
+    #[cfg(test)]
+    pub fn points(&self) -> impl Iterator<Item = &[f64; 2]> + '_ {
+        self.segments.iter().flatten()
+    }
+}
+
+/// A longer pause between two samples than this splits a line.
+const GAP_S: f64 = 0.05;
+
+/// What a sample of a fault stop shows. In a fault stop the controller holds and its diagnostics
+/// are zeros (the safe state's), which would draw x_m, x_d, Φ, B̂_d dropping to 0. Instead, the
+/// controller's channels have no data (NaN: a gap in the plots), and position, velocity and F_h
+/// are the measured ones (x = J q, the raw F/T reading), so the robot is still seen.
+pub fn for_display(sample: &Sample, transmission_m_per_rad: &Axes) -> Sample {
+    let c = &sample.controller;
+    let holding = sample.fault.is_some() && c.damping_ns_per_m == Axes::zeros() && c.position_m == Axes::zeros();
+    if !holding {
+        return *sample;
+    }
+    let nan = Axes::repeat(f64::NAN);
+    let m = &sample.measurement;
+    Sample {
+        controller: Diagnostics {
+            phi: f64::NAN,
+            target_mode: c.target_mode,
+            switched: false,
+            position_m: m.joint_position_rad.component_mul(transmission_m_per_rad),
+            velocity_m_per_s: m.joint_velocity_rad_per_s.component_mul(transmission_m_per_rad),
+            human_force_n: m.human_force_n,
+            external_force_n: nan,
+            environment_force_n: nan,
+            desired_position_m: nan,
+            desired_force_n: nan,
+            damping_ns_per_m: nan,
+            target_force_n: nan,
+            command_position_m: nan,
+            command_velocity_m_per_s: nan,
+            torque_nm: nan,
+            adaptive_parameters: [[f64::NAN; 2]; 3],
+        },
+        ..*sample
+    }
 }
 
 #[derive(Default)]
@@ -205,18 +252,32 @@ impl History {
     fn series_of(&self, column: &Column, from_s: f64, to_s: f64, max_points: usize, scale: f64) -> Series {
         let range = self.index_range(from_s, to_s);
         let count = range.len();
-        let mut points = Vec::new();
+        let mut segments: Vec<Vec<[f64; 2]>> = Vec::new();
+        let mut current: Vec<[f64; 2]> = Vec::new();
+        let mut close = |current: &mut Vec<[f64; 2]>| {
+            if !current.is_empty() {
+                segments.push(std::mem::take(current));
+            }
+        };
         if count <= max_points {
-            points.reserve(count);
+            current.reserve(count);
+            let mut previous_t = f64::NEG_INFINITY;
             for i in range {
                 let v = column.values[i];
-                if v.is_finite() {
-                    points.push([self.time_s[i], v as f64 * scale]);
+                let t = self.time_s[i];
+                if !v.is_finite() || t - previous_t > GAP_S {
+                    close(&mut current);
                 }
+                if v.is_finite() {
+                    current.push([t, v as f64 * scale]);
+                }
+                previous_t = t;
             }
-            return Series { points };
+            close(&mut current);
+            return Series { segments };
         }
-        // The finest level that fits; each bucket gives its min and its max.
+        // The finest level that fits; each bucket gives its min and its max. A bucket with no
+        // data at all (every sample NaN) ends a segment.
         let level = LEVEL_SIZES
             .iter()
             .position(|&size| count / size * 2 <= max_points)
@@ -225,18 +286,20 @@ impl History {
         let buckets = &column.levels[level];
         let first = range.start / size;
         let last = (range.end - 1) / size;
-        points.reserve((last - first + 1) * 2);
+        current.reserve((last - first + 1) * 2);
         let last = last.min(buckets.len() - 1);
         for (bucket, &[lo, hi]) in buckets.iter().enumerate().take(last + 1).skip(first) {
             if !(lo.is_finite() && hi.is_finite()) {
+                close(&mut current);
                 continue;
             }
             let start = bucket * size;
             let end = ((bucket + 1) * size).min(self.time_s.len()) - 1;
-            points.push([self.time_s[start], lo as f64 * scale]);
-            points.push([self.time_s[(start + end) / 2], hi as f64 * scale]);
+            current.push([self.time_s[start], lo as f64 * scale]);
+            current.push([self.time_s[(start + end) / 2], hi as f64 * scale]);
         }
-        Series { points }
+        close(&mut current);
+        Series { segments }
     }
 
     /// A per-axis channel over a time window, scaled (e.g. m → mm).
@@ -262,8 +325,9 @@ impl History {
     }
 
     /// Writes the samples with `from_s <= t < to_s` (all of them without a range) as CSV, in the
-    /// library's format (units in the header), atomically: a temporary file, then a rename.
-    pub fn write_csv(&self, path: &Path, range_s: Option<(f64, f64)>) -> std::io::Result<usize> {
+    /// library's format (units in the header), and the event log's entries in that range as
+    /// `# event` lines (as [`Record`] writes them), atomically: a temporary file, then a rename.
+    pub fn write_csv(&self, path: &Path, range_s: Option<(f64, f64)>, events: &[Event]) -> std::io::Result<usize> {
         let folder = match path.parent() {
             Some(p) if !p.as_os_str().is_empty() => p,
             _ => Path::new("."),
@@ -283,8 +347,11 @@ impl History {
             out.write_all(row.as_bytes())?;
             rows += 1;
         }
-        for (t, mode) in self.switch_times() {
-            writeln!(out, "# event {t:.3} s: switch to {}", mode.short_name())?;
+        for event in events {
+            if range_s.is_some_and(|(from, to)| event.time_s < from || event.time_s >= to) {
+                continue;
+            }
+            writeln!(out, "# event {:.3} s: {}", event.time_s, event.text)?;
         }
         let file = out.into_inner().map_err(|e| e.into_error())?;
         file.as_file().sync_all()?;
@@ -313,11 +380,54 @@ mod tests {
             h.push(&sample(i));
         }
         let s = h.series(Channel::Position, 0, 0.0, 1e9, 4000, 1.0);
-        assert!(s.points.len() <= 4000, "{}", s.points.len());
-        let max = s.points.iter().map(|p| p[1]).fold(f64::MIN, f64::max);
+        assert!(s.points().count() <= 4000, "{}", s.points().count());
+        let max = s.points().map(|p| p[1]).fold(f64::MIN, f64::max);
         assert_eq!(max, 99_999.0);
         let short = h.series(Channel::Position, 0, 0.0, 1.0, 4000, 1.0);
-        assert_eq!(short.points.len(), 501, "raw samples in a short window");
+        assert_eq!(short.points().count(), 501, "raw samples in a short window");
+        assert_eq!(short.segments.len(), 1);
+    }
+
+    #[test]
+    fn a_fault_stop_draws_a_gap_in_the_controller_channels_and_keeps_the_measured_position() {
+        use handoff::safety::{Fault, FaultReason};
+        let transmission = Axes::repeat(0.02);
+        let mut h = History::new();
+        for i in 0..30 {
+            let mut s = sample(i);
+            s.controller.position_m = Axes::repeat(0.1);
+            s.controller.command_position_m = Axes::repeat(0.1);
+            s.controller.damping_ns_per_m = Axes::repeat(200.0);
+            s.measurement.joint_position_rad = Axes::repeat(5.0);
+            if (10..20).contains(&i) {
+                // What the loop publishes in a fault stop: the safe state's zero diagnostics.
+                s.controller = Diagnostics::default();
+                s.fault = Some(Fault {
+                    time_s: 0.02,
+                    reason: FaultReason::EmergencyStop,
+                });
+            }
+            h.push(&for_display(&s, &transmission));
+        }
+        let command = h.series(Channel::CommandPosition, 0, 0.0, 1.0, 4000, 1.0);
+        assert_eq!(command.segments.len(), 2, "x_m has a gap, it does not drop to 0");
+        assert!(command.points().all(|p| (p[1] - 0.1).abs() < 1e-6));
+        let position = h.series(Channel::Position, 0, 0.0, 1.0, 4000, 1.0);
+        assert_eq!(position.segments.len(), 1);
+        assert!(
+            position.points().all(|p| (p[1] - 0.1).abs() < 1e-6),
+            "x = J q in the fault stop"
+        );
+        assert_eq!(h.phi_series(0.0, 1.0, 4000).segments.len(), 2);
+    }
+
+    #[test]
+    fn samples_that_stop_arriving_split_the_line() {
+        let mut h = History::new();
+        for i in (0..10).chain(100..110) {
+            h.push(&sample(i));
+        }
+        assert_eq!(h.series(Channel::Position, 0, 0.0, 1.0, 4000, 1.0).segments.len(), 2);
     }
 
     #[test]

@@ -12,6 +12,7 @@ use eframe::egui;
 mod app;
 mod hand_view;
 mod history;
+mod link;
 mod measure;
 mod metrics_panel;
 mod plots;

@@ -4,6 +4,7 @@ use eframe::egui;
 use egui::{Color32, Ui};
 use egui_plot::{Legend, Line, LineStyle, Plot, PlotPoints, VLine};
 use handoff::control::Mode;
+use handoff::control_loop::{LoopEvent, LoopEventKind};
 use serde::{Deserialize, Serialize};
 
 use super::history::{Channel, History, Series};
@@ -34,17 +35,27 @@ impl Default for PlotSettings {
 const MAX_POINTS: usize = 4000;
 const WINDOWS_S: [f64; 5] = [5.0, 10.0, 30.0, 60.0, 300.0];
 
-fn line<'a>(name: &str, series: Series, color: Color32) -> Line<'a> {
-    Line::new(name.to_string(), PlotPoints::new(series.points))
-        .color(color)
-        .width(1.5)
+/// One line per segment of the series (a gap between segments); the segments share the name,
+/// so they share one legend entry.
+fn line(plot_ui: &mut egui_plot::PlotUi, name: &str, series: Series, color: Color32) {
+    for segment in series.segments {
+        plot_ui.line(
+            Line::new(name.to_string(), PlotPoints::new(segment))
+                .color(color)
+                .width(1.5),
+        );
+    }
 }
 
-fn ghost_line<'a>(name: &str, series: Series, color: Color32) -> Line<'a> {
-    Line::new(format!("{name} (baseline)"), PlotPoints::new(series.points))
-        .color(color.gamma_multiply(0.45))
-        .style(LineStyle::dashed_loose())
-        .width(1.5)
+fn ghost_line(plot_ui: &mut egui_plot::PlotUi, name: &str, series: Series, color: Color32) {
+    for segment in series.segments {
+        plot_ui.line(
+            Line::new(format!("{name} (baseline)"), PlotPoints::new(segment))
+                .color(color.gamma_multiply(0.45))
+                .style(LineStyle::dashed_loose())
+                .width(1.5),
+        );
+    }
 }
 
 /// The plot controls (axis, window, follow).
@@ -110,7 +121,13 @@ const POSITIONS: [Trace; 3] = [
 const DAMPING: [Trace; 1] = [("B̂_d", Channel::Damping, Color32::from_rgb(200, 140, 255), 1.0)];
 
 /// Draws the stacked plots; returns the plot area (for a PNG export of it).
-pub fn show(ui: &mut Ui, settings: &PlotSettings, history: &History, ghost: Option<&History>) -> egui::Rect {
+pub fn show(
+    ui: &mut Ui,
+    settings: &PlotSettings,
+    history: &History,
+    ghost: Option<&History>,
+    events: &[LoopEvent],
+) -> egui::Rect {
     let axis = settings.axis;
     let axis_name = ["X", "Y", "Z"][axis];
     let end = history.last_time_s().unwrap_or(0.0);
@@ -136,6 +153,14 @@ pub fn show(ui: &mut Ui, settings: &PlotSettings, history: &History, ghost: Opti
                     .color(color.gamma_multiply(0.6))
                     .style(LineStyle::dashed_dense()),
             );
+        }
+        for event in events {
+            let (name, color) = match event.kind {
+                LoopEventKind::FaultLatched(_) => ("fault stop", Color32::from_rgb(240, 60, 50)),
+                LoopEventKind::FaultReset => ("fault reset", Color32::from_gray(170)),
+                LoopEventKind::Switched { .. } => continue,
+            };
+            plot_ui.vline(VLine::new(name, event.time_s).color(color).width(1.5));
         }
     };
     let stack = |ui: &mut Ui, id: &str, y_label: String, traces: &[Trace], show_x: bool| {
@@ -166,17 +191,19 @@ pub fn show(ui: &mut Ui, settings: &PlotSettings, history: &History, ghost: Opti
                 if channel == Channel::TrueContactForce && !history.has_truth {
                     continue;
                 }
-                plot_ui.line(line(
+                line(
+                    plot_ui,
                     name,
                     history.series(channel, axis, lo, hi, MAX_POINTS, scale),
                     color,
-                ));
+                );
                 if let Some(ghost) = ghost {
-                    plot_ui.line(ghost_line(
+                    ghost_line(
+                        plot_ui,
                         name,
                         ghost.series(channel, axis, lo, hi, MAX_POINTS, scale),
                         color,
-                    ));
+                    );
                 }
             }
             switch_lines(plot_ui);
@@ -210,17 +237,19 @@ pub fn show(ui: &mut Ui, settings: &PlotSettings, history: &History, ghost: Opti
             let b = plot_ui.plot_bounds();
             (b.min()[0], b.max()[0])
         };
-        plot_ui.line(line(
+        line(
+            plot_ui,
             "Φ",
             history.phi_series(lo, hi, MAX_POINTS),
             Color32::from_rgb(255, 220, 90),
-        ));
+        );
         if let Some(ghost) = ghost {
-            plot_ui.line(ghost_line(
+            ghost_line(
+                plot_ui,
                 "Φ",
                 ghost.phi_series(lo, hi, MAX_POINTS),
                 Color32::from_rgb(255, 220, 90),
-            ));
+            );
         }
         switch_lines(plot_ui);
     });

@@ -200,3 +200,167 @@ fn saving_a_preset_is_atomic_and_round_trips() {
     assert_eq!(saved.controller.outer.human_force_gain.z, 4.0);
     assert!(!harness.state().message.as_ref().unwrap().is_error);
 }
+
+#[test]
+fn escape_is_the_emergency_stop_and_reset_fault_clears_it() {
+    use handoff::control_loop::LoopEventKind;
+    use handoff::safety::FaultReason;
+    let mut harness = harness();
+    settle(&mut harness, 10);
+    harness.key_press(egui::Key::Escape);
+    settle(&mut harness, 3);
+    let fault = harness.state().status.fault.expect("Esc latched a fault stop");
+    assert_eq!(fault.reason, FaultReason::EmergencyStop);
+    harness.get_by_label_contains("FAULT STOP at");
+    assert_eq!(harness.state().mode_label().0, "FAULT STOP — drives off");
+    // The plots show a gap, not x_m falling to 0: the fault samples carry no command position.
+    let latest = harness.state().latest.unwrap().main;
+    assert!(latest.controller.command_position_m.x.is_nan());
+    assert!(
+        (latest.controller.position_m.z - 0.12).abs() < 0.01,
+        "{:?}",
+        latest.controller.position_m
+    );
+    // The big reset button in the fault box (the top bar has one too).
+    harness.get_all_by_label("Reset fault").next().unwrap().click();
+    settle(&mut harness, 3);
+    assert!(harness.state().status.fault.is_none());
+    let kinds: Vec<_> = harness.state().events.iter().map(|e| e.kind).collect();
+    assert_eq!(
+        kinds,
+        [
+            LoopEventKind::FaultLatched(FaultReason::EmergencyStop),
+            LoopEventKind::FaultReset
+        ]
+    );
+    harness.get_by_label_contains("fault stop: emergency stop");
+
+    // The export carries the event log.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.csv");
+    harness.state_mut().settings.export_path = path.display().to_string();
+    harness.get_by_label("Export CSV (whole run)").click();
+    harness.step();
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(
+        text.contains(" s: fault stop: emergency stop\n"),
+        "{}",
+        &text[text.len().saturating_sub(300)..]
+    );
+    assert!(text.contains(" s: fault reset\n"));
+    assert!(text.lines().filter(|l| l.starts_with("# event ")).count() >= 2);
+}
+
+/// The backend selector against the UDP stand-in on loopback: Connect, samples and counters,
+/// the stand-in killed, the watchdog's fault stop named in the window, Disconnect.
+#[test]
+fn the_udp_link_connects_streams_and_a_killed_machine_shows_its_fault() {
+    use handoff::backend::gantry_sim::{self, GantrySimOptions};
+    use handoff::safety::FaultReason;
+    use handoff::scenario::Scenario;
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    let port = || std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
+    let (machine, local) = (port(), port());
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut options = GantrySimOptions::new(machine, local, Scenario::shipped("exp2.json").unwrap(), 0.002);
+    options.stop = Some(stop.clone());
+    options.wait_for_host_s = Some(20.0);
+    let stand_in = std::thread::spawn(move || gantry_sim::serve(options));
+
+    let mut harness = harness();
+    settle(&mut harness, 2);
+    harness.get_by_label("UDP link…").click();
+    harness.step();
+    {
+        let link = &mut harness.state_mut().settings.link;
+        link.machine = machine.to_string();
+        link.local = local.to_string();
+        // 100 ms: generous for a loaded 2-core machine running other tests.
+        link.watchdog_samples = 50;
+    }
+    harness.get_by_label("Connect").click();
+    harness.step();
+    assert!(harness.state().is_link(), "{:?}", harness.state().link_error);
+    let mut frames = 0;
+    while harness.state().status.health.unwrap_or_default().packets_received < 300 && frames < 200 {
+        harness.step();
+        frames += 1;
+    }
+    let health = harness.state().status.health.expect("the link reports its health");
+    assert!(health.packets_received >= 300, "{health:?}");
+    assert!(health.packet_rate_hz > 0.0);
+    assert!(
+        harness.state().history.len() >= 250,
+        "samples recorded: {}",
+        harness.state().history.len()
+    );
+    assert!(!harness.state().history.has_truth, "a machine reports no truth");
+    assert!(
+        harness.state().status.fault.is_none(),
+        "{:?}",
+        harness.state().status.fault
+    );
+    harness.get_by_label_contains("packets/s");
+    assert!(
+        harness
+            .get_all_by_label_contains("connected to udp://")
+            .next()
+            .is_some()
+    );
+
+    // Kill the machine.
+    stop.store(true, Ordering::Release);
+    stand_in.join().unwrap().unwrap();
+    harness.state_mut().manual_steps_per_frame = 1;
+    let mut frames = 0;
+    while harness.state().status.fault.is_none() && frames < 50 {
+        harness.step();
+        frames += 1;
+    }
+    let fault = harness.state().status.fault.expect("a fault stop after the kill");
+    assert!(
+        matches!(fault.reason, FaultReason::LinkTimeout { .. }),
+        "{}",
+        fault.reason
+    );
+    harness.step();
+    // In the fault box and in the event log.
+    assert!(harness.get_all_by_label_contains("watchdog: no state packet").count() >= 2);
+    assert!(
+        harness
+            .state()
+            .events
+            .iter()
+            .any(|e| e.kind.to_string().contains("watchdog")),
+        "{:?}",
+        harness.state().events
+    );
+
+    // Back to the simulation: the socket is released, the run has truth again.
+    harness.state_mut().manual_steps_per_frame = 10;
+    harness.get_by_label("Disconnect").click();
+    settle(&mut harness, 3);
+    assert!(!harness.state().is_link());
+    assert!(harness.state().status.fault.is_none());
+    assert!(harness.state().latest.unwrap().main.truth.is_some());
+    std::net::UdpSocket::bind(local).expect("the link's local address is free again");
+}
+
+#[test]
+fn a_link_that_cannot_bind_says_why() {
+    let mut harness = harness();
+    settle(&mut harness, 2);
+    let taken = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    harness.get_by_label("UDP link…").click();
+    harness.step();
+    harness.state_mut().settings.link.local = taken.local_addr().unwrap().to_string();
+    harness.get_by_label("Connect").click();
+    harness.step();
+    assert!(!harness.state().is_link());
+    let error = harness.state().link_error.clone().expect("an error line");
+    assert!(error.contains("bind"), "{error}");
+    harness.step();
+    harness.get_by_label_contains("not connected: ");
+}

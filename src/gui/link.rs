@@ -1,0 +1,226 @@
+//! The UDP link to a machine (or to `handoff gantry-sim`): the address form, the Connect button
+//! and the link's health.
+//!
+//! Connect builds [`UdpBackend::connect`] from the form and the running sample time; the app
+//! hands it to the same runtime and control loop as the simulated gantry. The machine is the
+//! clock, so the runtime does no pacing on this path.
+
+use std::net::SocketAddr;
+
+use eframe::egui;
+use egui::{Color32, RichText, Ui};
+use handoff::backend::LinkHealth;
+use handoff::backend::netft::NetFtConfig;
+use handoff::backend::udp::{HumanForceSource, UdpLinkConfig};
+use serde::{Deserialize, Serialize};
+
+/// Where F_h comes from, as the form offers it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ForceSource {
+    StatePacket,
+    NetFt,
+}
+
+/// The form, persisted.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct LinkSettings {
+    /// The machine's target, `HOST:PORT` (or `udp://HOST:PORT`).
+    pub machine: String,
+    /// The host address the machine sends its state packets to.
+    pub local: String,
+    pub watchdog_samples: u32,
+    pub force_source: ForceSource,
+    /// The Net F/T, `HOST:49152`.
+    pub netft_sensor: String,
+    /// Where its records come to.
+    pub netft_local: String,
+}
+
+impl Default for LinkSettings {
+    fn default() -> Self {
+        Self {
+            machine: "127.0.0.1:5005".into(),
+            local: "127.0.0.1:5006".into(),
+            watchdog_samples: 3,
+            force_source: ForceSource::StatePacket,
+            netft_sensor: "192.168.1.1:49152".into(),
+            netft_local: "192.168.1.100:49153".into(),
+        }
+    }
+}
+
+fn address(what: &str, text: &str) -> Result<SocketAddr, String> {
+    let text = text.trim();
+    let bare = text.strip_prefix("udp://").unwrap_or(text);
+    bare.parse()
+        .or_else(|_| handoff::backend::udp::parse_udp_url(&format!("udp://{bare}")).map_err(|e| e.to_string()))
+        .map_err(|e| format!("{what} `{text}`: {e} (expected HOST:PORT, e.g. 192.168.10.2:5005)"))
+}
+
+impl LinkSettings {
+    /// The link configuration the form describes, or what is wrong with it.
+    pub fn config(&self, sample_time_s: f64) -> Result<UdpLinkConfig, String> {
+        let machine = address("machine address", &self.machine)?;
+        let local = address("local address", &self.local)?;
+        let mut config = UdpLinkConfig::new(machine, local, sample_time_s);
+        config.watchdog_samples = self.watchdog_samples;
+        if self.force_source == ForceSource::NetFt {
+            let sensor = address("Net F/T address", &self.netft_sensor)?;
+            let local = address("Net F/T local address", &self.netft_local)?;
+            config.human_force_source = HumanForceSource::NetFt(NetFtConfig::new(sensor, local));
+        }
+        Ok(config)
+    }
+}
+
+/// What the form asks for.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LinkRequest {
+    Connect,
+    Disconnect,
+    /// Tare the F/T sensor (Net F/T bias, or a host-side tare of the state packet's force).
+    Tare,
+}
+
+/// What the form shows of the current link.
+pub struct LinkView<'a> {
+    /// `Some(description)` while a link is the running backend.
+    pub connected: Option<&'a str>,
+    pub health: Option<LinkHealth>,
+    /// Why the last connect failed.
+    pub error: Option<&'a str>,
+    pub sample_time_s: f64,
+}
+
+pub const ERROR_COLOR: Color32 = Color32::from_rgb(240, 90, 80);
+
+/// The link form (shown below the top bar while "UDP link…" is selected).
+pub fn form(ui: &mut Ui, settings: &mut LinkSettings, view: &LinkView) -> Option<LinkRequest> {
+    let mut request = None;
+    let editable = view.connected.is_none();
+    ui.horizontal_wrapped(|ui| {
+        ui.add_enabled_ui(editable, |ui| {
+            ui.label("machine")
+                .on_hover_text("The real-time target: state packets are accepted only from here");
+            ui.add(
+                egui::TextEdit::singleline(&mut settings.machine)
+                    .desired_width(150.0)
+                    .hint_text("HOST:PORT"),
+            );
+            ui.label("local")
+                .on_hover_text("This host's address on the machine's network (never 0.0.0.0)");
+            ui.add(
+                egui::TextEdit::singleline(&mut settings.local)
+                    .desired_width(150.0)
+                    .hint_text("HOST:PORT"),
+            );
+            ui.label("watchdog").on_hover_text(format!(
+                "Fault stop when no state packet arrives for this many samples ({:.0} ms)",
+                settings.watchdog_samples as f64 * view.sample_time_s * 1e3
+            ));
+            ui.add(
+                egui::DragValue::new(&mut settings.watchdog_samples)
+                    .range(1..=500)
+                    .suffix(" samples"),
+            );
+            ui.label("F_h from");
+            ui.selectable_value(&mut settings.force_source, ForceSource::StatePacket, "state packet");
+            ui.selectable_value(&mut settings.force_source, ForceSource::NetFt, "Net F/T");
+            if settings.force_source == ForceSource::NetFt {
+                ui.label("sensor");
+                ui.add(egui::TextEdit::singleline(&mut settings.netft_sensor).desired_width(150.0));
+                ui.label("local");
+                ui.add(egui::TextEdit::singleline(&mut settings.netft_local).desired_width(150.0));
+            }
+        });
+        if view.connected.is_some() {
+            if ui
+                .button("Disconnect")
+                .on_hover_text("Back to the simulated gantry")
+                .clicked()
+            {
+                request = Some(LinkRequest::Disconnect);
+            }
+            if ui
+                .button("Tare F/T")
+                .on_hover_text("Bias the force sensor (hand off the holder)")
+                .clicked()
+            {
+                request = Some(LinkRequest::Tare);
+            }
+        } else if ui
+            .button(RichText::new("Connect").strong())
+            .on_hover_text("Bind the local address and drive the machine from its state packets")
+            .clicked()
+        {
+            request = Some(LinkRequest::Connect);
+        }
+    });
+    if let Some(error) = view.error {
+        ui.colored_label(ERROR_COLOR, format!("not connected: {error}"));
+    }
+    if let (Some(description), Some(health)) = (view.connected, view.health) {
+        ui.horizontal_wrapped(|ui| {
+            ui.label(RichText::new(format!("connected to {description}")).strong());
+            ui.separator();
+            health_line(ui, &health);
+        });
+    }
+    request
+}
+
+/// The link counters on one line; stale or lossy links in orange.
+pub fn health_line(ui: &mut Ui, h: &LinkHealth) {
+    let warn = Color32::from_rgb(240, 150, 60);
+    let ok = ui.visuals().text_color();
+    let rate_color = if h.packets_received == 0 || h.packet_rate_hz < 1.0 {
+        warn
+    } else {
+        ok
+    };
+    ui.colored_label(rate_color, format!("{:.0} packets/s", h.packet_rate_hz));
+    let loss = if h.packets_received + h.packets_lost > 0 {
+        100.0 * h.packets_lost as f64 / (h.packets_received + h.packets_lost) as f64
+    } else {
+        0.0
+    };
+    ui.colored_label(
+        if h.packets_lost > 0 { warn } else { ok },
+        format!("received {}, lost {} ({loss:.1} %)", h.packets_received, h.packets_lost),
+    );
+    ui.label(format!(
+        "late {}, malformed {}, foreign {}",
+        h.packets_late, h.packets_malformed, h.packets_foreign
+    ))
+    .on_hover_text("late: not newer than the last (reordered, duplicated); foreign: from another address");
+    ui.label(format!("round trip {:.2} ms", h.round_trip_s * 1e3))
+        .on_hover_text("Measured by the machine: state sent → its command back");
+    ui.label(format!("machine missed {} commands", h.machine_commands_missed));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_form_builds_the_link_config_or_names_the_bad_field() {
+        let mut s = LinkSettings::default();
+        let c = s.config(0.002).unwrap();
+        assert_eq!(c.machine, "127.0.0.1:5005".parse().unwrap());
+        assert_eq!(c.local, "127.0.0.1:5006".parse().unwrap());
+        assert_eq!(c.human_force_source, HumanForceSource::StatePacket);
+        s.machine = "udp://127.0.0.1:7000".into();
+        s.watchdog_samples = 10;
+        s.force_source = ForceSource::NetFt;
+        s.netft_sensor = "127.0.0.1:49152".into();
+        s.netft_local = "127.0.0.1:49153".into();
+        let c = s.config(0.002).unwrap();
+        assert_eq!(c.machine.port(), 7000);
+        assert_eq!(c.watchdog_samples, 10);
+        assert!(matches!(c.human_force_source, HumanForceSource::NetFt(n) if n.sensor.port() == 49152));
+        s.local = "nonsense".into();
+        let e = s.config(0.002).unwrap_err();
+        assert!(e.contains("local address `nonsense`"), "{e}");
+    }
+}
