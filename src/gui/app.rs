@@ -18,6 +18,7 @@ use handoff::control_loop::{ControlLoop, LoopEvent, LoopEventKind};
 use handoff::params::{ControllerParams, Preset};
 use handoff::plant::{HandInput, PlantParams};
 use handoff::runtime::{Command, LoopStatus, Pace, PacingConfig, Rig, Runtime, Tick};
+use handoff::safety::SafetyLimits;
 use handoff::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 
@@ -993,12 +994,17 @@ impl HandoffApp {
             ui.weak("Drag the holder (blue ring). Top view: scroll while dragging to press down in Z.");
         }
         let tick = self.latest;
+        let gauge = hand_view::SpeedGauge {
+            transmission_m_per_rad: self.params.model.transmission_m_per_rad,
+            limit_rad_per_s: SafetyLimits::default().max_joint_velocity_rad_per_s,
+        };
         if let Some(hand) = hand_view::show(
             ui,
             &mut self.hand_view,
             tick.as_ref(),
             &self.plant,
             &mut self.settings.hand,
+            &gauge,
         ) {
             actions.push(Action::Hand(hand));
         }

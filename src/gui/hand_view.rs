@@ -26,9 +26,13 @@ pub struct HandSettings {
 impl Default for HandSettings {
     fn default() -> Self {
         Self {
-            stiffness_n_per_m: 400.0,
-            damping_ns_per_m: 10.0,
-            max_force_n: 60.0,
+            // A hand, not a crane hook: soft (100 N/m: 10 N per 10 cm of cursor offset), well
+            // damped (60 N·s/m: an arm resists fast motion) and capped at 30 N. With the paper's
+            // K_h = 3 on Z an ordinary drag then stays below the 0.25 m/s speed limit; a long hard
+            // pull up or down can still trip it, as it would on the machine.
+            stiffness_n_per_m: 100.0,
+            damping_ns_per_m: 60.0,
+            max_force_n: 30.0,
         }
     }
 }
@@ -61,7 +65,7 @@ const ARROW_PX_PER_N: f32 = 1.5;
 const GRAB_RADIUS_PX: f32 = 30.0;
 /// Press depth per scrolled point.
 const PRESS_M_PER_SCROLL_POINT: f64 = 0.0002;
-pub const MAX_PRESS_DEPTH_M: f64 = 0.15;
+pub const MAX_PRESS_DEPTH_M: f64 = 0.3;
 
 /// Maps plant coordinates of one projection to the screen, with equal scale on both axes.
 struct ViewTransform {
@@ -238,6 +242,41 @@ fn projection_view(
     hand
 }
 
+/// What the speed gauge compares: the measured speed (x' = J q') against the joint-velocity
+/// limit of the safety checks.
+pub struct SpeedGauge {
+    pub transmission_m_per_rad: Axes,
+    pub limit_rad_per_s: Axes,
+}
+
+/// The fastest axis as a fraction of its speed limit: the operator sees the limit coming.
+fn speed_gauge(ui: &mut Ui, tick: &Tick, gauge: &SpeedGauge) {
+    let q_dot = tick.main.measurement.joint_velocity_rad_per_s;
+    let (axis, fraction) = (0..3)
+        .map(|a| (a, q_dot[a].abs() / gauge.limit_rad_per_s[a]))
+        .fold((0, 0.0), |best, x| if x.1 > best.1 { x } else { best });
+    let speed = q_dot[axis].abs() * gauge.transmission_m_per_rad[axis];
+    let limit = gauge.limit_rad_per_s[axis] * gauge.transmission_m_per_rad[axis];
+    let color = if fraction > 0.8 {
+        Color32::from_rgb(230, 80, 60)
+    } else if fraction > 0.5 {
+        Color32::from_rgb(230, 160, 40)
+    } else {
+        Color32::from_rgb(80, 170, 90)
+    };
+    ui.add(
+        egui::ProgressBar::new(fraction.min(1.0) as f32)
+            .fill(color)
+            .text(format!(
+                "speed {} {:.3} m/s of {:.2} m/s limit",
+                handoff::axes::AXIS_NAMES[axis],
+                speed,
+                limit
+            )),
+    )
+    .on_hover_text("Beyond the joint-velocity limit the loop latches a fault stop (as on the machine)");
+}
+
 /// Both projections and the hand's readout. Returns a new hand input when it changed.
 pub fn show(
     ui: &mut Ui,
@@ -245,6 +284,7 @@ pub fn show(
     tick: Option<&Tick>,
     plant: &PlantParams,
     settings: &mut HandSettings,
+    speed: &SpeedGauge,
 ) -> Option<HandInput> {
     let width = ui.available_width();
     let span = |a: usize| plant.travel_max_m[a] - plant.travel_min_m[a] + 0.04;
@@ -252,6 +292,9 @@ pub fn show(
     let side_height = (width as f64 * span(2) / span(0)) as f32;
     let mut hand = projection_view(ui, Projection::Top, view, tick, plant, settings, top_height);
     hand = projection_view(ui, Projection::Side, view, tick, plant, settings, side_height).or(hand);
+    if let Some(tick) = tick {
+        speed_gauge(ui, tick, speed);
+    }
     ui.horizontal(|ui| {
         ui.colored_label(HAND_COLOR, "→ hand force");
         ui.colored_label(CONTACT_COLOR, "→ contact force (on the tool)");
@@ -311,6 +354,13 @@ pub fn show(
                     .range(0.0..=300.0)
                     .suffix(" N"),
             );
+            if ui
+                .button("defaults")
+                .on_hover_text("100 N/m, 60 N·s/m, 30 N: ordinary drags stay within the speed limit")
+                .clicked()
+            {
+                *settings = HandSettings::default();
+            }
         });
     });
     hand

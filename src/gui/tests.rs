@@ -364,3 +364,82 @@ fn a_link_that_cannot_bind_says_why() {
     harness.step();
     harness.get_by_label_contains("not connected: ");
 }
+
+/// Drags the holder in `projection` by `offset` px over 5 frames and holds it for `hold_frames`
+/// frames (10 samples each); returns the largest |F_hand| seen.
+fn drag_and_hold(
+    harness: &mut Harness<'static, HandoffApp>,
+    projection: super::hand_view::Projection,
+    offset: egui::Vec2,
+    hold_frames: usize,
+) -> f64 {
+    let holder = harness.state().hand_view_holder_screen(projection).unwrap();
+    harness.drag_at(holder);
+    harness.step();
+    let mut max_force: f64 = 0.0;
+    for i in 1..=5 + hold_frames {
+        harness.hover_at(holder + offset * (i as f32 / 5.0).min(1.0));
+        harness.step();
+        let truth = harness.state().latest.unwrap().main.truth;
+        max_force = max_force.max(truth.map_or(0.0, |t| t.human_force_n.norm()));
+        if harness.state().status.fault.is_some() {
+            break;
+        }
+    }
+    harness.drop_at(holder + offset);
+    harness.step();
+    max_force
+}
+
+#[test]
+fn ordinary_drags_with_the_default_hand_stay_within_the_limits() {
+    use super::hand_view::Projection;
+    // Quick drags (100 ms) held for 1.5 s: along X in the top view, up and along X in the side
+    // view (Z has K_h = 3, the axis that reaches the 0.25 m/s limit first).
+    for (projection, offset) in [
+        (Projection::Top, egui::vec2(200.0, 0.0)),
+        (Projection::Top, egui::vec2(0.0, -120.0)),
+        (Projection::Side, egui::vec2(0.0, -60.0)),
+        (Projection::Side, egui::vec2(0.0, 60.0)),
+        (Projection::Side, egui::vec2(-150.0, 0.0)),
+    ] {
+        let mut harness = harness();
+        settle(&mut harness, 20);
+        let force = drag_and_hold(&mut harness, projection, offset, 75);
+        assert!(force > 3.0, "{projection:?} {offset:?}: the hand pushed ({force:.1} N)");
+        assert!(
+            harness.state().status.fault.is_none(),
+            "{projection:?} {offset:?}: {}",
+            harness.state().status.fault.unwrap().reason
+        );
+    }
+}
+
+#[test]
+fn a_hard_pull_trips_the_speed_limit_with_a_clear_message_and_reset_recovers() {
+    use super::hand_view::Projection;
+    use handoff::safety::FaultReason;
+    let mut harness = harness();
+    harness.state_mut().settings.hand.max_force_n = 60.0;
+    harness.state_mut().settings.hand.stiffness_n_per_m = 400.0;
+    settle(&mut harness, 20);
+    drag_and_hold(&mut harness, Projection::Side, egui::vec2(0.0, -250.0), 50);
+    let fault = harness
+        .state()
+        .status
+        .fault
+        .expect("a 60 N pull up in Z exceeds 0.25 m/s");
+    assert!(
+        matches!(fault.reason, FaultReason::JointVelocityExceeded { axis: 2, .. }),
+        "{}",
+        fault.reason
+    );
+    harness.step();
+    harness.get_by_label_contains("faster than the speed limit");
+    harness.get_all_by_label("Reset fault").next().unwrap().click();
+    settle(&mut harness, 5);
+    assert!(harness.state().status.fault.is_none());
+    assert_eq!(harness.state().status.requested_mode, Mode::Augmentation);
+    let phi = phi(&harness);
+    assert_eq!(phi, 0.0, "running again in AgM");
+}
