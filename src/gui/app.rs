@@ -27,6 +27,7 @@ use super::history::{self, History};
 use super::link::{self, LinkRequest, LinkSettings};
 use super::metrics_panel::MetricsPanel;
 use super::plots::{self, PlotSettings};
+use super::png_export::{PngJob, PngOutcome};
 use super::presets::{self, PresetRequest};
 use super::tuning;
 
@@ -40,6 +41,7 @@ pub struct Settings {
     pub last_preset_path: Option<PathBuf>,
     pub preset_path_field: String,
     pub export_path: String,
+    pub png_path: String,
     pub gain_ramp_s: f64,
     pub hand: HandSettings,
     pub plots: PlotSettings,
@@ -60,6 +62,7 @@ impl Default for Settings {
             last_preset_path: None,
             preset_path_field: "presets/paper.json".into(),
             export_path: "handoff-run.csv".into(),
+            png_path: "handoff-plots.png".into(),
             gain_ramp_s: 0.3,
             hand: HandSettings::default(),
             plots: PlotSettings::default(),
@@ -98,6 +101,11 @@ pub enum Action {
     ExportCsv {
         path: PathBuf,
         range_s: Option<(f64, f64)>,
+    },
+    /// Save the plot area (or the whole window) as a PNG from the next rendered frame.
+    SavePng {
+        path: PathBuf,
+        whole_window: bool,
     },
     StartDemo(&'static str),
     StopDemo,
@@ -209,6 +217,12 @@ pub struct HandoffApp {
     /// Why the last connect failed.
     pub link_error: Option<String>,
     force_bias: Option<ForceBiasRequest>,
+    /// A PNG asked for, sent as a screenshot command by the next frame.
+    png_request: Option<(PathBuf, bool)>,
+    /// The screenshot on its way.
+    pub png_job: Option<PngJob>,
+    /// Where the plots were drawn in the latest frame.
+    plot_rect: Option<egui::Rect>,
 }
 
 /// Most events kept for the panel and the export.
@@ -268,6 +282,9 @@ impl HandoffApp {
             events: Vec::new(),
             link_error: None,
             force_bias: None,
+            png_request: None,
+            png_job: None,
+            plot_rect: None,
         };
         if app.settings.compare_with.is_some() {
             app.apply(Action::Reset);
@@ -624,6 +641,7 @@ impl HandoffApp {
                 self.settings.compare_with = kind;
                 self.apply(Action::Reset);
             }
+            Action::SavePng { path, whole_window } => self.png_request = Some((path, whole_window)),
             Action::ConnectLink => self.connect_link(),
             Action::DisconnectLink => {
                 if self.is_link() {
@@ -757,18 +775,36 @@ impl HandoffApp {
                     self.history.duration_s()
                 ));
             });
-            plots::show(
+            ui.horizontal_wrapped(|ui| {
+                ui.label("PNG");
+                ui.add(egui::TextEdit::singleline(&mut self.settings.png_path).desired_width(160.0));
+                let busy = self.png_job.is_some();
+                if ui.add_enabled(!busy, egui::Button::new("Save plots as PNG")).clicked() {
+                    actions.push(Action::SavePng {
+                        path: PathBuf::from(self.settings.png_path.trim()),
+                        whole_window: false,
+                    });
+                }
+                if ui.add_enabled(!busy, egui::Button::new("Save window as PNG")).clicked() {
+                    actions.push(Action::SavePng {
+                        path: PathBuf::from(self.settings.png_path.trim()),
+                        whole_window: true,
+                    });
+                }
+            });
+            self.plot_rect = Some(plots::show(
                 ui,
                 &self.settings.plots,
                 &self.history,
                 self.ghost_history.as_ref(),
                 &self.events,
-            );
+            ));
         });
 
         for action in actions {
             self.apply(action);
         }
+        self.advance_png(&ctx);
         self.frames.record(started.elapsed().as_secs_f64());
     }
 
@@ -1104,6 +1140,32 @@ impl HandoffApp {
                     actions.push(Action::ResetFault);
                 }
             });
+    }
+
+    /// Sends a requested screenshot command; writes the PNG when its frame has arrived.
+    fn advance_png(&mut self, ctx: &egui::Context) {
+        if let Some(job) = &self.png_job {
+            match job.poll() {
+                PngOutcome::Pending => {}
+                PngOutcome::Written { path, size } => {
+                    self.png_job = None;
+                    self.info(format!("saved {}×{} px to {}", size[0], size[1], path.display()));
+                }
+                PngOutcome::Failed(e) => {
+                    let path = job.path.display().to_string();
+                    self.png_job = None;
+                    self.error(format!("could not save {path}: {e}"));
+                }
+            }
+        }
+        if let Some((path, whole_window)) = self.png_request.take() {
+            if path.as_os_str().is_empty() {
+                self.error("give a file name for the PNG");
+                return;
+            }
+            let region = if whole_window { None } else { self.plot_rect };
+            self.png_job = Some(PngJob::request(ctx, path, region));
+        }
     }
 
     /// The run's event log, newest first.

@@ -16,6 +16,7 @@ mod link;
 mod measure;
 mod metrics_panel;
 mod plots;
+mod png_export;
 mod presets;
 mod tuning;
 

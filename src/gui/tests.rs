@@ -443,3 +443,25 @@ fn a_hard_pull_trips_the_speed_limit_with_a_clear_message_and_reset_recovers() {
     let phi = phi(&harness);
     assert_eq!(phi, 0.0, "running again in AgM");
 }
+
+#[test]
+fn save_plots_as_png_asks_for_a_screenshot_and_writes_the_plot_area() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("plots.png");
+    let mut harness = harness();
+    settle(&mut harness, 5);
+    harness.state_mut().settings.png_path = path.display().to_string();
+    harness.get_by_label("Save plots as PNG").click();
+    harness.step();
+    let job = harness.state().png_job.as_ref().expect("a screenshot was requested");
+    let region = job.region.expect("the plot area, not the window");
+    assert!(region.width() > 400.0 && region.height() > 400.0, "{region:?}");
+    // The test harness has no renderer: hand the job a frame of the window's size.
+    job.deliver(egui::ColorImage::filled([1400, 900], egui::Color32::DARK_GRAY));
+    harness.step();
+    assert!(harness.state().png_job.is_none());
+    let message = harness.state().message.clone().unwrap();
+    assert!(!message.is_error && message.text.contains("saved"), "{}", message.text);
+    let bytes = std::fs::read(&path).unwrap();
+    assert_eq!(&bytes[1..4], b"PNG");
+}
