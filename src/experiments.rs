@@ -68,7 +68,11 @@ pub fn summarize(setup: &RunSetup, kind: ControllerKind, record: Record, wall_ti
         scenario: setup.scenario.name.clone(),
         controller: kind,
         stable: metrics::is_stable(&record.samples),
-        fault: record.samples.iter().find_map(|s| s.fault).map(|f| format!("{} at {:.3} s", f.reason, f.time_s)),
+        fault: record
+            .samples
+            .iter()
+            .find_map(|s| s.fault)
+            .map(|f| format!("{} at {:.3} s", f.reason, f.time_s)),
         sim_time_s: record.samples.len() as f64 * params.sample_time_s,
         wall_time_s,
         transitions: metrics::transitions(&record.samples, &params, SignalSource::Truth),

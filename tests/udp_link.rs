@@ -295,7 +295,7 @@ impl FloodingRelay {
                     if let Ok((len, _)) = from.recv_from(&mut buf) {
                         let _ = to.send_to(&buf[..len], host);
                         n += 1;
-                        if n % 50 == 0 {
+                        if n.is_multiple_of(50) {
                             *last_state.lock().unwrap() = Some(buf[..len].to_vec());
                         }
                     }
@@ -349,7 +349,7 @@ impl FloodingRelay {
                     if stranger.send_to(&good, host).is_ok() {
                         foreign.fetch_add(1, Ordering::Relaxed);
                     }
-                    if i % 10 == 0
+                    if i.is_multiple_of(10)
                         && let Some(old) = last_state.lock().unwrap().clone()
                         && to.send_to(&old, host).is_ok()
                     {
