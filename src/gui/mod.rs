@@ -58,11 +58,22 @@ fn initial_preset(options: &LaunchOptions, settings: &Settings) -> anyhow::Resul
     Ok((Preset::paper(), "presets/paper.json (built in)".into(), None))
 }
 
+/// The renderer: `HANDOFF_RENDERER=wgpu` or `glow` (OpenGL); glow by default.
+fn renderer_from_env() -> anyhow::Result<eframe::Renderer> {
+    match std::env::var("HANDOFF_RENDERER").as_deref() {
+        Err(_) | Ok("") | Ok("glow") => Ok(eframe::Renderer::Glow),
+        Ok("wgpu") => Ok(eframe::Renderer::Wgpu),
+        Ok(other) => anyhow::bail!("HANDOFF_RENDERER: `{other}` is neither `glow` nor `wgpu`"),
+    }
+}
+
 /// Opens the window and runs until it is closed.
 pub fn run(options: LaunchOptions) -> anyhow::Result<()> {
     let measure = std::env::var("HANDOFF_MEASURE").ok();
     let measurement = measure.as_deref().map(measure::Measurement::parse).transpose()?;
+    let renderer = renderer_from_env()?;
     let native_options = eframe::NativeOptions {
+        renderer,
         viewport: egui::ViewportBuilder::default()
             .with_title("Handoff")
             .with_inner_size([1400.0, 900.0])
