@@ -47,10 +47,14 @@ fn line(plot_ui: &mut egui_plot::PlotUi, name: &str, series: Series, color: Colo
     }
 }
 
-fn ghost_line(plot_ui: &mut egui_plot::PlotUi, name: &str, series: Series, color: Color32) {
+const BASELINE: &str = "baseline (dashed)";
+
+fn ghost_line(plot_ui: &mut egui_plot::PlotUi, _name: &str, series: Series, color: Color32) {
     for segment in series.segments {
         plot_ui.line(
-            Line::new(format!("{name} (baseline)"), PlotPoints::new(segment))
+            // Every baseline trace shares one legend entry: the legend stays short enough not to
+            // cover the traces, and one click hides the whole baseline.
+            Line::new(BASELINE, PlotPoints::new(segment))
                 .color(color.gamma_multiply(0.45))
                 .style(LineStyle::dashed_loose())
                 .width(1.5),
@@ -144,12 +148,13 @@ pub fn show(
     let top = ui.cursor().min;
     let switch_lines = |plot_ui: &mut egui_plot::PlotUi| {
         for (t, mode) in history.switch_times() {
-            let (name, color) = match mode {
-                Mode::Autonomous => ("switch to AutM", Color32::from_rgb(150, 220, 120)),
-                Mode::Augmentation => ("switch to AgM", Color32::from_rgb(90, 170, 255)),
+            // Unnamed: the dashed line explains itself and stays out of the legend.
+            let color = match mode {
+                Mode::Autonomous => Color32::from_rgb(150, 220, 120),
+                Mode::Augmentation => Color32::from_rgb(90, 170, 255),
             };
             plot_ui.vline(
-                VLine::new(name, t)
+                VLine::new("", t)
                     .color(color.gamma_multiply(0.6))
                     .style(LineStyle::dashed_dense()),
             );
