@@ -1,0 +1,264 @@
+//! The control thread's per-cycle work: apply the host's commands, step the loop (and its twin),
+//! publish the tick, the event log's new entries and the status. The pacing around it is in
+//! [`super::pacing`].
+
+use std::time::Instant;
+
+use crate::params::{CONTROLLER_SPECS, ControllerParams};
+use crate::safety::FaultReason;
+
+use super::pacing::PacingConfig;
+use super::rig::Rig;
+use super::text::{FaultText, StackText};
+use super::timing::{JitterHistogram, TimingStats};
+use super::{Command, LoopStatus, Pace, RigEvent, Tick};
+
+/// The control thread's state: everything it owns.
+pub(super) struct ControlCore {
+    pub(super) rig: Box<Rig>,
+    generation: u64,
+    commands: rtrb::Consumer<Command>,
+    pub(super) ticks: rtrb::Producer<Tick>,
+    status: rtrb::Producer<LoopStatus>,
+    retired: rtrb::Producer<Box<Rig>>,
+    events: rtrb::Producer<RigEvent>,
+    /// Entries of the main loop's event log already forwarded.
+    events_seen: u64,
+    dropped_events: u64,
+    ramp: Option<Ramp>,
+    paused: bool,
+    step_requested: bool,
+    finished: bool,
+    pub(super) pace: Pace,
+    pub(super) config: PacingConfig,
+    pub(super) jitter: JitterHistogram,
+    pub(super) timing: TimingStats,
+    timing_since: Instant,
+    dropped_ticks: u64,
+    commands_applied: u64,
+    pub(super) pace_changed: bool,
+    pub(super) realtime_priority: bool,
+}
+
+/// The control thread's ends of the queues to and from the host.
+pub(super) struct ThreadEnds {
+    pub(super) commands: rtrb::Consumer<Command>,
+    pub(super) ticks: rtrb::Producer<Tick>,
+    pub(super) status: rtrb::Producer<LoopStatus>,
+    pub(super) retired: rtrb::Producer<Box<Rig>>,
+    pub(super) events: rtrb::Producer<RigEvent>,
+}
+
+/// A gain ramp in progress: blends every numeric field from `from` to `to`.
+#[derive(Clone, Copy, Debug)]
+struct Ramp {
+    from: ControllerParams,
+    to: ControllerParams,
+    elapsed_s: f64,
+    duration_s: f64,
+}
+
+impl ControlCore {
+    pub(super) fn new(rig: Rig, ends: ThreadEnds, pace: Pace, config: PacingConfig) -> Self {
+        Self {
+            rig: Box::new(rig),
+            generation: 0,
+            commands: ends.commands,
+            ticks: ends.ticks,
+            status: ends.status,
+            retired: ends.retired,
+            events: ends.events,
+            events_seen: 0,
+            dropped_events: 0,
+            ramp: None,
+            paused: false,
+            step_requested: false,
+            finished: false,
+            pace,
+            config,
+            jitter: JitterHistogram::new(),
+            timing: TimingStats::default(),
+            timing_since: Instant::now(),
+            dropped_ticks: 0,
+            commands_applied: 0,
+            pace_changed: true,
+            realtime_priority: false,
+        }
+    }
+
+    fn apply(&mut self, command: Command) {
+        self.commands_applied += 1;
+        match command {
+            Command::SetParams { params, ramp_s } => {
+                let from = self.rig.main.params;
+                if ramp_s > 0.0 {
+                    self.ramp = Some(Ramp {
+                        from,
+                        to: params,
+                        elapsed_s: 0.0,
+                        duration_s: ramp_s,
+                    });
+                } else {
+                    self.ramp = None;
+                    self.rig.loops().for_each(|l| l.params = params);
+                }
+            }
+            Command::SetPlant(plant) => {
+                let rig = &mut *self.rig;
+                for mailbox in rig.main_plant.iter_mut().chain(rig.ghost_plant.iter_mut()) {
+                    let _ = mailbox.push(plant);
+                }
+            }
+            Command::SetHand(hand) => self.rig.loops().for_each(|l| l.backend_mut().set_hand(&hand)),
+            Command::ToggleMode => self.rig.loops().for_each(|l| l.toggle_mode()),
+            Command::RequestMode(mode) => self.rig.loops().for_each(|l| l.request_mode(mode)),
+            Command::SetPaused(paused) => {
+                self.paused = paused;
+                if !paused {
+                    self.finished = false;
+                    self.rig.stop_at_s = self.rig.stop_at_s.filter(|&t| t > self.rig.main.time_s());
+                }
+                self.pace_changed = true;
+            }
+            Command::StepOnce => self.step_requested = true,
+            Command::SetPace(pace) => {
+                self.pace = match pace {
+                    Pace::RealTime { speed } => Pace::RealTime {
+                        speed: speed.clamp(Pace::MIN_SPEED, Pace::MAX_SPEED),
+                    },
+                    Pace::AsFastAsPossible => Pace::AsFastAsPossible,
+                };
+                self.pace_changed = true;
+                self.reset_timing();
+            }
+            Command::EmergencyStop => self.rig.loops().for_each(|l| l.trip(FaultReason::EmergencyStop)),
+            Command::ResetFault => self.rig.loops().for_each(|l| l.reset_fault()),
+            Command::ResetTimingStats => self.reset_timing(),
+            Command::Replace(rig) => {
+                let old = std::mem::replace(&mut self.rig, rig);
+                // Dropping a rig frees memory; leave that to the host. If its queue is full the
+                // rig is dropped here, which only costs time at a reset.
+                let _ = self.retired.push(old);
+                self.generation += 1;
+                self.events_seen = 0;
+                self.ramp = None;
+                self.finished = false;
+                self.pace_changed = true;
+            }
+        }
+    }
+
+    fn reset_timing(&mut self) {
+        self.jitter.clear();
+        self.timing = TimingStats::default();
+        self.timing_since = Instant::now();
+    }
+
+    pub(super) fn drain_commands(&mut self) {
+        let mut any = false;
+        while let Ok(command) = self.commands.pop() {
+            self.apply(command);
+            any = true;
+        }
+        if any {
+            self.forward_events();
+        }
+    }
+
+    /// Sends the main loop's new event-log entries to the host (no allocation: `Copy` values
+    /// into a preallocated ring).
+    fn forward_events(&mut self) {
+        let log = self.rig.main.events();
+        if log.total() == self.events_seen {
+            return;
+        }
+        for event in log.since(self.events_seen) {
+            let tagged = RigEvent {
+                rig_generation: self.generation,
+                event: *event,
+            };
+            if self.events.push(tagged).is_err() {
+                self.dropped_events += 1;
+            }
+        }
+        self.events_seen = log.total();
+    }
+
+    /// True when the loop should step now (running, or a single step was asked for).
+    pub(super) fn wants_step(&self) -> bool {
+        !self.paused || self.step_requested
+    }
+
+    fn advance_ramp(&mut self) {
+        let Some(ramp) = &mut self.ramp else { return };
+        ramp.elapsed_s += self.rig.main.params.sample_time_s;
+        let fraction = ramp.elapsed_s / ramp.duration_s;
+        let params = crate::spec::blend(&ramp.from, &ramp.to, fraction, CONTROLLER_SPECS);
+        if fraction >= 1.0 {
+            self.ramp = None;
+        }
+        self.rig.loops().for_each(|l| l.params = params);
+    }
+
+    /// One control sample of the main loop and its twin, published as a tick.
+    pub(super) fn step(&mut self) {
+        self.step_requested = false;
+        self.advance_ramp();
+        let result = self.rig.main.step();
+        self.forward_events();
+        let rig = &mut *self.rig;
+        // A backend error has already latched a fault stop in the loop; the sample of a failed
+        // step is not published (the fault shows in the status and the event log).
+        let Ok(main) = result else { return };
+        let main_stationary = rig.main.controller.is_stationary(&rig.main.params);
+        let ghost = rig.ghost.as_mut().and_then(|g| g.step().ok());
+        let tick = Tick {
+            rig_generation: self.generation,
+            main,
+            main_stationary,
+            ghost,
+        };
+        if self.ticks.push(tick).is_err() {
+            self.dropped_ticks += 1;
+        }
+        if rig.stop_at_s.is_some_and(|t| rig.main.time_s() >= t - 1e-9) {
+            self.paused = true;
+            self.finished = true;
+        }
+    }
+
+    pub(super) fn publish_status(&mut self) {
+        let rig = &self.rig;
+        self.timing.period_error_p50_s = self.jitter.quantile_s(0.50);
+        self.timing.period_error_p99_s = self.jitter.quantile_s(0.99);
+        self.timing.period_error_max_s = self.jitter.max_s;
+        self.timing.periods = self.jitter.count;
+        self.timing.wall_s = self.timing_since.elapsed().as_secs_f64();
+        let status = LoopStatus {
+            rig_generation: self.generation,
+            sim_time_s: rig.main.time_s(),
+            steps: (rig.main.time_s() / rig.main.params.sample_time_s).round() as u64,
+            paused: self.paused,
+            finished: self.finished,
+            pace: Some(self.pace),
+            timing: self.timing,
+            dropped_ticks: self.dropped_ticks,
+            commands_applied: self.commands_applied,
+            fault: rig.main.fault(),
+            requested_mode: rig.main.requested_mode(),
+            ramping: self.ramp.is_some(),
+            params: Some(rig.main.params),
+            self_clocked: rig.main.backend().is_self_clocked(),
+            health: rig.main.backend().health(),
+            realtime_priority: self.realtime_priority,
+            dropped_events: self.dropped_events,
+            backend_fault_text: rig.main.last_backend_fault().map(|e| {
+                // Formatting into a stack buffer: no allocation on the control thread.
+                let mut buffer = StackText::default();
+                let _ = std::fmt::Write::write_fmt(&mut buffer, format_args!("{e}"));
+                FaultText::new(buffer.as_str())
+            }),
+        };
+        let _ = self.status.push(status);
+    }
+}
