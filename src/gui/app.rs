@@ -1,20 +1,20 @@
 //! The application: persisted settings, the runtime's host end, and the frame.
 //!
 //! Each frame first takes what the control thread produced (ticks into the history, the status),
-//! then draws. Panels return [`Action`]s; [`HandoffApp::apply`] turns them into commands for the
+//! then draws. Panels (in [`super::panels`]) return [`Action`]s; [`HandoffApp::apply`] turns them into commands for the
 //! control thread or file operations. The GUI computes nothing the control thread computed.
 
 use eframe::egui;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use egui::{Color32, RichText, Ui};
+use egui::Ui;
 use handoff::axes::Axes;
 use handoff::backend::Backend as _;
 use handoff::backend::sim::{Operator, SimulatedGantry};
 use handoff::backend::udp::{ForceBiasRequest, UdpBackend};
-use handoff::control::{ControllerKind, Mode};
-use handoff::control_loop::{ControlLoop, LoopEvent, LoopEventKind};
+use handoff::control::ControllerKind;
+use handoff::control_loop::{ControlLoop, LoopEvent};
 use handoff::params::{ControllerParams, Preset};
 use handoff::plant::{HandInput, PlantParams};
 use handoff::runtime::{Command, LoopStatus, Pace, PacingConfig, Rig, Runtime, Tick};
@@ -22,13 +22,15 @@ use handoff::safety::SafetyLimits;
 use handoff::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 
+use super::frame_stats::FrameStats;
 use super::hand_view::{self, HandSettings, HandView};
 use super::history::{self, History};
-use super::link::{self, LinkRequest, LinkSettings};
+use super::link::LinkSettings;
 use super::metrics_panel::MetricsPanel;
+use super::panels::{self, demo::DemoView, status_bar::StatusView, toolbar::ToolbarView};
 use super::plots::{self, PlotSettings};
 use super::png_export::{PngJob, PngOutcome};
-use super::presets::{self, PresetRequest};
+use super::presets;
 use super::tuning;
 
 /// Where the interactive gantry starts: above the platform centre.
@@ -122,50 +124,6 @@ pub enum Action {
 pub struct Message {
     pub text: String,
     pub is_error: bool,
-}
-
-/// Frame timing, for the fps readout (and the measurement run).
-#[derive(Default)]
-pub struct FrameStats {
-    last_frame: Option<Instant>,
-    intervals_s: Vec<f64>,
-    ui_times_s: Vec<f64>,
-    pub all_intervals_s: Vec<f64>,
-    pub all_ui_times_s: Vec<f64>,
-}
-
-impl FrameStats {
-    fn record(&mut self, ui_time_s: f64) {
-        let now = Instant::now();
-        if let Some(last) = self.last_frame {
-            let dt = (now - last).as_secs_f64();
-            self.intervals_s.push(dt);
-            self.all_intervals_s.push(dt);
-        }
-        self.last_frame = Some(now);
-        self.ui_times_s.push(ui_time_s);
-        self.all_ui_times_s.push(ui_time_s);
-        if self.intervals_s.len() > 120 {
-            self.intervals_s.remove(0);
-        }
-        if self.ui_times_s.len() > 120 {
-            self.ui_times_s.remove(0);
-        }
-    }
-
-    pub fn fps(&self) -> f64 {
-        let n = self.intervals_s.len();
-        if n == 0 {
-            0.0
-        } else {
-            n as f64 / self.intervals_s.iter().sum::<f64>()
-        }
-    }
-
-    pub fn mean_ui_ms(&self) -> f64 {
-        let n = self.ui_times_s.len().max(1);
-        1000.0 * self.ui_times_s.iter().sum::<f64>() / n as f64
-    }
 }
 
 /// What the current run is.
@@ -375,22 +333,10 @@ impl HandoffApp {
         self.events.clear();
     }
 
+    /// The mode as the operator reads it, and Φ (tests read it here).
+    #[cfg(test)]
     pub fn mode_label(&self) -> (String, f64) {
-        if self.status.fault.is_some() {
-            return ("FAULT STOP — drives off".into(), 0.0);
-        }
-        let Some(tick) = &self.latest else {
-            return ("–".into(), 0.0);
-        };
-        let c = &tick.main.controller;
-        let text = if c.phi <= 0.0 {
-            "AgM — augmentation".to_string()
-        } else if c.phi >= 1.0 {
-            "AutM — autonomous".to_string()
-        } else {
-            format!("transition → {} (Φ = {:.2})", c.target_mode.short_name(), c.phi)
-        };
-        (text, c.phi)
+        panels::mode_switch::mode_label(&self.status, self.latest.as_ref())
     }
 
     fn build_rig(&self) -> Result<(Rig, PlantParams), String> {
@@ -751,47 +697,15 @@ impl HandoffApp {
             });
         egui::CentralPanel::default().show(ui, |ui| {
             plots::controls(ui, &mut self.settings.plots);
-            ui.horizontal_wrapped(|ui| {
-                ui.label("Export");
-                ui.add(egui::TextEdit::singleline(&mut self.settings.export_path).desired_width(160.0));
-                if ui.button("Export CSV (whole run)").clicked() {
-                    actions.push(Action::ExportCsv {
-                        path: PathBuf::from(self.settings.export_path.trim()),
-                        range_s: None,
-                    });
-                }
-                let end = self.history.last_time_s().unwrap_or(0.0);
-                if let Some(window) = self.settings.plots.window_s
-                    && ui.button(format!("Export last {window:.0} s")).clicked()
-                {
-                    actions.push(Action::ExportCsv {
-                        path: PathBuf::from(self.settings.export_path.trim()),
-                        range_s: Some((end - window, end + 1.0)),
-                    });
-                }
-                ui.weak(format!(
-                    "{} samples, {:.1} s recorded",
-                    self.history.len(),
-                    self.history.duration_s()
-                ));
-            });
-            ui.horizontal_wrapped(|ui| {
-                ui.label("PNG");
-                ui.add(egui::TextEdit::singleline(&mut self.settings.png_path).desired_width(160.0));
-                let busy = self.png_job.is_some();
-                if ui.add_enabled(!busy, egui::Button::new("Save plots as PNG")).clicked() {
-                    actions.push(Action::SavePng {
-                        path: PathBuf::from(self.settings.png_path.trim()),
-                        whole_window: false,
-                    });
-                }
-                if ui.add_enabled(!busy, egui::Button::new("Save window as PNG")).clicked() {
-                    actions.push(Action::SavePng {
-                        path: PathBuf::from(self.settings.png_path.trim()),
-                        whole_window: true,
-                    });
-                }
-            });
+            panels::export::show(
+                ui,
+                &mut self.settings.export_path,
+                &mut self.settings.png_path,
+                self.settings.plots.window_s,
+                &self.history,
+                self.png_job.is_some(),
+                &mut actions,
+            );
             self.plot_rect = Some(plots::show(
                 ui,
                 &self.settings.plots,
@@ -809,217 +723,48 @@ impl HandoffApp {
     }
 
     fn toolbar(&mut self, ui: &mut Ui, actions: &mut Vec<Action>) {
-        ui.horizontal_wrapped(|ui| {
-            ui.strong("Handoff");
-            ui.separator();
-            if let Some(request) = presets::bar(
-                ui,
-                &mut self.settings.preset_path_field,
-                &self.available_presets,
-                self.native_dialogs,
-            ) {
-                actions.push(match request {
-                    PresetRequest::Load(p) => Action::LoadPreset(p),
-                    PresetRequest::Save(p) => Action::SavePreset(p),
-                });
-            }
-            ui.separator();
-            ui.label(format!("running: {}", self.preset.name))
-                .on_hover_text(&self.preset_source);
-            if self.params != self.preset.controller {
-                ui.label(RichText::new("* modified").color(tuning::MODIFIED_COLOR));
-            }
-        });
-        ui.horizontal_wrapped(|ui| {
-            ui.label("Backend");
-            let link = self.is_link();
-            if ui
-                .selectable_label(!link && !self.settings.show_link_form, "simulated gantry")
-                .clicked()
-            {
-                self.settings.show_link_form = false;
-                if link {
-                    actions.push(Action::DisconnectLink);
-                }
-            }
-            if ui
-                .selectable_label(link || self.settings.show_link_form, "UDP link…")
-                .on_hover_text("A real gantry's target, or `handoff gantry-sim`, over the UDP protocol")
-                .clicked()
-            {
-                self.settings.show_link_form = true;
-            }
-            ui.separator();
-            // On the link the machine is the clock: no speed, no pause, no single steps.
-            ui.add_enabled_ui(!link, |ui| {
-                ui.label("Speed");
-                let slider = egui::Slider::new(&mut self.settings.speed, Pace::MIN_SPEED..=Pace::MAX_SPEED)
-                    .logarithmic(true)
-                    .suffix("×");
-                if ui.add_enabled(!self.settings.as_fast_as_possible, slider).changed() {
-                    actions.push(Action::ApplyPace);
-                }
-                if ui
-                    .checkbox(&mut self.settings.as_fast_as_possible, "as fast as possible")
-                    .on_hover_text("No pacing: for scripted demo runs")
-                    .changed()
-                {
-                    actions.push(Action::ApplyPace);
-                }
-                ui.separator();
-                let paused = self.status.paused;
-                if ui.button(if paused { "Run" } else { "Pause" }).clicked() {
-                    actions.push(Action::SetPaused(!paused));
-                }
-                if ui.add_enabled(paused, egui::Button::new("Step")).clicked() {
-                    actions.push(Action::StepOnce);
-                }
-            })
-            .response
-            .on_disabled_hover_text("The machine sets the pace on the link");
-            let reset_hover = if link {
-                "Reconnect the link (a fresh run)"
-            } else {
-                "Restart the run from rest"
-            };
-            if ui.button("Reset").on_hover_text(reset_hover).clicked() {
-                actions.push(Action::Reset);
-            }
-            ui.separator();
-            let stop = egui::Button::new(RichText::new("EMERGENCY STOP (Esc)").strong().color(Color32::WHITE))
-                .fill(Color32::from_rgb(190, 30, 30));
-            if ui.add(stop).clicked() {
-                actions.push(Action::EmergencyStop);
-            }
-            if self.status.fault.is_some() && ui.button("Reset fault").clicked() {
-                actions.push(Action::ResetFault);
-            }
-            ui.checkbox(&mut self.settings.show_tuning, "tuning panel");
-        });
-        if self.settings.show_link_form || self.is_link() {
-            let description = match &self.run {
-                RunKind::Link(d) => Some(d.as_str()),
-                _ => None,
-            };
-            let view = link::LinkView {
-                connected: description,
-                health: self.status.health,
-                error: self.link_error.as_deref(),
-                sample_time_s: self.params.sample_time_s,
-            };
-            match link::form(ui, &mut self.settings.link, &view) {
-                Some(LinkRequest::Connect) => actions.push(Action::ConnectLink),
-                Some(LinkRequest::Disconnect) => {
-                    self.settings.show_link_form = false;
-                    actions.push(Action::DisconnectLink);
-                }
-                Some(LinkRequest::Tare) => actions.push(Action::TareForce),
-                None => {}
-            }
-        }
-    }
-
-    fn status_bar(&mut self, ui: &mut Ui, actions: &mut Vec<Action>) {
-        ui.horizontal_wrapped(|ui| {
-            let s = &self.status;
-            let t = &s.timing;
-            ui.label(format!("t = {:.2} s", s.sim_time_s));
-            ui.separator();
-            match s.pace {
-                Some(Pace::RealTime { speed }) => ui.label(format!("{speed:.2}× real time")),
-                Some(Pace::AsFastAsPossible) => ui.label("as fast as possible"),
-                None => ui.label("–"),
-            };
-            ui.separator();
-            let jitter_ok = t.period_error_p99_s < 0.5e-3 && t.missed_steps == 0;
-            ui.colored_label(
-                if jitter_ok {
-                    Color32::from_rgb(120, 200, 120)
-                } else {
-                    Color32::from_rgb(240, 150, 60)
-                },
-                format!(
-                    "period error p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms over {:.0} s",
-                    t.period_error_p50_s * 1e3,
-                    t.period_error_p99_s * 1e3,
-                    t.period_error_max_s * 1e3,
-                    t.wall_s
-                ),
-            )
-            .on_hover_text("|actual − nominal| control period, measured on the control thread");
-            if s.self_clocked {
-                ui.label("paced by the machine");
-            } else {
-                ui.label(format!("missed steps {}, overruns {}", t.missed_steps, t.overruns));
-            }
-            if !s.realtime_priority && !self.runtime.is_manual() {
-                ui.weak("(normal priority)")
-                    .on_hover_text("The control thread could not get SCHED_FIFO; jitter may suffer under load");
-            }
-            if s.dropped_ticks > 0 {
-                ui.colored_label(
-                    Color32::from_rgb(240, 150, 60),
-                    format!("{} samples not recorded", s.dropped_ticks),
-                );
-            }
-            if ui.small_button("reset stats").clicked() {
-                actions.push(Action::ResetTiming);
-            }
-            ui.separator();
-            ui.label(format!(
-                "{:.0} fps, UI {:.1} ms/frame",
-                self.frames.fps(),
-                self.frames.mean_ui_ms()
-            ));
-            if let Some(message) = &self.message {
-                ui.separator();
-                let color = if message.is_error {
-                    Color32::from_rgb(240, 110, 90)
-                } else {
-                    ui.visuals().text_color()
-                };
-                ui.colored_label(color, &message.text);
-            }
-        });
-    }
-
-    fn operator_panel(&mut self, ui: &mut Ui, actions: &mut Vec<Action>) {
-        // The mode switch.
-        let (mode_text, phi) = self.mode_label();
-        let requested = self.status.requested_mode;
-        let button_text = match requested {
-            Mode::Augmentation => "Switch to AutM  (Space)",
-            Mode::Autonomous => "Switch to AgM  (Space)",
+        let link = match &self.run {
+            RunKind::Link(description) => Some(description.as_str()),
+            _ => None,
         };
-        let button = egui::Button::new(RichText::new(button_text).size(20.0).strong())
-            .min_size(egui::vec2(ui.available_width(), 44.0));
-        if ui.add(button).clicked() {
-            actions.push(Action::ToggleMode);
-        }
-        ui.label(RichText::new(mode_text).size(18.0).strong());
-        ui.add(egui::ProgressBar::new(phi as f32).text(format!("Φ = {phi:.2}")));
-        let stationary = self.latest.is_some_and(|t| t.main_stationary);
-        ui.horizontal(|ui| {
-            let (color, text) = if stationary {
-                (Color32::from_rgb(80, 200, 90), "ready: robot stationary (ẋ_m ≈ 0)")
-            } else {
-                (
-                    Color32::from_rgb(230, 160, 40),
-                    "moving: a switch now breaks Theorem 1's condition",
-                )
-            };
-            let (rect, _) = ui.allocate_exact_size(egui::vec2(14.0, 14.0), egui::Sense::hover());
-            ui.painter().circle_filled(rect.center(), 6.0, color);
-            ui.label(text);
-        });
-        ui.checkbox(
+        let view = ToolbarView {
+            preset_name: &self.preset.name,
+            preset_source: &self.preset_source,
+            modified: self.params != self.preset.controller,
+            available_presets: &self.available_presets,
+            native_dialogs: self.native_dialogs,
+            status: &self.status,
+            link,
+            link_error: self.link_error.as_deref(),
+            sample_time_s: self.params.sample_time_s,
+        };
+        panels::toolbar::show(ui, &mut self.settings, &view, actions);
+    }
+
+    fn status_bar(&self, ui: &mut Ui, actions: &mut Vec<Action>) {
+        let view = StatusView {
+            status: &self.status,
+            manual: self.runtime.is_manual(),
+            frames: &self.frames,
+            message: self.message.as_ref(),
+        };
+        panels::status_bar::show(ui, &view, actions);
+    }
+
+    /// The right-hand column: the mode switch, a fault stop, the events, the virtual hand, demo
+    /// and compare, and the transition metrics.
+    fn operator_panel(&mut self, ui: &mut Ui, actions: &mut Vec<Action>) {
+        panels::mode_switch::show(
+            ui,
+            &self.status,
+            self.latest.as_ref(),
             &mut self.settings.block_switch_while_moving,
-            "block a switch while moving",
+            actions,
         );
         if let Some(fault) = self.status.fault {
-            self.fault_banner(ui, &fault, actions);
+            panels::fault_banner::show(ui, &fault, self.status.backend_fault_text.as_ref(), actions);
         }
-        self.event_panel(ui);
+        panels::events::show(ui, &self.events);
         ui.separator();
 
         // The virtual hand.
@@ -1046,100 +791,15 @@ impl HandoffApp {
         }
         ui.separator();
 
-        // Demo and compare.
-        ui.heading("Demo and compare");
-        ui.horizontal(|ui| {
-            for (name, label) in [("exp1.json", "Exp1"), ("exp2.json", "Exp2"), ("exp3.json", "Exp3")] {
-                let active = self.run == RunKind::Demo(name);
-                if ui
-                    .selectable_label(active, format!("Play {label}"))
-                    .on_hover_text("Play the paper's experiment with the scripted operator")
-                    .clicked()
-                {
-                    actions.push(Action::StartDemo(name));
-                }
-            }
-            if self.run != RunKind::Interactive && ui.button("Interactive").clicked() {
-                actions.push(Action::StopDemo);
-            }
-        });
-        if self.status.finished {
-            ui.label("Scenario finished.");
-        }
-        ui.add_enabled_ui(!self.is_link(), |ui| {
-            ui.horizontal(|ui| {
-                ui.label("Compare with");
-                let mut choice = self.settings.compare_with;
-                ui.selectable_value(&mut choice, None, "none");
-                ui.selectable_value(&mut choice, Some(ControllerKind::Vac), "vac");
-                ui.selectable_value(&mut choice, Some(ControllerKind::ForcePosition), "force-position");
-                if choice != self.settings.compare_with {
-                    actions.push(Action::SetCompare(choice));
-                }
-            })
-        });
-        if let Some(kind) = self.ghost_kind {
-            ui.weak(format!(
-                "Ghost: {kind} on a twin plant, same hand (its own spring to the same cursor) or same script; dashed in the plots, grey ring in the views."
-            ));
-        }
+        let demo = DemoView {
+            run: &self.run,
+            finished: self.status.finished,
+            compare_with: self.settings.compare_with,
+            ghost_kind: self.ghost_kind,
+        };
+        panels::demo::show(ui, &demo, actions);
         ui.separator();
         self.metrics.show(ui, ControllerKind::Proposed, self.ghost_kind);
-    }
-}
-
-impl HandoffApp {
-    /// The fault stop: what tripped, what it means, and the way out, in one red box.
-    fn fault_banner(&self, ui: &mut Ui, fault: &handoff::safety::Fault, actions: &mut Vec<Action>) {
-        use handoff::safety::FaultReason;
-        egui::Frame::new()
-            .fill(Color32::from_rgb(80, 20, 20))
-            .stroke(egui::Stroke::new(1.5, link::ERROR_COLOR))
-            .inner_margin(8.0)
-            .corner_radius(4.0)
-            .show(ui, |ui| {
-                ui.label(
-                    RichText::new(format!("FAULT STOP at {:.2} s", fault.time_s))
-                        .size(18.0)
-                        .strong()
-                        .color(link::ERROR_COLOR),
-                );
-                ui.label(RichText::new(fault.reason.to_string()).color(Color32::WHITE).strong());
-                if let Some(text) = &self.status.backend_fault_text {
-                    ui.label(RichText::new(text.as_str()).color(Color32::WHITE));
-                }
-                let hint = match fault.reason {
-                    FaultReason::JointVelocityExceeded { .. } => {
-                        "The robot moved faster than the speed limit (0.25 m/s, ISO 10218-1 reduced speed). \
-                         Drag more gently, or lower the hand's max force under Hand spring."
-                    }
-                    FaultReason::OperatorForceExceeded { .. } => {
-                        "The hand pushed harder than the operator-force limit; lower the hand's max force."
-                    }
-                    FaultReason::ContactForceExceeded { .. } => {
-                        "The tool pressed harder on the platform than the contact-force limit."
-                    }
-                    FaultReason::WorkspaceExceeded { .. } => "The tool left the workspace box.",
-                    FaultReason::CommandTorqueExceeded { .. } => {
-                        "The controller asked for more torque than the drives' limit."
-                    }
-                    FaultReason::EmergencyStop => "Emergency stop (the button or Esc).",
-                    FaultReason::LinkTimeout { .. } | FaultReason::SequenceGap { .. } => {
-                        "The machine stopped answering: check that it runs and the addresses, then reset."
-                    }
-                    _ => "The drives are off and the controller holds.",
-                };
-                ui.label(RichText::new(hint).color(Color32::from_gray(230)));
-                let reset = egui::Button::new(RichText::new("Reset fault").strong().size(16.0))
-                    .min_size(egui::vec2(ui.available_width(), 30.0));
-                if ui
-                    .add(reset)
-                    .on_hover_text("Clear the fault stop: the controller restarts in AgM from where the robot is")
-                    .clicked()
-                {
-                    actions.push(Action::ResetFault);
-                }
-            });
     }
 
     /// Sends a requested screenshot command; writes the PNG when its frame has arrived.
@@ -1166,33 +826,6 @@ impl HandoffApp {
             let region = if whole_window { None } else { self.plot_rect };
             self.png_job = Some(PngJob::request(ctx, path, region));
         }
-    }
-
-    /// The run's event log, newest first.
-    fn event_panel(&self, ui: &mut Ui) {
-        egui::CollapsingHeader::new(format!("Events ({})", self.events.len()))
-            .id_salt("events")
-            .default_open(true)
-            .show(ui, |ui| {
-                if self.events.is_empty() {
-                    ui.weak("Switches, fault stops and resets appear here (and in the CSV export).");
-                    return;
-                }
-                egui::ScrollArea::vertical()
-                    .id_salt("events scroll")
-                    .max_height(90.0)
-                    .show(ui, |ui| {
-                        for event in self.events.iter().rev() {
-                            let text = format!("{:8.3} s  {}", event.time_s, event.kind);
-                            let color = match event.kind {
-                                LoopEventKind::FaultLatched(_) => link::ERROR_COLOR,
-                                LoopEventKind::FaultReset => ui.visuals().weak_text_color(),
-                                LoopEventKind::Switched { .. } => ui.visuals().text_color(),
-                            };
-                            ui.label(RichText::new(text).monospace().color(color));
-                        }
-                    });
-            });
     }
 }
 

@@ -1,7 +1,8 @@
 //! The desktop tool (eframe/egui). Lives in the binary: the library knows nothing of egui.
 //!
 //! - [`app`]: settings, the frame, and the actions panels return.
-//! - [`tuning`], [`hand_view`], [`plots`], [`presets`], [`metrics_panel`]: one panel each.
+//! - [`tuning`], [`hand_view`], [`plots`], [`presets`], [`metrics_panel`], [`link`] and those in
+//!   [`panels`]: one panel each.
 //! - [`history`]: the session's samples, columnar, with min/max decimation for drawing.
 //! - [`measure`]: the timed measurement runs behind `HANDOFF_MEASURE`.
 //!
@@ -10,11 +11,13 @@
 
 use eframe::egui;
 mod app;
+mod frame_stats;
 mod hand_view;
 mod history;
 mod link;
 mod measure;
 mod metrics_panel;
+mod panels;
 mod plots;
 mod png_export;
 mod presets;

@@ -1,0 +1,59 @@
+//! Demo and compare: the paper's experiments with the scripted operator, and a baseline
+//! controller on a twin plant.
+
+use eframe::egui;
+use egui::Ui;
+use handoff::control::ControllerKind;
+
+use crate::gui::app::{Action, RunKind};
+
+/// What the demo panel shows.
+pub struct DemoView<'a> {
+    pub run: &'a RunKind,
+    /// The scenario reached its end.
+    pub finished: bool,
+    /// The chosen baseline (the setting).
+    pub compare_with: Option<ControllerKind>,
+    /// The baseline of the current run.
+    pub ghost_kind: Option<ControllerKind>,
+}
+
+pub fn show(ui: &mut Ui, view: &DemoView, actions: &mut Vec<Action>) {
+    let is_link = matches!(view.run, RunKind::Link(_));
+    ui.heading("Demo and compare");
+    ui.horizontal(|ui| {
+        for (name, label) in [("exp1.json", "Exp1"), ("exp2.json", "Exp2"), ("exp3.json", "Exp3")] {
+            let active = *view.run == RunKind::Demo(name);
+            if ui
+                .selectable_label(active, format!("Play {label}"))
+                .on_hover_text("Play the paper's experiment with the scripted operator")
+                .clicked()
+            {
+                actions.push(Action::StartDemo(name));
+            }
+        }
+        if *view.run != RunKind::Interactive && ui.button("Interactive").clicked() {
+            actions.push(Action::StopDemo);
+        }
+    });
+    if view.finished {
+        ui.label("Scenario finished.");
+    }
+    ui.add_enabled_ui(!is_link, |ui| {
+        ui.horizontal(|ui| {
+            ui.label("Compare with");
+            let mut choice = view.compare_with;
+            ui.selectable_value(&mut choice, None, "none");
+            ui.selectable_value(&mut choice, Some(ControllerKind::Vac), "vac");
+            ui.selectable_value(&mut choice, Some(ControllerKind::ForcePosition), "force-position");
+            if choice != view.compare_with {
+                actions.push(Action::SetCompare(choice));
+            }
+        })
+    });
+    if let Some(kind) = view.ghost_kind {
+        ui.weak(format!(
+            "Ghost: {kind} on a twin plant, same hand (its own spring to the same cursor) or same script; dashed in the plots, grey ring in the views."
+        ));
+    }
+}

@@ -1,0 +1,67 @@
+//! The export rows above the plots: the run as CSV (whole, or the visible window) and the plots
+//! or the whole window as PNG.
+
+use eframe::egui;
+use egui::Ui;
+use std::path::PathBuf;
+
+use crate::gui::app::Action;
+use crate::gui::history::History;
+
+/// `window_s`: the plots' time window (`None`: the whole run); `png_busy`: a PNG is on its way.
+pub fn show(
+    ui: &mut Ui,
+    export_path: &mut String,
+    png_path: &mut String,
+    window_s: Option<f64>,
+    history: &History,
+    png_busy: bool,
+    actions: &mut Vec<Action>,
+) {
+    ui.horizontal_wrapped(|ui| {
+        ui.label("Export");
+        ui.add(egui::TextEdit::singleline(export_path).desired_width(160.0));
+        if ui.button("Export CSV (whole run)").clicked() {
+            actions.push(Action::ExportCsv {
+                path: PathBuf::from(export_path.trim()),
+                range_s: None,
+            });
+        }
+        let end = history.last_time_s().unwrap_or(0.0);
+        if let Some(window) = window_s
+            && ui.button(format!("Export last {window:.0} s")).clicked()
+        {
+            actions.push(Action::ExportCsv {
+                path: PathBuf::from(export_path.trim()),
+                range_s: Some((end - window, end + 1.0)),
+            });
+        }
+        ui.weak(format!(
+            "{} samples, {:.1} s recorded",
+            history.len(),
+            history.duration_s()
+        ));
+    });
+    ui.horizontal_wrapped(|ui| {
+        ui.label("PNG");
+        ui.add(egui::TextEdit::singleline(png_path).desired_width(160.0));
+        if ui
+            .add_enabled(!png_busy, egui::Button::new("Save plots as PNG"))
+            .clicked()
+        {
+            actions.push(Action::SavePng {
+                path: PathBuf::from(png_path.trim()),
+                whole_window: false,
+            });
+        }
+        if ui
+            .add_enabled(!png_busy, egui::Button::new("Save window as PNG"))
+            .clicked()
+        {
+            actions.push(Action::SavePng {
+                path: PathBuf::from(png_path.trim()),
+                whole_window: true,
+            });
+        }
+    });
+}

@@ -1,0 +1,63 @@
+//! The fault stop: what tripped, what it means, and the way out, in one red box.
+
+use eframe::egui;
+use egui::{Color32, RichText, Ui};
+use handoff::runtime::FaultText;
+use handoff::safety::{Fault, FaultReason};
+
+use crate::gui::app::Action;
+use crate::gui::link;
+
+/// `backend_text`: the backend's own words for a backend fault (e.g. the link's socket error).
+pub fn show(ui: &mut Ui, fault: &Fault, backend_text: Option<&FaultText>, actions: &mut Vec<Action>) {
+    egui::Frame::new()
+        .fill(Color32::from_rgb(80, 20, 20))
+        .stroke(egui::Stroke::new(1.5, link::ERROR_COLOR))
+        .inner_margin(8.0)
+        .corner_radius(4.0)
+        .show(ui, |ui| {
+            ui.label(
+                RichText::new(format!("FAULT STOP at {:.2} s", fault.time_s))
+                    .size(18.0)
+                    .strong()
+                    .color(link::ERROR_COLOR),
+            );
+            ui.label(RichText::new(fault.reason.to_string()).color(Color32::WHITE).strong());
+            if let Some(text) = backend_text {
+                ui.label(RichText::new(text.as_str()).color(Color32::WHITE));
+            }
+            ui.label(RichText::new(hint(&fault.reason)).color(Color32::from_gray(230)));
+            let reset = egui::Button::new(RichText::new("Reset fault").strong().size(16.0))
+                .min_size(egui::vec2(ui.available_width(), 30.0));
+            if ui
+                .add(reset)
+                .on_hover_text("Clear the fault stop: the controller restarts in AgM from where the robot is")
+                .clicked()
+            {
+                actions.push(Action::ResetFault);
+            }
+        });
+}
+
+/// What the operator can do about a fault.
+fn hint(reason: &FaultReason) -> &'static str {
+    match reason {
+        FaultReason::JointVelocityExceeded { .. } => {
+            "The robot moved faster than the speed limit (0.25 m/s, ISO 10218-1 reduced speed). \
+             Drag more gently, or lower the hand's max force under Hand spring."
+        }
+        FaultReason::OperatorForceExceeded { .. } => {
+            "The hand pushed harder than the operator-force limit; lower the hand's max force."
+        }
+        FaultReason::ContactForceExceeded { .. } => {
+            "The tool pressed harder on the platform than the contact-force limit."
+        }
+        FaultReason::WorkspaceExceeded { .. } => "The tool left the workspace box.",
+        FaultReason::CommandTorqueExceeded { .. } => "The controller asked for more torque than the drives' limit.",
+        FaultReason::EmergencyStop => "Emergency stop (the button or Esc).",
+        FaultReason::LinkTimeout { .. } | FaultReason::SequenceGap { .. } => {
+            "The machine stopped answering: check that it runs and the addresses, then reset."
+        }
+        _ => "The drives are off and the controller holds.",
+    }
+}

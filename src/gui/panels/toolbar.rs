@@ -1,0 +1,147 @@
+//! The top bar: presets (load, save, what runs), then the backend (simulated gantry or the UDP
+//! link, with the link's form under it), the pace, reset and the emergency stop.
+
+use eframe::egui;
+use egui::{Color32, RichText, Ui};
+use handoff::runtime::{LoopStatus, Pace};
+use std::path::PathBuf;
+
+use crate::gui::app::{Action, Settings};
+use crate::gui::link::{self, LinkRequest};
+use crate::gui::presets::{self, PresetRequest};
+use crate::gui::tuning;
+
+/// What the top bar shows besides the settings it edits.
+pub struct ToolbarView<'a> {
+    pub preset_name: &'a str,
+    pub preset_source: &'a str,
+    /// The parameters differ from the loaded preset.
+    pub modified: bool,
+    pub available_presets: &'a [PathBuf],
+    pub native_dialogs: bool,
+    pub status: &'a LoopStatus,
+    /// The connected link's description; `None` on the simulated gantry.
+    pub link: Option<&'a str>,
+    /// Why the last connect failed.
+    pub link_error: Option<&'a str>,
+    pub sample_time_s: f64,
+}
+
+pub fn show(ui: &mut Ui, settings: &mut Settings, view: &ToolbarView, actions: &mut Vec<Action>) {
+    preset_row(ui, settings, view, actions);
+    backend_row(ui, settings, view, actions);
+    if settings.show_link_form || view.link.is_some() {
+        link_form(ui, settings, view, actions);
+    }
+}
+
+fn preset_row(ui: &mut Ui, settings: &mut Settings, view: &ToolbarView, actions: &mut Vec<Action>) {
+    ui.horizontal_wrapped(|ui| {
+        ui.strong("Handoff");
+        ui.separator();
+        if let Some(request) = presets::bar(
+            ui,
+            &mut settings.preset_path_field,
+            view.available_presets,
+            view.native_dialogs,
+        ) {
+            actions.push(match request {
+                PresetRequest::Load(p) => Action::LoadPreset(p),
+                PresetRequest::Save(p) => Action::SavePreset(p),
+            });
+        }
+        ui.separator();
+        ui.label(format!("running: {}", view.preset_name))
+            .on_hover_text(view.preset_source);
+        if view.modified {
+            ui.label(RichText::new("* modified").color(tuning::MODIFIED_COLOR));
+        }
+    });
+}
+
+fn backend_row(ui: &mut Ui, settings: &mut Settings, view: &ToolbarView, actions: &mut Vec<Action>) {
+    ui.horizontal_wrapped(|ui| {
+        ui.label("Backend");
+        let link = view.link.is_some();
+        if ui
+            .selectable_label(!link && !settings.show_link_form, "simulated gantry")
+            .clicked()
+        {
+            settings.show_link_form = false;
+            if link {
+                actions.push(Action::DisconnectLink);
+            }
+        }
+        if ui
+            .selectable_label(link || settings.show_link_form, "UDP link…")
+            .on_hover_text("A real gantry's target, or `handoff gantry-sim`, over the UDP protocol")
+            .clicked()
+        {
+            settings.show_link_form = true;
+        }
+        ui.separator();
+        // On the link the machine is the clock: no speed, no pause, no single steps.
+        ui.add_enabled_ui(!link, |ui| {
+            ui.label("Speed");
+            let slider = egui::Slider::new(&mut settings.speed, Pace::MIN_SPEED..=Pace::MAX_SPEED)
+                .logarithmic(true)
+                .suffix("×");
+            if ui.add_enabled(!settings.as_fast_as_possible, slider).changed() {
+                actions.push(Action::ApplyPace);
+            }
+            if ui
+                .checkbox(&mut settings.as_fast_as_possible, "as fast as possible")
+                .on_hover_text("No pacing: for scripted demo runs")
+                .changed()
+            {
+                actions.push(Action::ApplyPace);
+            }
+            ui.separator();
+            let paused = view.status.paused;
+            if ui.button(if paused { "Run" } else { "Pause" }).clicked() {
+                actions.push(Action::SetPaused(!paused));
+            }
+            if ui.add_enabled(paused, egui::Button::new("Step")).clicked() {
+                actions.push(Action::StepOnce);
+            }
+        })
+        .response
+        .on_disabled_hover_text("The machine sets the pace on the link");
+        let reset_hover = if link {
+            "Reconnect the link (a fresh run)"
+        } else {
+            "Restart the run from rest"
+        };
+        if ui.button("Reset").on_hover_text(reset_hover).clicked() {
+            actions.push(Action::Reset);
+        }
+        ui.separator();
+        let stop = egui::Button::new(RichText::new("EMERGENCY STOP (Esc)").strong().color(Color32::WHITE))
+            .fill(Color32::from_rgb(190, 30, 30));
+        if ui.add(stop).clicked() {
+            actions.push(Action::EmergencyStop);
+        }
+        if view.status.fault.is_some() && ui.button("Reset fault").clicked() {
+            actions.push(Action::ResetFault);
+        }
+        ui.checkbox(&mut settings.show_tuning, "tuning panel");
+    });
+}
+
+fn link_form(ui: &mut Ui, settings: &mut Settings, view: &ToolbarView, actions: &mut Vec<Action>) {
+    let link_view = link::LinkView {
+        connected: view.link,
+        health: view.status.health,
+        error: view.link_error,
+        sample_time_s: view.sample_time_s,
+    };
+    match link::form(ui, &mut settings.link, &link_view) {
+        Some(LinkRequest::Connect) => actions.push(Action::ConnectLink),
+        Some(LinkRequest::Disconnect) => {
+            settings.show_link_form = false;
+            actions.push(Action::DisconnectLink);
+        }
+        Some(LinkRequest::Tare) => actions.push(Action::TareForce),
+        None => {}
+    }
+}
