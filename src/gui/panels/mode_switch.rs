@@ -7,6 +7,7 @@ use handoff::control::Mode;
 use handoff::runtime::{LoopStatus, Tick};
 
 use crate::gui::app::Action;
+use crate::gui::link;
 
 /// The mode as the operator reads it, and Φ.
 pub fn mode_label(status: &LoopStatus, latest: Option<&Tick>) -> (String, f64) {
@@ -26,6 +27,24 @@ pub fn mode_label(status: &LoopStatus, latest: Option<&Tick>) -> (String, f64) {
     };
     (text, c.phi)
 }
+
+/// The readiness light: its colour and text. A fault stop is not ready, however still the robot
+/// is: the controller holds and a switch waits for the reset.
+pub fn readiness(status: &LoopStatus, latest: Option<&Tick>) -> (Color32, &'static str) {
+    if status.fault.is_some() {
+        return (link::ERROR_COLOR, "not ready: fault stop (reset the fault first)");
+    }
+    if latest.is_some_and(|t| t.main_stationary) {
+        (Color32::from_rgb(80, 200, 90), READY)
+    } else {
+        (
+            Color32::from_rgb(230, 160, 40),
+            "moving: a switch now breaks Theorem 1's condition",
+        )
+    }
+}
+
+const READY: &str = "ready: robot stationary (ẋ_m ≈ 0)";
 
 /// `block_switch_while_moving` is the setting under the light.
 pub fn show(
@@ -47,19 +66,62 @@ pub fn show(
     }
     ui.label(RichText::new(mode_text).size(18.0).strong());
     ui.add(egui::ProgressBar::new(phi as f32).text(format!("Φ = {phi:.2}")));
-    let stationary = latest.is_some_and(|t| t.main_stationary);
+    let (color, text) = readiness(status, latest);
     ui.horizontal(|ui| {
-        let (color, text) = if stationary {
-            (Color32::from_rgb(80, 200, 90), "ready: robot stationary (ẋ_m ≈ 0)")
-        } else {
-            (
-                Color32::from_rgb(230, 160, 40),
-                "moving: a switch now breaks Theorem 1's condition",
-            )
-        };
         let (rect, _) = ui.allocate_exact_size(egui::vec2(14.0, 14.0), egui::Sense::hover());
         ui.painter().circle_filled(rect.center(), 6.0, color);
         ui.label(text);
     });
     ui.checkbox(block_switch_while_moving, "block a switch while moving");
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use egui_kittest::Harness;
+    use egui_kittest::kittest::Queryable;
+    use handoff::safety::{Fault, FaultReason};
+
+    fn stationary() -> Tick {
+        Tick {
+            main_stationary: true,
+            ..Tick::default()
+        }
+    }
+
+    fn light_text(status: LoopStatus) -> Vec<String> {
+        let tick = stationary();
+        let mut harness = Harness::builder()
+            // The symbols (ẋ, Φ) need the fonts the app loads at run time.
+            .allow_missing_glyphs()
+            .with_accessibility_check(false)
+            .build_ui(move |ui| {
+                let mut block = false;
+                show(ui, &status, Some(&tick), &mut block, &mut Vec::new());
+            });
+        harness.run();
+        [READY, "not ready: fault stop (reset the fault first)"]
+            .into_iter()
+            .filter(|text| harness.query_by_label(text).is_some())
+            .map(String::from)
+            .collect()
+    }
+
+    #[test]
+    fn a_stationary_robot_is_ready() {
+        assert_eq!(light_text(LoopStatus::default()), [READY]);
+    }
+
+    #[test]
+    fn a_fault_stop_is_not_ready_even_when_stationary() {
+        let status = LoopStatus {
+            fault: Some(Fault {
+                time_s: 1.0,
+                reason: FaultReason::EmergencyStop,
+            }),
+            ..LoopStatus::default()
+        };
+        assert_eq!(light_text(status), ["not ready: fault stop (reset the fault first)"]);
+        assert_eq!(readiness(&status, Some(&stationary())).0, link::ERROR_COLOR);
+    }
 }
