@@ -2,7 +2,7 @@
 
 use eframe::egui;
 use egui::{Color32, Ui};
-use egui_plot::{Legend, Line, LineStyle, Plot, PlotPoints, VLine};
+use egui_plot::{GridInput, GridMark, Legend, Line, LineStyle, Plot, PlotPoints, VLine, uniform_grid_spacer};
 use handoff::control::Mode;
 use handoff::control_loop::{LoopEvent, LoopEventKind};
 use serde::{Deserialize, Serialize};
@@ -124,6 +124,41 @@ const POSITIONS: [Trace; 3] = [
 
 const DAMPING: [Trace; 1] = [("B̂_d", Channel::Damping, Color32::from_rgb(200, 140, 255), 1.0)];
 
+/// A plot's y grid.
+#[derive(Clone, Copy, PartialEq)]
+enum YGrid {
+    /// egui_plot's default: steps of 10^k, 10^(k+1), 10^(k+2).
+    PowersOfTen,
+    /// Steps of 1, 2 and 5 × 10^k. The forces span anything from a few newtons to a hundred in
+    /// a plot about 150 px high; there a 10^k step is often too dense to label (under 20 px) and
+    /// 10^(k+1) wider than the plot, which leaves only "0" labelled.
+    OneTwoFive,
+}
+
+/// The three finest steps of the 1-2-5 sequence at least `base_step_size` (the data per
+/// minimum grid spacing), so the coarsest is at most 5× the finest and always labelled.
+fn one_two_five_steps(input: GridInput) -> [f64; 3] {
+    let base = input.base_step_size.abs();
+    if !base.is_normal() {
+        return [1.0, 2.0, 5.0];
+    }
+    let decade = 10f64.powf(base.log10().floor());
+    let mut steps = [1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0]
+        .into_iter()
+        .map(|m| m * decade)
+        .skip_while(|&step| step < base);
+    let mut next = || steps.next().unwrap_or(100.0 * decade);
+    [next(), next(), next()]
+}
+
+/// A tick label with as many decimals as its step needs (0.5 → one, 0.05 → two); egui_plot's
+/// default rounds the step's decimals, which suits only powers of ten.
+fn one_two_five_label(mark: GridMark, _range: &std::ops::RangeInclusive<f64>) -> String {
+    // The small offset keeps an exact power of ten (0.1 = 10^-1.0000000000000002) at its digits.
+    let decimals = (-mark.step_size.log10() - 1e-9).ceil().max(0.0) as usize;
+    format!("{:.decimals$}", mark.value)
+}
+
 /// Draws the stacked plots; returns the plot area (for a PNG export of it).
 pub fn show(
     ui: &mut Ui,
@@ -168,7 +203,7 @@ pub fn show(
             plot_ui.vline(VLine::new(name, event.time_s).color(color).width(1.5));
         }
     };
-    let stack = |ui: &mut Ui, id: &str, y_label: String, traces: &[Trace], show_x: bool| {
+    let stack = |ui: &mut Ui, id: &str, y_label: String, traces: &[Trace], y_grid: YGrid| {
         let mut plot = Plot::new(id)
             .height(height)
             .legend(Legend::default().position(egui_plot::Corner::LeftTop))
@@ -176,11 +211,13 @@ pub fn show(
             .link_cursor(link, [true, false])
             .y_axis_label(y_label)
             .y_axis_min_width(48.0)
-            .show_axes([show_x, true])
+            .show_axes([false, true])
             .allow_scroll([true, false])
             .auto_bounds([!settings.follow, true]);
-        if show_x {
-            plot = plot.x_axis_label("time [s]");
+        if y_grid == YGrid::OneTwoFive {
+            plot = plot
+                .y_grid_spacer(uniform_grid_spacer(one_two_five_steps))
+                .y_axis_formatter(one_two_five_label);
         }
         plot.show(ui, |plot_ui| {
             if settings.follow {
@@ -214,12 +251,30 @@ pub fn show(
             switch_lines(plot_ui);
         });
     };
-    stack(ui, "forces", format!("force {axis_name} [N]"), &FORCES, false);
+    stack(
+        ui,
+        "forces",
+        format!("force {axis_name} [N]"),
+        &FORCES,
+        YGrid::OneTwoFive,
+    );
     if axis == 2 {
         ui.weak("Forces act on the robot: pressing down gives F_h,z < 0 and a positive contact force F_en,z > 0 (the pressing force).");
     }
-    stack(ui, "positions", format!("position {axis_name} [mm]"), &POSITIONS, false);
-    stack(ui, "damping", format!("B̂_d {axis_name} [N·s/m]"), &DAMPING, false);
+    stack(
+        ui,
+        "positions",
+        format!("position {axis_name} [mm]"),
+        &POSITIONS,
+        YGrid::PowersOfTen,
+    );
+    stack(
+        ui,
+        "damping",
+        format!("B̂_d {axis_name} [N·s/m]"),
+        &DAMPING,
+        YGrid::PowersOfTen,
+    );
     let phi_plot = Plot::new("phi")
         .height(height)
         .legend(Legend::default().position(egui_plot::Corner::LeftTop))
@@ -259,4 +314,40 @@ pub fn show(
         switch_lines(plot_ui);
     });
     egui::Rect::from_min_max(top, ui.cursor().min.max(top) + egui::vec2(ui.available_width(), 0.0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn steps(base_step_size: f64) -> [f64; 3] {
+        one_two_five_steps(GridInput {
+            bounds: (0.0, 100.0),
+            base_step_size,
+        })
+    }
+
+    #[test]
+    fn the_force_grid_steps_are_one_two_five_from_the_finest_visible() {
+        assert_eq!(steps(0.7), [1.0, 2.0, 5.0]);
+        assert_eq!(steps(1.0), [1.0, 2.0, 5.0]);
+        assert_eq!(steps(6.0), [10.0, 20.0, 50.0]);
+        assert_eq!(steps(60.0), [100.0, 200.0, 500.0]);
+        assert_eq!(steps(0.0), [1.0, 2.0, 5.0]);
+        let fine = steps(0.03);
+        assert!(
+            (fine[0] - 0.05).abs() < 1e-12 && (fine[2] - 0.2).abs() < 1e-12,
+            "{fine:?}"
+        );
+    }
+
+    #[test]
+    fn force_tick_labels_show_the_digits_of_their_step() {
+        let label = |value: f64, step_size: f64| one_two_five_label(GridMark { value, step_size }, &(0.0..=1.0));
+        assert_eq!(label(20.0, 20.0), "20");
+        assert_eq!(label(-5.0, 5.0), "-5");
+        assert_eq!(label(0.5, 0.5), "0.5");
+        assert_eq!(label(0.1, 0.1), "0.1");
+        assert_eq!(label(0.05, 0.05), "0.05");
+    }
 }
