@@ -35,7 +35,14 @@ fn latest_window(history: &History, params: &ControllerParams, kind: ControllerK
     let start_time = history.sample(start).time_s;
     let range = history.index_range(start_time, start_time + MAX_WINDOW_S);
     // The metrics window ends at the next switch; include it so a switch back closes the window.
-    let samples = history.samples(range);
+    let mut samples = history.samples(range);
+    // A fault stop leaves gaps (NaN) in the controller's channels (see `history::for_display`):
+    // the metrics cover the window up to the fault.
+    let until_fault = samples
+        .iter()
+        .position(|s| !s.controller.phi.is_finite())
+        .unwrap_or(samples.len());
+    samples.truncate(until_fault);
     let source = if history.has_truth {
         SignalSource::Truth
     } else {
@@ -86,16 +93,18 @@ impl MetricsPanel {
                 }
                 ui.end_row();
                 let rows: [MetricRow; 8] = [
-                    ("switch at", |m| format!("{:.3} s", m.switch_time_s)),
-                    ("window", |m| format!("{:.2} s", m.window_s)),
-                    ("position overshoot", |m| format!("{:.2} mm", m.position_overshoot_mm)),
+                    ("switch at", |m| number(m.switch_time_s, 3, "s")),
+                    ("window", |m| opt(Some(m.window_s), "s")),
+                    ("position overshoot", |m| opt(Some(m.position_overshoot_mm), "mm")),
                     ("contact force at switch", |m| opt(m.contact_force_at_switch_n, "N")),
                     ("force drop", |m| opt(m.force_drop_n, "N")),
                     ("force overshoot", |m| opt(m.force_overshoot_n, "N")),
                     ("settling time", |m| opt(m.settling_time_s, "s")),
                     ("steady-state error", |m| {
                         match (m.steady_state_error_n, m.steady_state_error_pct) {
-                            (Some(n), Some(p)) => format!("{n:.2} N ({p:.1} %)"),
+                            (Some(n), Some(p)) if n.is_finite() && p.is_finite() => {
+                                format!("{n:.2} N ({p:.1} %)")
+                            }
                             _ => "–".into(),
                         }
                     }),
@@ -115,6 +124,72 @@ impl MetricsPanel {
     }
 }
 
+/// A value with two decimals, "–" when there is none.
 fn opt(value: Option<f64>, unit: &str) -> String {
-    value.map_or("–".into(), |v| format!("{v:.2} {unit}"))
+    value.map_or("–".into(), |v| number(v, 2, unit))
+}
+
+/// "–" for a value that is not a number (no sample to compute it from), never "NaN".
+fn number(value: f64, decimals: usize, unit: &str) -> String {
+    if value.is_finite() {
+        format!("{value:.decimals$} {unit}")
+    } else {
+        "–".into()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gui::app::{Action, HandoffApp, Settings};
+    use handoff::params::Preset;
+
+    fn finite(value: Option<f64>) -> bool {
+        value.is_none_or(f64::is_finite)
+    }
+
+    #[test]
+    fn a_fault_stop_inside_the_window_gives_no_nan() {
+        let mut app = HandoffApp::new(Settings::default(), Preset::paper(), "paper".into(), false).unwrap();
+        // Exp2: the scripted operator presses on the platform and switches to AutM.
+        app.apply(Action::StartDemo("exp2.json"));
+        app.manual_steps_per_frame = 50;
+        let switched = |app: &HandoffApp| app.history.switches.iter().any(|&(_, m)| m == Mode::Autonomous);
+        for _ in 0..2000 {
+            if switched(&app) {
+                break;
+            }
+            app.poll_runtime();
+        }
+        assert!(switched(&app), "Exp2 switches to AutM");
+        for _ in 0..10 {
+            app.poll_runtime();
+        }
+        app.apply(Action::EmergencyStop);
+        for _ in 0..20 {
+            app.poll_runtime();
+        }
+        assert!(app.status.fault.is_some());
+        app.metrics.refresh(&app.history, None, &app.params, true);
+        let m = app.metrics.main.expect("the switch's window has metrics");
+        assert!(m.switch_time_s.is_finite() && m.window_s.is_finite() && m.position_overshoot_mm.is_finite());
+        for value in [
+            m.contact_force_at_switch_n,
+            m.force_drop_n,
+            m.force_overshoot_n,
+            m.settling_time_s,
+            m.steady_state_error_n,
+            m.steady_state_error_pct,
+        ] {
+            assert!(finite(value), "{m:?}");
+        }
+        assert_eq!(number(f64::NAN, 2, "N"), "–");
+        assert_eq!(opt(Some(1.234), "N"), "1.23 N");
+        // The window ends at the fault stop.
+        let fault_s = app.status.fault.unwrap().time_s;
+        assert!(
+            m.switch_time_s + m.window_s <= fault_s + 1e-9,
+            "{m:?}, fault at {fault_s}"
+        );
+    }
 }
