@@ -418,13 +418,7 @@ impl HandoffApp {
                 self.run = RunKind::Link(description.clone());
                 self.link_error = None;
                 self.ghost_kind = None;
-                self.hand_view = HandView::default();
-                self.last_hand = HandInput::RELEASED;
-                self.send(Command::Replace(Box::new(rig)));
-                if self.paused {
-                    self.paused = false;
-                    self.send(Command::SetPaused(false));
-                }
+                self.start_run(rig);
                 self.info(format!(
                     "connected to {description}: waiting for state packets (fault stop after {:.1} s without one)",
                     config.startup_timeout_s
@@ -436,6 +430,17 @@ impl HandoffApp {
                     self.run = RunKind::Interactive;
                 }
             }
+        }
+    }
+
+    /// Hands a fresh rig to the control thread: a new run, from a released hand, not paused.
+    fn start_run(&mut self, rig: Rig) {
+        self.hand_view = HandView::default();
+        self.last_hand = HandInput::RELEASED;
+        self.send(Command::Replace(Box::new(rig)));
+        if self.paused {
+            self.paused = false;
+            self.send(Command::SetPaused(false));
         }
     }
 
@@ -494,13 +499,7 @@ impl HandoffApp {
                         self.plant = plant_reference;
                     }
                     self.plant_reference = plant_reference;
-                    self.hand_view = HandView::default();
-                    self.last_hand = HandInput::RELEASED;
-                    self.send(Command::Replace(Box::new(rig)));
-                    if self.paused {
-                        self.paused = false;
-                        self.send(Command::SetPaused(false));
-                    }
+                    self.start_run(rig);
                 }
                 Err(e) => self.error(e),
             },

@@ -159,6 +159,32 @@ fn one_two_five_label(mark: GridMark, _range: &std::ops::RangeInclusive<f64>) ->
     format!("{:.decimals$}", mark.value)
 }
 
+/// What every stacked plot starts from: the legend's corner, the time axis and cursor shared
+/// through `link`, scrolling in time only, and free time bounds unless following.
+fn stacked_plot<'a>(id: &str, height: f32, link: egui::Id, y_label: String, follow: bool) -> Plot<'a> {
+    Plot::new(id)
+        .height(height)
+        .legend(Legend::default().position(egui_plot::Corner::LeftTop))
+        .link_axis(link, [true, false])
+        .link_cursor(link, [true, false])
+        .y_axis_label(y_label)
+        .y_axis_min_width(48.0)
+        .allow_scroll([true, false])
+        .auto_bounds([!follow, true])
+}
+
+/// The time span to draw: the followed window `from..=to` (set on the plot), or wherever the
+/// user zoomed and panned to.
+fn visible_time(plot_ui: &mut egui_plot::PlotUi, follow: bool, from: f64, to: f64) -> (f64, f64) {
+    if follow {
+        plot_ui.set_plot_bounds_x(from..=to);
+        (from, to)
+    } else {
+        let b = plot_ui.plot_bounds();
+        (b.min()[0], b.max()[0])
+    }
+}
+
 /// Draws the stacked plots; returns the plot area (for a PNG export of it).
 pub fn show(
     ui: &mut Ui,
@@ -204,31 +230,14 @@ pub fn show(
         }
     };
     let stack = |ui: &mut Ui, id: &str, y_label: String, traces: &[Trace], y_grid: YGrid| {
-        let mut plot = Plot::new(id)
-            .height(height)
-            .legend(Legend::default().position(egui_plot::Corner::LeftTop))
-            .link_axis(link, [true, false])
-            .link_cursor(link, [true, false])
-            .y_axis_label(y_label)
-            .y_axis_min_width(48.0)
-            .show_axes([false, true])
-            .allow_scroll([true, false])
-            .auto_bounds([!settings.follow, true]);
+        let mut plot = stacked_plot(id, height, link, y_label, settings.follow).show_axes([false, true]);
         if y_grid == YGrid::OneTwoFive {
             plot = plot
                 .y_grid_spacer(uniform_grid_spacer(one_two_five_steps))
                 .y_axis_formatter(one_two_five_label);
         }
         plot.show(ui, |plot_ui| {
-            if settings.follow {
-                plot_ui.set_plot_bounds_x(from..=to);
-            }
-            let (lo, hi) = if settings.follow {
-                (from, to)
-            } else {
-                let b = plot_ui.plot_bounds();
-                (b.min()[0], b.max()[0])
-            };
+            let (lo, hi) = visible_time(plot_ui, settings.follow, from, to);
             for &(name, channel, color, scale) in traces {
                 if channel == Channel::TrueContactForce && !history.has_truth {
                     continue;
@@ -275,28 +284,12 @@ pub fn show(
         &DAMPING,
         YGrid::PowersOfTen,
     );
-    let phi_plot = Plot::new("phi")
-        .height(height)
-        .legend(Legend::default().position(egui_plot::Corner::LeftTop))
-        .link_axis(link, [true, false])
-        .link_cursor(link, [true, false])
-        .y_axis_label("Φ [-]")
-        .y_axis_min_width(48.0)
+    let phi_plot = stacked_plot("phi", height, link, "Φ [-]".into(), settings.follow)
         .x_axis_label("time [s]")
         .include_y(0.0)
-        .include_y(1.0)
-        .allow_scroll([true, false])
-        .auto_bounds([!settings.follow, true]);
+        .include_y(1.0);
     phi_plot.show(ui, |plot_ui| {
-        if settings.follow {
-            plot_ui.set_plot_bounds_x(from..=to);
-        }
-        let (lo, hi) = if settings.follow {
-            (from, to)
-        } else {
-            let b = plot_ui.plot_bounds();
-            (b.min()[0], b.max()[0])
-        };
+        let (lo, hi) = visible_time(plot_ui, settings.follow, from, to);
         line(
             plot_ui,
             "Φ",

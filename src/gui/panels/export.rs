@@ -45,23 +45,13 @@ pub fn show(
     ui.horizontal_wrapped(|ui| {
         ui.label("PNG");
         ui.add(egui::TextEdit::singleline(png_path).desired_width(160.0));
-        if ui
-            .add_enabled(!png_busy, egui::Button::new("Save plots as PNG"))
-            .clicked()
-        {
-            actions.push(Action::SavePng {
-                path: PathBuf::from(png_path.trim()),
-                whole_window: false,
-            });
-        }
-        if ui
-            .add_enabled(!png_busy, egui::Button::new("Save window as PNG"))
-            .clicked()
-        {
-            actions.push(Action::SavePng {
-                path: PathBuf::from(png_path.trim()),
-                whole_window: true,
-            });
+        for (label, whole_window) in [("Save plots as PNG", false), ("Save window as PNG", true)] {
+            if ui.add_enabled(!png_busy, egui::Button::new(label)).clicked() {
+                actions.push(Action::SavePng {
+                    path: PathBuf::from(png_path.trim()),
+                    whole_window,
+                });
+            }
         }
     });
 }
