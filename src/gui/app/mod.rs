@@ -1,25 +1,22 @@
 //! The application: persisted settings, the runtime's host end, and the frame.
 //!
 //! Each frame first takes what the control thread produced (ticks into the history, the status),
-//! then draws. Panels (in [`super::panels`]) return [`Action`]s; [`HandoffApp::apply`] turns them into commands for the
-//! control thread or file operations. The GUI computes nothing the control thread computed.
+//! then draws. Panels (in [`super::panels`]) return [`Action`]s; [`HandoffApp::apply`] (in
+//! [`actions`]) turns them into commands for the control thread or file operations; [`runs`]
+//! starts, connects and hands back runs. The GUI computes nothing the control thread computed.
 
 use eframe::egui;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use egui::Ui;
-use handoff::axes::Axes;
-use handoff::backend::Backend as _;
-use handoff::backend::sim::{Operator, SimulatedGantry};
-use handoff::backend::udp::{ForceBiasRequest, UdpBackend};
+use handoff::backend::udp::ForceBiasRequest;
 use handoff::control::ControllerKind;
-use handoff::control_loop::{ControlLoop, LoopEvent};
+use handoff::control_loop::LoopEvent;
 use handoff::params::{ControllerParams, Preset};
 use handoff::plant::{HandInput, PlantParams};
-use handoff::runtime::{Command, LoopStatus, Pace, PacingConfig, Rig, Runtime, Tick};
+use handoff::runtime::{Command, LoopStatus, PacingConfig, Rig, Runtime, Tick};
 use handoff::safety::SafetyLimits;
-use handoff::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 
 use super::frame_stats::FrameStats;
@@ -32,6 +29,13 @@ use super::plots::{self, PlotSettings};
 use super::png_export::{PngJob, PngOutcome};
 use super::presets;
 use super::tuning;
+
+mod actions;
+mod runs;
+
+pub use actions::Action;
+pub use runs::RunKind;
+use runs::{interactive_gantry, pace_of};
 
 /// Where the interactive gantry starts: above the platform centre.
 pub const START_POSITION_M: [f64; 3] = [0.4, 0.3, 0.12];
@@ -79,66 +83,11 @@ impl Default for Settings {
     }
 }
 
-/// What the panels ask for.
-#[derive(Debug)]
-pub enum Action {
-    ToggleMode,
-    SetPaused(bool),
-    StepOnce,
-    Reset,
-    ApplyPace,
-    EmergencyStop,
-    ResetFault,
-    ResetTiming,
-    ParamsEdited,
-    PlantEdited,
-    RevertParams,
-    RevertPlant,
-    LoadPreset(PathBuf),
-    LoadPresetText {
-        text: String,
-        source: String,
-    },
-    SavePreset(PathBuf),
-    ExportCsv {
-        path: PathBuf,
-        range_s: Option<(f64, f64)>,
-    },
-    /// Save the plot area (or the whole window) as a PNG from the next rendered frame.
-    SavePng {
-        path: PathBuf,
-        whole_window: bool,
-    },
-    StartDemo(&'static str),
-    StopDemo,
-    SetCompare(Option<ControllerKind>),
-    Hand(HandInput),
-    /// Connect the UDP link from the form (replacing the current backend).
-    ConnectLink,
-    /// Back to the simulated gantry.
-    DisconnectLink,
-    TareForce,
-}
-
 #[derive(Clone, Debug, PartialEq)]
 pub struct Message {
     pub text: String,
     pub is_error: bool,
 }
-
-/// What the current run is.
-#[derive(Clone, Debug, PartialEq)]
-pub enum RunKind {
-    Interactive,
-    Demo(&'static str),
-    /// A machine over the UDP link (`udp://…`).
-    Link(String),
-}
-
-/// How long a disconnect waits for the control thread to hand back the link's rig (its socket
-/// holds the local address). The thread sees the command after its current `read`, which waits
-/// at most the watchdog, or the startup timeout before the first packet.
-const RELEASE_TIMEOUT: Duration = Duration::from_secs(4);
 
 pub struct HandoffApp {
     pub settings: Settings,
@@ -185,16 +134,6 @@ pub struct HandoffApp {
 
 /// Most events kept for the panel and the export.
 const MAX_EVENTS: usize = 10_000;
-
-fn interactive_gantry(plant: PlantParams, dt: f64) -> SimulatedGantry {
-    SimulatedGantry::new(
-        plant,
-        Axes::from(START_POSITION_M),
-        1,
-        Operator::Interactive(HandInput::RELEASED),
-        dt,
-    )
-}
 
 impl HandoffApp {
     /// The app over a runtime. `threaded` spawns the control thread; otherwise the runtime is
@@ -339,115 +278,6 @@ impl HandoffApp {
         panels::mode_switch::mode_label(&self.status, self.latest.as_ref())
     }
 
-    fn build_rig(&self) -> Result<(Rig, PlantParams), String> {
-        let dt = self.params.sample_time_s;
-        match &self.run {
-            RunKind::Interactive => {
-                let mut rig = Rig::simulated(
-                    interactive_gantry(self.plant, dt),
-                    ControllerKind::Proposed,
-                    self.params,
-                );
-                if let Some(kind) = self.settings.compare_with {
-                    rig = rig.with_ghost(interactive_gantry(self.plant, dt), kind);
-                }
-                Ok((rig, self.plant_reference))
-            }
-            RunKind::Demo(name) => {
-                let scenario = Scenario::shipped(name).map_err(|e| e.to_string())?;
-                let mut rig = Rig::simulated(
-                    SimulatedGantry::from_scenario(&scenario, dt),
-                    ControllerKind::Proposed,
-                    self.params,
-                )
-                .with_stop_at(Some(scenario.duration_s));
-                if let Some(kind) = self.settings.compare_with {
-                    rig = rig.with_ghost(SimulatedGantry::from_scenario(&scenario, dt), kind);
-                }
-                Ok((rig, scenario.plant))
-            }
-            RunKind::Link(_) => Err("a link is connected with Connect, not rebuilt".into()),
-        }
-    }
-
-    /// Hands the current rig back to the simulated gantry and waits until the control thread
-    /// has retired the old one and it is dropped here (closing a link's socket, so its local
-    /// address can be bound again).
-    fn release_link(&mut self) {
-        let rig = Rig::simulated(
-            interactive_gantry(self.plant, self.params.sample_time_s),
-            ControllerKind::Proposed,
-            self.params,
-        );
-        self.send(Command::Replace(Box::new(rig)));
-        self.force_bias = None;
-        let started = Instant::now();
-        while started.elapsed() < RELEASE_TIMEOUT {
-            if self.runtime.is_manual() {
-                self.runtime.step_manually(0);
-            }
-            if self.runtime.drop_retired_rigs() > 0 {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(1));
-        }
-        self.error("the control thread did not hand back the link in time");
-    }
-
-    /// Connects the UDP link from the form and hands it to the control thread.
-    fn connect_link(&mut self) {
-        let config = match self.settings.link.config(self.params.sample_time_s) {
-            Ok(config) => config,
-            Err(e) => {
-                self.link_error = Some(e);
-                return;
-            }
-        };
-        if matches!(self.run, RunKind::Link(_)) {
-            self.release_link();
-        }
-        match UdpBackend::connect(config) {
-            Ok(backend) => {
-                let description = backend.describe();
-                self.force_bias = Some(backend.force_bias_request());
-                let rig = Rig::new(ControlLoop::new(
-                    Box::new(backend),
-                    ControllerKind::Proposed,
-                    self.params,
-                ));
-                self.run = RunKind::Link(description.clone());
-                self.link_error = None;
-                self.ghost_kind = None;
-                self.start_run(rig);
-                self.info(format!(
-                    "connected to {description}: waiting for state packets (fault stop after {:.1} s without one)",
-                    config.startup_timeout_s
-                ));
-            }
-            Err(e) => {
-                self.link_error = Some(e.to_string());
-                if matches!(self.run, RunKind::Link(_)) {
-                    self.run = RunKind::Interactive;
-                }
-            }
-        }
-    }
-
-    /// Hands a fresh rig to the control thread: a new run, from a released hand, not paused.
-    fn start_run(&mut self, rig: Rig) {
-        self.hand_view = HandView::default();
-        self.last_hand = HandInput::RELEASED;
-        self.send(Command::Replace(Box::new(rig)));
-        if self.paused {
-            self.paused = false;
-            self.send(Command::SetPaused(false));
-        }
-    }
-
-    pub fn is_link(&self) -> bool {
-        matches!(self.run, RunKind::Link(_))
-    }
-
     fn info(&mut self, text: impl Into<String>) {
         self.message = Some(Message {
             text: text.into(),
@@ -460,156 +290,6 @@ impl HandoffApp {
             text: text.into(),
             is_error: true,
         });
-    }
-
-    fn adopt_preset(&mut self, preset: Preset, source: String) {
-        self.params = preset.controller;
-        self.preset = preset;
-        self.preset_source = source;
-        let params = self.params;
-        self.send(Command::SetParams {
-            params,
-            ramp_s: self.settings.gain_ramp_s,
-        });
-    }
-
-    pub fn apply(&mut self, action: Action) {
-        match action {
-            Action::ToggleMode => {
-                let moving = self.latest.is_some_and(|t| !t.main_stationary);
-                if moving && self.settings.block_switch_while_moving {
-                    self.error("Switch blocked: the robot is moving (ẋ_m is not ≈ 0). Hold still, then switch.");
-                    return;
-                }
-                if moving {
-                    self.error("Switched while moving: Theorem 1 assumes ẋ_m ≈ 0, the transition may not be smooth.");
-                }
-                self.send(Command::ToggleMode);
-            }
-            Action::SetPaused(paused) => {
-                self.paused = paused;
-                self.send(Command::SetPaused(paused));
-            }
-            Action::StepOnce => self.send(Command::StepOnce),
-            Action::Reset if self.is_link() => self.connect_link(),
-            Action::Reset => match self.build_rig() {
-                Ok((rig, plant_reference)) => {
-                    self.ghost_kind = self.settings.compare_with;
-                    if self.run != RunKind::Interactive {
-                        self.plant = plant_reference;
-                    }
-                    self.plant_reference = plant_reference;
-                    self.start_run(rig);
-                }
-                Err(e) => self.error(e),
-            },
-            Action::ApplyPace => {
-                let pace = pace_of(&self.settings);
-                self.send(Command::SetPace(pace));
-            }
-            Action::EmergencyStop => self.send(Command::EmergencyStop),
-            Action::ResetFault => self.send(Command::ResetFault),
-            Action::ResetTiming => self.send(Command::ResetTimingStats),
-            Action::ParamsEdited => match self.params.validate() {
-                Ok(()) => {
-                    let params = self.params;
-                    self.send(Command::SetParams {
-                        params,
-                        ramp_s: self.settings.gain_ramp_s,
-                    });
-                }
-                Err(e) => self.error(format!("not applied: {e}")),
-            },
-            Action::PlantEdited => match self.plant.validate() {
-                Ok(()) => self.send(Command::SetPlant(self.plant)),
-                Err(e) => self.error(format!("plant not applied: {e}")),
-            },
-            Action::RevertParams => {
-                self.params = self.preset.controller;
-                self.apply(Action::ParamsEdited);
-            }
-            Action::RevertPlant => {
-                self.plant = self.plant_reference;
-                self.apply(Action::PlantEdited);
-            }
-            Action::LoadPreset(path) => match Preset::load(&path) {
-                Ok(preset) => {
-                    let name = preset.name.clone();
-                    self.adopt_preset(preset, path.display().to_string());
-                    self.settings.last_preset_path = Some(path.clone());
-                    self.info(format!("loaded preset `{name}` from {}", path.display()));
-                }
-                Err(e) => self.error(format!("preset refused, parameters unchanged: {e}")),
-            },
-            Action::LoadPresetText { text, source } => match Preset::from_json(&text, &source) {
-                Ok(preset) => {
-                    let name = preset.name.clone();
-                    self.adopt_preset(preset, source.clone());
-                    self.info(format!("loaded preset `{name}` from {source}"));
-                }
-                Err(e) => self.error(format!("preset refused, parameters unchanged: {e}")),
-            },
-            Action::SavePreset(path) => {
-                let mut preset = self.preset.clone();
-                preset.controller = self.params;
-                if let Some(stem) = path.file_stem() {
-                    preset.name = stem.to_string_lossy().into_owned();
-                }
-                match preset.save(&path) {
-                    Ok(()) => {
-                        self.settings.last_preset_path = Some(path.clone());
-                        self.preset_source = path.display().to_string();
-                        self.preset = preset;
-                        self.info(format!("saved preset to {}", path.display()));
-                    }
-                    Err(e) => self.error(format!("could not save {}: {e}", path.display())),
-                }
-            }
-            Action::ExportCsv { path, range_s } => match self.history.write_csv(
-                &path,
-                range_s,
-                &self.events.iter().map(LoopEvent::to_record_event).collect::<Vec<_>>(),
-            ) {
-                Ok(rows) => self.info(format!("exported {rows} samples to {}", path.display())),
-                Err(e) => self.error(format!("could not export to {}: {e}", path.display())),
-            },
-            Action::StartDemo(name) => {
-                self.run = RunKind::Demo(name);
-                self.apply(Action::Reset);
-            }
-            Action::StopDemo => {
-                self.run = RunKind::Interactive;
-                self.plant = PlantParams::default();
-                self.apply(Action::Reset);
-            }
-            Action::SetCompare(kind) => {
-                self.settings.compare_with = kind;
-                self.apply(Action::Reset);
-            }
-            Action::SavePng { path, whole_window } => self.png_request = Some((path, whole_window)),
-            Action::ConnectLink => self.connect_link(),
-            Action::DisconnectLink => {
-                if self.is_link() {
-                    self.release_link();
-                }
-                self.run = RunKind::Interactive;
-                self.plant = PlantParams::default();
-                self.apply(Action::Reset);
-                self.info("disconnected: back on the simulated gantry");
-            }
-            Action::TareForce => {
-                if let Some(bias) = &self.force_bias {
-                    bias.request();
-                    self.info("F/T sensor tared");
-                }
-            }
-            Action::Hand(hand) => {
-                if hand != self.last_hand {
-                    self.last_hand = hand;
-                    self.send(Command::SetHand(hand));
-                }
-            }
-        }
     }
 
     /// Where the holder was last drawn in a projection (tests drag from there).
@@ -824,16 +504,6 @@ impl HandoffApp {
             }
             let region = if whole_window { None } else { self.plot_rect };
             self.png_job = Some(PngJob::request(ctx, path, region));
-        }
-    }
-}
-
-fn pace_of(settings: &Settings) -> Pace {
-    if settings.as_fast_as_possible {
-        Pace::AsFastAsPossible
-    } else {
-        Pace::RealTime {
-            speed: settings.speed.clamp(Pace::MIN_SPEED, Pace::MAX_SPEED),
         }
     }
 }

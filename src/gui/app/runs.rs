@@ -1,0 +1,164 @@
+//! What the app runs: the interactive gantry, a demo scenario (either with a baseline twin), or
+//! a machine over the UDP link, and how a run is started, connected and handed back.
+
+use std::time::{Duration, Instant};
+
+use handoff::axes::Axes;
+use handoff::backend::Backend as _;
+use handoff::backend::sim::{Operator, SimulatedGantry};
+use handoff::backend::udp::UdpBackend;
+use handoff::control::ControllerKind;
+use handoff::control_loop::ControlLoop;
+use handoff::plant::{HandInput, PlantParams};
+use handoff::runtime::{Command, Pace, Rig};
+use handoff::scenario::Scenario;
+
+use super::{HandoffApp, START_POSITION_M, Settings};
+use crate::gui::hand_view::HandView;
+
+/// What the current run is.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RunKind {
+    Interactive,
+    Demo(&'static str),
+    /// A machine over the UDP link (`udp://…`).
+    Link(String),
+}
+
+/// How long a disconnect waits for the control thread to hand back the link's rig (its socket
+/// holds the local address). The thread sees the command after its current `read`, which waits
+/// at most the watchdog, or the startup timeout before the first packet.
+const RELEASE_TIMEOUT: Duration = Duration::from_secs(4);
+
+/// The simulated gantry at rest above the platform, moved only by the virtual hand.
+pub(super) fn interactive_gantry(plant: PlantParams, dt: f64) -> SimulatedGantry {
+    SimulatedGantry::new(
+        plant,
+        Axes::from(START_POSITION_M),
+        1,
+        Operator::Interactive(HandInput::RELEASED),
+        dt,
+    )
+}
+
+/// The pace the settings ask for (the speed clamped to what the runtime accepts).
+pub(super) fn pace_of(settings: &Settings) -> Pace {
+    if settings.as_fast_as_possible {
+        Pace::AsFastAsPossible
+    } else {
+        Pace::RealTime {
+            speed: settings.speed.clamp(Pace::MIN_SPEED, Pace::MAX_SPEED),
+        }
+    }
+}
+
+impl HandoffApp {
+    pub(super) fn build_rig(&self) -> Result<(Rig, PlantParams), String> {
+        let dt = self.params.sample_time_s;
+        match &self.run {
+            RunKind::Interactive => {
+                let mut rig = Rig::simulated(
+                    interactive_gantry(self.plant, dt),
+                    ControllerKind::Proposed,
+                    self.params,
+                );
+                if let Some(kind) = self.settings.compare_with {
+                    rig = rig.with_ghost(interactive_gantry(self.plant, dt), kind);
+                }
+                Ok((rig, self.plant_reference))
+            }
+            RunKind::Demo(name) => {
+                let scenario = Scenario::shipped(name).map_err(|e| e.to_string())?;
+                let mut rig = Rig::simulated(
+                    SimulatedGantry::from_scenario(&scenario, dt),
+                    ControllerKind::Proposed,
+                    self.params,
+                )
+                .with_stop_at(Some(scenario.duration_s));
+                if let Some(kind) = self.settings.compare_with {
+                    rig = rig.with_ghost(SimulatedGantry::from_scenario(&scenario, dt), kind);
+                }
+                Ok((rig, scenario.plant))
+            }
+            RunKind::Link(_) => Err("a link is connected with Connect, not rebuilt".into()),
+        }
+    }
+
+    /// Hands the current rig back to the simulated gantry and waits until the control thread
+    /// has retired the old one and it is dropped here (closing a link's socket, so its local
+    /// address can be bound again).
+    pub(super) fn release_link(&mut self) {
+        let rig = Rig::simulated(
+            interactive_gantry(self.plant, self.params.sample_time_s),
+            ControllerKind::Proposed,
+            self.params,
+        );
+        self.send(Command::Replace(Box::new(rig)));
+        self.force_bias = None;
+        let started = Instant::now();
+        while started.elapsed() < RELEASE_TIMEOUT {
+            if self.runtime.is_manual() {
+                self.runtime.step_manually(0);
+            }
+            if self.runtime.drop_retired_rigs() > 0 {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        self.error("the control thread did not hand back the link in time");
+    }
+
+    /// Connects the UDP link from the form and hands it to the control thread.
+    pub(super) fn connect_link(&mut self) {
+        let config = match self.settings.link.config(self.params.sample_time_s) {
+            Ok(config) => config,
+            Err(e) => {
+                self.link_error = Some(e);
+                return;
+            }
+        };
+        if matches!(self.run, RunKind::Link(_)) {
+            self.release_link();
+        }
+        match UdpBackend::connect(config) {
+            Ok(backend) => {
+                let description = backend.describe();
+                self.force_bias = Some(backend.force_bias_request());
+                let rig = Rig::new(ControlLoop::new(
+                    Box::new(backend),
+                    ControllerKind::Proposed,
+                    self.params,
+                ));
+                self.run = RunKind::Link(description.clone());
+                self.link_error = None;
+                self.ghost_kind = None;
+                self.start_run(rig);
+                self.info(format!(
+                    "connected to {description}: waiting for state packets (fault stop after {:.1} s without one)",
+                    config.startup_timeout_s
+                ));
+            }
+            Err(e) => {
+                self.link_error = Some(e.to_string());
+                if matches!(self.run, RunKind::Link(_)) {
+                    self.run = RunKind::Interactive;
+                }
+            }
+        }
+    }
+
+    /// Hands a fresh rig to the control thread: a new run, from a released hand, not paused.
+    pub(super) fn start_run(&mut self, rig: Rig) {
+        self.hand_view = HandView::default();
+        self.last_hand = HandInput::RELEASED;
+        self.send(Command::Replace(Box::new(rig)));
+        if self.paused {
+            self.paused = false;
+            self.send(Command::SetPaused(false));
+        }
+    }
+
+    pub fn is_link(&self) -> bool {
+        matches!(self.run, RunKind::Link(_))
+    }
+}
