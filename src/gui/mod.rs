@@ -5,6 +5,7 @@
 //!   [`panels`]: one panel each.
 //! - [`history`]: the session's samples, columnar, with min/max decimation for drawing.
 //! - [`measure`]: the timed measurement runs behind `HANDOFF_MEASURE`.
+//! - [`frame_stats`]: the frame rate and UI time.
 //!
 //! The control loop runs on its own thread ([`handoff::runtime`]); the GUI only sends commands
 //! and reads samples.

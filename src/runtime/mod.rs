@@ -1,4 +1,4 @@
-//! The real-time control thread that hosts a [`ControlLoop`] for the GUI (and any other host that
+//! The real-time control thread that hosts a [`ControlLoop`](crate::control_loop::ControlLoop) for the GUI (and any other host that
 //! must not slow the loop down).
 //!
 //! The thread owns the loop. A host talks to it through three lock-free SPSC queues (rtrb):
@@ -18,6 +18,10 @@
 //! `Copy` values in preallocated rings. Replacing the whole rig (reset, a demo scenario, compare
 //! mode) is the one exception: the new rig arrives boxed and the old one is sent back to the host
 //! to be dropped there.
+//!
+//! The parts: `core` is the per-cycle work, `pacing` the deadline pacing around it, `rig` what
+//! runs, `timing` the period statistics, `text` the fixed-buffer texts. This file is the
+//! host's API and the values that cross the queues.
 
 mod core;
 mod pacing;
