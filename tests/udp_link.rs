@@ -120,11 +120,12 @@ fn compare(label: &str, over_udp: &TransitionMetrics, in_process: &TransitionMet
     ));
 }
 
-fn run_exp2_over_udp(drop_probability: f64, speed: f64) -> (LinkRun, GantrySimReport, RunSetup) {
+fn run_exp2_over_udp(drop_probability: f64, speed: f64, lockstep: bool) -> (LinkRun, GantrySimReport, RunSetup) {
     let setup = exp2();
     let (machine, host) = (free_address(), free_address());
     let mut options = stand_in_options(machine, host, &setup, speed);
     options.drop_probability = drop_probability;
+    options.lockstep = lockstep;
     options.drop_seed = 42;
     let stand_in = start_stand_in(options);
     let mut run = udp::run_scenario(
@@ -146,12 +147,15 @@ fn run_exp2_over_udp(drop_probability: f64, speed: f64) -> (LinkRun, GantrySimRe
 fn exp2_over_udp_matches_the_in_process_run() {
     let _serial = one_at_a_time();
     let local = experiments::run(&exp2(), ControllerKind::Proposed).unwrap();
-    let (run, report, _) = run_exp2_over_udp(0.0, 2.0);
+    // The stand-in runs in lock-step: on a loaded machine a real-time stand-in sees late
+    // commands (held for a sample, as a real target would) and the run is physically another
+    // one. Real-time behaviour is what the loss and kill tests check.
+    let (run, report, _) = run_exp2_over_udp(0.0, 2.0, true);
     assert!(run.fault.is_none(), "{:?} {:?}", run.fault, run.backend_fault);
     let s = &run.outcome.summary;
     assert!(s.stable);
     println!(
-        "exp2 over UDP at 2x: {} samples, host {:?}, stand-in late {} missed {}",
+        "exp2 over UDP, lock-step: {} samples, host {:?}, stand-in late {} missed {}",
         run.outcome.record.samples.len(),
         run.health,
         report.commands_late,
@@ -174,7 +178,7 @@ fn exp2_over_udp_matches_the_in_process_run() {
 #[test]
 fn five_percent_loss_is_counted_and_the_run_stays_stable() {
     let _serial = one_at_a_time();
-    let (run, report, _) = run_exp2_over_udp(0.05, 4.0);
+    let (run, report, _) = run_exp2_over_udp(0.05, 4.0, false);
     assert!(run.fault.is_none(), "{:?} {:?}", run.fault, run.backend_fault);
     assert!(run.outcome.summary.stable);
     let received = run.health.packets_received;
@@ -396,7 +400,10 @@ fn a_flood_of_bad_packets_changes_nothing_but_the_counters() {
     let local = experiments::run(&setup, ControllerKind::Proposed).unwrap();
     let (host, stand_in_addr) = (free_address(), free_address());
     let (relay, relay_machine_facing) = FloodingRelay::start(host, stand_in_addr);
-    let stand_in = start_stand_in(stand_in_options(stand_in_addr, relay_machine_facing, &setup, 2.0));
+    // Lock-step, for the reason given in `exp2_over_udp_matches_the_in_process_run`.
+    let mut options = stand_in_options(stand_in_addr, relay_machine_facing, &setup, 2.0);
+    options.lockstep = true;
+    let stand_in = start_stand_in(options);
     let run = udp::run_scenario(
         &setup,
         ControllerKind::Proposed,

@@ -65,6 +65,10 @@ pub struct GantrySimOptions {
     pub stop: Option<Arc<AtomicBool>>,
     /// Keep the truth of every sample sent after the start.
     pub record_truth: bool,
+    /// Wait (at most [`LOCKSTEP_TIMEOUT`]) for the answer to each state before the next tick, so
+    /// a run does not depend on how the machine schedules the two processes. For equivalence
+    /// tests; a real target keeps its clock whatever the host does.
+    pub lockstep: bool,
 }
 
 impl GantrySimOptions {
@@ -83,6 +87,7 @@ impl GantrySimOptions {
             wait_for_host_s: None,
             stop: None,
             record_truth: false,
+            lockstep: false,
         }
     }
 }
@@ -138,6 +143,9 @@ fn actuator_command(packet: &CommandPacket) -> ActuatorCommand {
 /// How often the stand-in looks for commands while it waits for the next tick.
 const POLL_INTERVAL: Duration = Duration::from_micros(100);
 
+/// The longest a lock-step stand-in waits for the answer to a state packet.
+pub const LOCKSTEP_TIMEOUT: Duration = Duration::from_millis(500);
+
 const BRAKED: ActuatorCommand = ActuatorCommand {
     joint_torque_nm: Axes::new(0.0, 0.0, 0.0),
     enable: false,
@@ -181,6 +189,7 @@ pub fn serve(options: GantrySimOptions) -> anyhow::Result<GantrySimReport> {
     let mut round_trip_us = protocol::ROUND_TRIP_UNKNOWN;
     let mut command_echo: u32 = 0;
     let mut buf = [0u8; COMMAND_PACKET_LEN + 1];
+    let mut host_gone = false;
 
     loop {
         if options.stop.as_ref().is_some_and(|s| s.load(Ordering::Acquire)) {
@@ -286,6 +295,16 @@ pub fn serve(options: GantrySimOptions) -> anyhow::Result<GantrySimReport> {
                             | std::io::ErrorKind::ConnectionReset
                     ) =>
                 {
+                    let answered = pending.is_some_and(|p| last_sent.is_some_and(|(seq, _)| p.sequence == seq));
+                    let timed_out = last_sent.is_some_and(|(_, at)| at.elapsed() >= LOCKSTEP_TIMEOUT);
+                    if options.lockstep && report.started && !answered && !host_gone {
+                        if !timed_out {
+                            thread::sleep(POLL_INTERVAL);
+                            continue;
+                        }
+                        // The host has stopped answering (its run is over): keep the clock from here on.
+                        host_gone = true;
+                    }
                     let Some(remaining) = next_tick.checked_duration_since(Instant::now()) else {
                         break;
                     };
