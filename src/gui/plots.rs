@@ -282,7 +282,7 @@ pub fn show(
         "damping",
         format!("B̂_d {axis_name} [N·s/m]"),
         &DAMPING,
-        YGrid::PowersOfTen,
+        YGrid::OneTwoFive,
     );
     let phi_plot = stacked_plot("phi", height, link, "Φ [-]".into(), settings.follow)
         .x_axis_label("time [s]")
