@@ -1,6 +1,5 @@
 //! Property tests of the paper's claims about its equations.
 
-use handoff::axes::Axes;
 use handoff::control::observer::{JointModel, MomentumObserver};
 use handoff::control::outer::{DesiredMotion, MotionCommand, TargetImpedance, integrate_motion_command};
 use handoff::control::transition::{Mode, ramp_transition_factor};
@@ -109,5 +108,4 @@ fn autm_impedance_returns_to_the_latched_position_without_overshoot() {
     // ζ = B / (2 √(K M)) = 180 / (2 √(50·45)) ≈ 1.9: overdamped, so no crossing of x_d.
     assert!(lowest >= 0.30 - 1e-9, "crossed x_d: {lowest}");
     assert!((command.position_m - 0.30).abs() < 1e-6);
-    let _ = Axes::zeros();
 }
