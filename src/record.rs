@@ -20,8 +20,32 @@ pub struct Record {
     pub events: Vec<Event>,
 }
 
+/// The per-axis channels of a sample, in the order of [`AXIS_COLUMNS`]: what the CSV writes and
+/// the GUI's history keeps. Truths a real machine does not report are `None`.
+pub fn axis_channels(sample: &Sample, axis: usize) -> [Option<f64>; AXIS_COLUMNS.len()] {
+    let c = &sample.controller;
+    let truth = sample.truth.as_ref();
+    [
+        Some(c.position_m[axis]),
+        truth.map(|t| t.position_m[axis]),
+        Some(c.velocity_m_per_s[axis]),
+        Some(c.command_position_m[axis]),
+        Some(c.command_velocity_m_per_s[axis]),
+        Some(c.desired_position_m[axis]),
+        Some(c.human_force_n[axis]),
+        Some(c.environment_force_n[axis]),
+        truth.map(|t| t.contact_force_n[axis]),
+        Some(c.desired_force_n[axis]),
+        Some(c.damping_ns_per_m[axis]),
+        Some(c.target_force_n[axis]),
+        Some(c.torque_nm[axis]),
+        Some(c.adaptive_parameters[axis][0]),
+        Some(c.adaptive_parameters[axis][1]),
+    ]
+}
+
 /// Per-axis columns of the CSV: (name, unit).
-const AXIS_COLUMNS: [(&str, &str); 15] = [
+pub const AXIS_COLUMNS: [(&str, &str); 15] = [
     ("x", "m"),
     ("x_true", "m"),
     ("xdot", "m/s"),
@@ -63,25 +87,7 @@ impl Record {
         let c = &sample.controller;
         let _ = write!(out, "{},{},{}", sample.time_s, c.target_mode.short_name(), c.phi);
         for axis in 0..3 {
-            let truth = sample.truth.as_ref();
-            let values = [
-                Some(c.position_m[axis]),
-                truth.map(|t| t.position_m[axis]),
-                Some(c.velocity_m_per_s[axis]),
-                Some(c.command_position_m[axis]),
-                Some(c.command_velocity_m_per_s[axis]),
-                Some(c.desired_position_m[axis]),
-                Some(c.human_force_n[axis]),
-                Some(c.environment_force_n[axis]),
-                truth.map(|t| t.contact_force_n[axis]),
-                Some(c.desired_force_n[axis]),
-                Some(c.damping_ns_per_m[axis]),
-                Some(c.target_force_n[axis]),
-                Some(c.torque_nm[axis]),
-                Some(c.adaptive_parameters[axis][0]),
-                Some(c.adaptive_parameters[axis][1]),
-            ];
-            for value in values {
+            for value in axis_channels(sample, axis) {
                 match value {
                     Some(v) => {
                         let _ = write!(out, ",{v}");

@@ -12,7 +12,7 @@ use handoff::axes::Axes;
 use handoff::control::{Diagnostics, Mode};
 use handoff::control_loop::Sample;
 use handoff::plant::PlantTruth;
-use handoff::record::{Event, Record};
+use handoff::record::{Event, Record, axis_channels};
 
 /// Per-axis channels, in the order of the CSV export's columns.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -34,7 +34,7 @@ pub enum Channel {
     Adaptive2,
 }
 
-const CHANNELS: usize = 15;
+const CHANNELS: usize = handoff::record::AXIS_COLUMNS.len();
 
 /// Bucket sizes of the decimation levels.
 const LEVEL_SIZES: [usize; 2] = [32, 1024];
@@ -126,10 +126,6 @@ pub struct History {
     pub has_truth: bool,
 }
 
-fn truth_or_nan(truth: Option<&PlantTruth>, f: impl Fn(&PlantTruth) -> f64) -> f32 {
-    truth.map_or(f32::NAN, |t| f(t) as f32)
-}
-
 impl History {
     pub fn new() -> Self {
         Self {
@@ -169,23 +165,7 @@ impl History {
         self.phi.push(c.phi as f32);
         self.autonomous.push(c.target_mode == Mode::Autonomous);
         for (axis, columns) in self.axes.iter_mut().enumerate() {
-            let values = [
-                c.position_m[axis] as f32,
-                truth_or_nan(truth, |t| t.position_m[axis]),
-                c.velocity_m_per_s[axis] as f32,
-                c.command_position_m[axis] as f32,
-                c.command_velocity_m_per_s[axis] as f32,
-                c.desired_position_m[axis] as f32,
-                c.human_force_n[axis] as f32,
-                c.environment_force_n[axis] as f32,
-                truth_or_nan(truth, |t| t.contact_force_n[axis]),
-                c.desired_force_n[axis] as f32,
-                c.damping_ns_per_m[axis] as f32,
-                c.target_force_n[axis] as f32,
-                c.torque_nm[axis] as f32,
-                c.adaptive_parameters[axis][0] as f32,
-                c.adaptive_parameters[axis][1] as f32,
-            ];
+            let values = axis_channels(sample, axis).map(|v| v.map_or(f32::NAN, |v| v as f32));
             for (column, value) in columns.iter_mut().zip(values) {
                 column.push(value);
             }
