@@ -6,12 +6,12 @@ use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use handoff::backend::Backend;
-use handoff::backend::sim::SimulatedGantry;
 use handoff::control::{Controller, ControllerKind, Mode};
 use handoff::control_loop::ControlLoop;
 use handoff::experiments;
 use handoff::params::Preset;
-use handoff::scenario::{RunSetup, Scenario};
+use handoff::sim::gantry::SimulatedGantry;
+use handoff::sim::scenario::{RunSetup, Scenario};
 
 fn controller_step(c: &mut Criterion) {
     let params = Preset::paper().controller;

@@ -11,7 +11,7 @@ use handoff::control::ControllerKind;
 use handoff::experiments::{self, RunSummary, TableRow};
 use handoff::metrics::TransitionMetrics;
 use handoff::params::Preset;
-use handoff::scenario::{RunSetup, SHIPPED, Scenario};
+use handoff::sim::scenario::{RunSetup, SHIPPED, Scenario};
 
 use crate::output::outln;
 use handoff::verdict::Verdict;
@@ -192,7 +192,7 @@ pub fn execute(command: Command) -> anyhow::Result<Finished> {
 /// The `--set` paths of both spec tables, from the tables themselves.
 fn params_table() {
     use handoff::params::{CONTROLLER_SPECS, ControllerParams};
-    use handoff::plant::params::{PLANT_SPECS, PlantParams};
+    use handoff::sim::plant::params::{PLANT_SPECS, PlantParams};
     use handoff::spec::ParamSpec;
     fn rows<T>(prefix: &str, specs: &[ParamSpec<T>], value: &T, what: fn(&ParamSpec<T>) -> &'static str) {
         for spec in specs {
@@ -642,7 +642,7 @@ fn run_over_link(args: &RunArgs, setup: &RunSetup, url: &str) -> anyhow::Result<
 
 /// `gantry-sim`: the simulated gantry behind the UDP protocol until the scenario ends.
 fn gantry_sim(args: GantrySimArgs) -> anyhow::Result<()> {
-    use handoff::backend::gantry_sim::{self, GantrySimOptions};
+    use handoff::sim::stand_in::{self, GantrySimOptions};
     let setup = load_setup(&args.setup)?;
     let mut options = GantrySimOptions::new(
         args.listen,
@@ -658,7 +658,7 @@ fn gantry_sim(args: GantrySimArgs) -> anyhow::Result<()> {
         "gantry-sim: {} on {}, state packets to {}; waiting for the host's first command",
         setup.scenario.name, args.listen, args.peer
     );
-    let report = gantry_sim::serve(options)?;
+    let report = stand_in::serve(options)?;
     if args.json {
         outln!("{}", serde_json::to_string_pretty(&report)?);
     } else {

@@ -12,8 +12,8 @@ use crate::axes::Axes;
 use crate::backend::{Backend, BackendFault};
 use crate::control::{ControlOutput, Controller, ControllerKind, Diagnostics, Mode};
 use crate::params::ControllerParams;
-use crate::plant::PlantTruth;
 use crate::safety::{Fault, FaultReason, SafetyLimits};
+use crate::signals::PlantTruth;
 use crate::signals::{ActuatorCommand, Measurement};
 
 /// Everything recorded about one sample.

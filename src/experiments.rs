@@ -5,15 +5,16 @@ use std::time::Instant;
 use serde::Serialize;
 
 use crate::backend::BackendFault;
-use crate::backend::sim::SimulatedGantry;
 use crate::control::ControllerKind;
 use crate::control_loop::ControlLoop;
+use crate::files::FileError;
 use crate::metrics::{self, SignalSource, TransitionMetrics};
-use crate::operator::OperatorAction;
-use crate::params::{FileError, Preset};
+use crate::params::Preset;
 use crate::record::{Event, Record};
 use crate::safety::Fault;
-use crate::scenario::{RunSetup, Scenario};
+use crate::sim::gantry::SimulatedGantry;
+use crate::sim::operator::OperatorAction;
+use crate::sim::scenario::{RunSetup, Scenario};
 use crate::verdict::{self, Expectations, Verdict};
 
 /// What a headless run gives.

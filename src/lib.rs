@@ -7,13 +7,18 @@
 //! ## Map
 //! - [`control`]: the paper's equations, one file per idea, and the baselines.
 //! - [`params`], [`spec`]: typed parameter sets with units in their names, their domains, presets.
-//! - [`plant`], [`operator`]: the simulated gantry and the scripted human.
-//! - [`backend`]: the machine behind the loop (simulation, or a real gantry over a link).
+//! - [`backend`]: the trait of the machine behind the loop, the UDP link to a real gantry and the
+//!   Net F/T sensor; it knows nothing of what drives it.
+//! - [`sim`]: the simulated gantry, the scripted human, scenarios, the in-process backend and the
+//!   link's stand-in machine side.
 //! - [`control_loop`]: one read → update → write tick over any backend; [`link_run`] runs a
-//!   scenario's controller side over the UDP link.
-//! - [`scenario`], [`experiments`], [`metrics`], [`verdict`], [`record`]: repeatable runs, what they
-//!   measure and whether they stayed stable.
-//! - [`files`]: guarded reading of inputs and atomic writing of outputs.
+//!   scenario's controller side over the UDP link; [`runtime`]: the control thread.
+//! - [`experiments`], [`metrics`], [`verdict`], [`record`]: repeatable runs, what they measure and
+//!   whether they stayed stable.
+//! - [`files`]: guarded reading of inputs, versioned JSON and atomic writing of outputs.
+//!
+//! Every module depends only on modules below it in this list's sense; `tests/architecture.rs`
+//! checks that no two sibling modules depend on each other at any level.
 //!
 //! ## Conventions
 //! SI units throughout; every per-axis vector is X, Y, Z in the base frame, Z up, the platform
@@ -30,13 +35,11 @@ pub mod files;
 pub mod fixed_text;
 pub mod link_run;
 pub mod metrics;
-pub mod operator;
 pub mod params;
-pub mod plant;
 pub mod record;
 pub mod runtime;
 pub mod safety;
-pub mod scenario;
 pub mod signals;
+pub mod sim;
 pub mod spec;
 pub mod verdict;

@@ -4,16 +4,16 @@
 
 use std::time::Instant;
 
-use crate::backend::gantry_sim::TruthSample;
 use crate::backend::udp::{UdpBackend, UdpLinkConfig};
 use crate::backend::{BackendFault, LinkHealth};
 use crate::control::ControllerKind;
 use crate::control_loop::ControlLoop;
 use crate::experiments::{self, RunOutcome};
-use crate::plant::PlantTruth;
 use crate::record::{Event, Record};
 use crate::safety::{Fault, SafetyLimits};
-use crate::scenario::RunSetup;
+use crate::signals::PlantTruth;
+use crate::sim::scenario::RunSetup;
+use crate::sim::stand_in::TruthSample;
 
 /// The result of running a scenario's controller side over the link.
 #[derive(Debug)]

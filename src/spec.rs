@@ -61,6 +61,29 @@ impl<T> ParamSpec<T> {
     }
 }
 
+/// One row of a spec table. The field's path in its struct (`outer.inertia_kg`) gives the row's
+/// `path` and its read and write access, so the three cannot disagree; `per_axis` marks an
+/// [`Axes`](crate::axes::Axes) field, `scalar` an `f64`. The braces hold the remaining columns.
+macro_rules! param_spec {
+    ($owner:ty, per_axis $($field:ident).+ { $($column:ident: $value:expr),* $(,)? }) => {
+        $crate::spec::ParamSpec::<$owner> {
+            path: stringify!($($field).+),
+            $($column: $value,)*
+            get: |p: &$owner| p.$($field).+.as_slice(),
+            get_mut: |p: &mut $owner| p.$($field).+.as_mut_slice(),
+        }
+    };
+    ($owner:ty, scalar $($field:ident).+ { $($column:ident: $value:expr),* $(,)? }) => {
+        $crate::spec::ParamSpec::<$owner> {
+            path: stringify!($($field).+),
+            $($column: $value,)*
+            get: |p: &$owner| std::slice::from_ref(&p.$($field).+),
+            get_mut: |p: &mut $owner| std::slice::from_mut(&mut p.$($field).+),
+        }
+    };
+}
+pub(crate) use param_spec;
+
 /// A field outside its declared domain (or not finite).
 #[derive(Debug, Clone, PartialEq, Error)]
 #[error("{field} = {value} is outside its range {min} ..= {max} {unit} ({symbol})")]
@@ -71,6 +94,23 @@ pub struct RangeError {
     pub max: f64,
     pub unit: &'static str,
     pub symbol: &'static str,
+}
+
+impl RangeError {
+    /// The same error with the enclosing object's path before the field's (`controller.`).
+    pub fn within(mut self, prefix: &str) -> Self {
+        self.field = format!("{prefix}{}", self.field);
+        self
+    }
+}
+
+/// The row of `specs` whose path is `path`. Panics on a path not in the table: callers name
+/// rows of their own table by a literal.
+pub fn row<'a, T>(specs: &'a [ParamSpec<T>], path: &str) -> &'a ParamSpec<T> {
+    specs
+        .iter()
+        .find(|spec| spec.path == path)
+        .unwrap_or_else(|| panic!("no spec row {path}"))
 }
 
 /// Checks every element of every field in `specs`; the first violation is returned.

@@ -10,7 +10,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use handoff::params::PAPER_PRESET_JSON;
-use handoff::scenario::SHIPPED;
+use handoff::sim::scenario::SHIPPED;
 use serde_json::{Value, json};
 
 /// Longest a refusal may take; a FIFO opened for reading would block forever.

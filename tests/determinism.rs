@@ -3,7 +3,7 @@
 use handoff::control::ControllerKind;
 use handoff::experiments;
 use handoff::params::Preset;
-use handoff::scenario::{RunSetup, Scenario};
+use handoff::sim::scenario::{RunSetup, Scenario};
 
 #[test]
 fn the_same_seed_gives_the_same_run_and_another_seed_another_noise() {

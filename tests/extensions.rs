@@ -7,7 +7,7 @@ use handoff::control::ControllerKind;
 use handoff::experiments;
 use handoff::metrics::TransitionMetrics;
 use handoff::params::Preset;
-use handoff::scenario::{RunSetup, Scenario};
+use handoff::sim::scenario::{RunSetup, Scenario};
 
 fn preset(name: &str) -> Preset {
     Preset::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("presets").join(name)).unwrap()

@@ -5,11 +5,11 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 use handoff::backend::Backend;
-use handoff::backend::sim::SimulatedGantry;
 use handoff::control::{Controller, ControllerKind, Mode};
 use handoff::control_loop::ControlLoop;
 use handoff::params::Preset;
-use handoff::scenario::Scenario;
+use handoff::sim::gantry::SimulatedGantry;
+use handoff::sim::scenario::Scenario;
 
 struct CountingAllocator;
 

@@ -4,7 +4,7 @@
 use handoff::control::ControllerKind;
 use handoff::experiments;
 use handoff::params::Preset;
-use handoff::scenario::{RunSetup, Scenario};
+use handoff::sim::scenario::{RunSetup, Scenario};
 
 fn exp1(sets: &[&str]) -> RunSetup {
     let mut setup = RunSetup {

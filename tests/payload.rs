@@ -3,9 +3,9 @@
 
 use handoff::control::ControllerKind;
 use handoff::experiments;
-use handoff::operator::OperatorAction;
 use handoff::params::Preset;
-use handoff::scenario::{RunSetup, Scenario};
+use handoff::sim::operator::OperatorAction;
+use handoff::sim::scenario::{RunSetup, Scenario};
 
 fn with_payload(file: &str, payload_kg: f64, tare: bool) -> RunSetup {
     let mut setup = RunSetup {

@@ -1,6 +1,7 @@
 //! Preset files: the paper's set, exact round trips, and refusal of bad input with the field named.
 
-use handoff::params::{FileError, Preset};
+use handoff::files::FileError;
+use handoff::params::Preset;
 
 #[test]
 fn the_paper_preset_carries_the_papers_parameters() {

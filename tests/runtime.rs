@@ -6,11 +6,12 @@
 use std::time::{Duration, Instant};
 
 use handoff::axes::Axes;
-use handoff::backend::sim::{Operator, SimulatedGantry};
 use handoff::control::ControllerKind;
 use handoff::params::ControllerParams;
-use handoff::plant::{HandInput, PlantParams};
 use handoff::runtime::{Command, Pace, PacingConfig, Rig, Runtime};
+use handoff::signals::HandInput;
+use handoff::sim::gantry::{Operator, SimulatedGantry};
+use handoff::sim::plant::PlantParams;
 
 fn rig() -> Rig {
     let params = ControllerParams::paper();

@@ -2,14 +2,14 @@
 //! (which meets the same limits as a real machine, since they live in the loop).
 
 use handoff::axes::Axes;
-use handoff::backend::sim::SimulatedGantry;
 use handoff::control::{ControllerKind, Mode};
 use handoff::control_loop::{ControlLoop, LoopEventKind};
 use handoff::experiments;
 use handoff::params::Preset;
 use handoff::record::Event;
 use handoff::safety::{FaultReason, SafetyLimits};
-use handoff::scenario::{RunSetup, Scenario};
+use handoff::sim::gantry::SimulatedGantry;
+use handoff::sim::scenario::{RunSetup, Scenario};
 
 fn setup(file: &str) -> RunSetup {
     RunSetup {

@@ -6,7 +6,7 @@ use handoff::control::ControllerKind;
 use handoff::experiments::{self, RunSummary};
 use handoff::metrics::TransitionMetrics;
 use handoff::params::Preset;
-use handoff::scenario::{RunSetup, Scenario};
+use handoff::sim::scenario::{RunSetup, Scenario};
 
 /// Force differences below this are not told apart (a few times the F/T noise of 0.05 N).
 const FORCE_RESOLUTION_N: f64 = 0.1;
@@ -178,11 +178,11 @@ fn each_baseline_is_stable_in_each_mode_on_its_own() {
             .scenario
             .operator
             .actions
-            .retain(|a| !matches!(a, handoff::operator::OperatorAction::Switch { .. }));
+            .retain(|a| !matches!(a, handoff::sim::operator::OperatorAction::Switch { .. }));
         let agm = experiments::run(&agm_only, kind).unwrap();
         assert!(agm.summary.verdict.stable, "{kind} in AgM only");
         let mut autm_only = setup(file);
-        autm_only.scenario.operator.actions = vec![handoff::operator::OperatorAction::Switch {
+        autm_only.scenario.operator.actions = vec![handoff::sim::operator::OperatorAction::Switch {
             at_s: 0.01,
             release: true,
         }];

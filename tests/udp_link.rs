@@ -10,7 +10,6 @@ use std::thread;
 use std::time::{Duration, Instant};
 
 use handoff::axes::Axes;
-use handoff::backend::gantry_sim::{self, GantrySimOptions, GantrySimReport};
 use handoff::backend::protocol::{self, StatePacket, status};
 use handoff::backend::udp::{UdpBackend, UdpLinkConfig};
 use handoff::backend::{Backend, BackendFault};
@@ -20,7 +19,8 @@ use handoff::link_run::{self, LinkRun};
 use handoff::metrics::TransitionMetrics;
 use handoff::params::Preset;
 use handoff::safety::{FaultReason, SafetyLimits};
-use handoff::scenario::{RunSetup, Scenario};
+use handoff::sim::scenario::{RunSetup, Scenario};
+use handoff::sim::stand_in::{self, GantrySimOptions, GantrySimReport};
 
 /// The real-time tests run one at a time: on a 2-core machine, several stand-ins and hosts at once
 /// make commands miss their sample, which is a real effect of a loaded host but not what these
@@ -55,7 +55,7 @@ fn relaxed_link(machine: SocketAddr, local: SocketAddr) -> UdpLinkConfig {
 }
 
 fn start_stand_in(options: GantrySimOptions) -> thread::JoinHandle<GantrySimReport> {
-    thread::spawn(move || gantry_sim::serve(options).expect("the stand-in runs"))
+    thread::spawn(move || stand_in::serve(options).expect("the stand-in runs"))
 }
 
 fn stand_in_options(listen: SocketAddr, peer: SocketAddr, setup: &RunSetup, speed: f64) -> GantrySimOptions {

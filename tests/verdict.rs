@@ -3,17 +3,17 @@
 //! sequences for the rest (a NaN, a chattering contact, a limit cycle, a lost switch).
 
 use handoff::axes::{Axes, AxisName};
-use handoff::backend::sim::SimulatedGantry;
 use handoff::control::{ControllerKind, Mode};
 use handoff::control_loop::{ControlLoop, Sample};
 use handoff::experiments::{self, RunOutcome};
 use handoff::metrics::SignalSource;
-use handoff::operator::OperatorAction;
 use handoff::params::{ControllerParams, Preset};
-use handoff::plant::PlantTruth;
 use handoff::record::Record;
 use handoff::safety::SafetyLimits;
-use handoff::scenario::{RunSetup, Scenario};
+use handoff::signals::PlantTruth;
+use handoff::sim::gantry::SimulatedGantry;
+use handoff::sim::operator::OperatorAction;
+use handoff::sim::scenario::{RunSetup, Scenario};
 use handoff::verdict::{self, Expectations, FindingKind, Verdict};
 
 fn setup(file: &str, sets: &[&str]) -> RunSetup {

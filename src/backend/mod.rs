@@ -4,15 +4,13 @@
 //! real machine, whose state packets arrive at the sample rate) blocks in `read`; the simulated
 //! gantry advances one sample in `write` and is paced, if at all, by the loop.
 
-pub mod gantry_sim;
 pub mod netft;
 pub mod protocol;
-pub mod sim;
 pub mod udp;
 
 use crate::fixed_text::FaultText;
-use crate::plant::{HandInput, PlantTruth};
 use crate::signals::{ActuatorCommand, Measurement};
+use crate::signals::{HandInput, PlantTruth};
 
 /// Why a backend could not deliver a sample. The control loop turns every fault into a fault
 /// stop with this reason.

@@ -12,7 +12,7 @@ pub mod transition;
 use serde::{Deserialize, Serialize};
 
 use crate::axes::{Axes, VERTICAL_AXIS};
-use crate::params::{ControllerParams, InnerLoopMode};
+use crate::params::{ControllerParams, InnerLoopMode, MAX_ACTUATION_DELAY_SAMPLES};
 use crate::signals::{ActuatorCommand, Measurement};
 use inner::{InnerGains, InnerLoopJoint, JointCommand, SecondParameter};
 use observer::{JointModel, MomentumObserver};
@@ -26,7 +26,7 @@ pub enum ControllerKind {
     /// The paper's unified admittance/impedance over the unified adaptive inner loop.
     #[default]
     Proposed,
-    /// Traditional variable admittance control for pHREI (the paper's ref. [10], Exp2): the
+    /// Traditional variable admittance control for pHREI (the paper's ref. \[10\], Exp2): the
     /// unified law without the transition term (α_t = 0) and without the stiffness term, over
     /// the adaptive velocity loop in both modes. Desired force from the human in AgM, the latched
     /// constant force in AutM, switched over the same t_t.
@@ -144,9 +144,6 @@ pub struct ControlOutput {
     pub command: ActuatorCommand,
     pub diagnostics: Diagnostics,
 }
-
-/// Longest command-to-torque delay the controller can account for.
-pub const MAX_ACTUATION_DELAY_SAMPLES: usize = 8;
 
 /// The explicit state of a controller between samples.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

@@ -9,7 +9,8 @@
 use eframe::egui;
 use egui::{Color32, Pos2, Rect, Sense, Stroke, Ui, Vec2, pos2, vec2};
 use handoff::axes::Axes;
-use handoff::plant::{HandInput, PlantParams};
+use handoff::signals::HandInput;
+use handoff::sim::plant::PlantParams;
 use serde::{Deserialize, Serialize};
 
 use handoff::runtime::Tick;

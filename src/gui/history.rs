@@ -11,8 +11,8 @@ use std::path::Path;
 use handoff::axes::Axes;
 use handoff::control::{Diagnostics, Mode};
 use handoff::control_loop::Sample;
-use handoff::plant::PlantTruth;
 use handoff::record::{Event, axis_channels};
+use handoff::signals::PlantTruth;
 
 /// Per-axis channels, in the order of the CSV export's columns.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

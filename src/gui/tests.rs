@@ -255,9 +255,9 @@ fn escape_is_the_emergency_stop_and_reset_fault_clears_it() {
 /// the stand-in killed, the watchdog's fault stop named in the window, Disconnect.
 #[test]
 fn the_udp_link_connects_streams_and_a_killed_machine_shows_its_fault() {
-    use handoff::backend::gantry_sim::{self, GantrySimOptions};
     use handoff::safety::FaultReason;
-    use handoff::scenario::Scenario;
+    use handoff::sim::scenario::Scenario;
+    use handoff::sim::stand_in::{self, GantrySimOptions};
     use std::sync::Arc;
     use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -267,7 +267,7 @@ fn the_udp_link_connects_streams_and_a_killed_machine_shows_its_fault() {
     let mut options = GantrySimOptions::new(machine, local, Scenario::shipped("exp2.json").unwrap(), 0.002);
     options.stop = Some(stop.clone());
     options.wait_for_host_s = Some(20.0);
-    let stand_in = std::thread::spawn(move || gantry_sim::serve(options));
+    let stand_in = std::thread::spawn(move || stand_in::serve(options));
 
     let mut harness = harness();
     settle(&mut harness, 2);

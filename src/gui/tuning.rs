@@ -13,8 +13,8 @@ use eframe::egui;
 use egui::{Color32, RichText, Ui};
 use handoff::axes::AxisRole;
 use handoff::params::{CONTROLLER_SPECS, ControllerParams, InnerLoopMode};
-use handoff::plant::PlantParams;
-use handoff::plant::params::PLANT_SPECS;
+use handoff::sim::plant::PlantParams;
+use handoff::sim::plant::params::PLANT_SPECS;
 use handoff::spec::ParamSpec;
 
 const AXIS_LABELS: [&str; 3] = ["X", "Y", "Z"];

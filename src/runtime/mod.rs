@@ -36,8 +36,9 @@ use crate::backend::LinkHealth;
 use crate::control::Mode;
 use crate::control_loop::{LoopEvent, Sample};
 use crate::params::ControllerParams;
-use crate::plant::{HandInput, PlantParams};
 use crate::safety::Fault;
+use crate::signals::HandInput;
+use crate::sim::plant::PlantParams;
 
 use self::core::{ControlCore, ThreadEnds};
 pub use crate::fixed_text::FaultText;
@@ -305,9 +306,9 @@ impl Drop for Runtime {
 mod tests {
     use super::*;
     use crate::axes::Axes;
-    use crate::backend::sim::{Operator, SimulatedGantry};
     use crate::control::ControllerKind;
     use crate::safety::FaultReason;
+    use crate::sim::gantry::{Operator, SimulatedGantry};
     use std::time::{Duration, Instant};
 
     fn rig() -> Rig {

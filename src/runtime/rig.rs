@@ -1,13 +1,14 @@
 //! What the control thread runs: the main loop, an optional baseline twin, and the live-knob
 //! mailboxes of their simulated gantries.
 
-use crate::backend::sim::SimulatedGantry;
 use crate::backend::{Backend, BackendFault};
 use crate::control::ControllerKind;
 use crate::control_loop::ControlLoop;
 use crate::params::ControllerParams;
-use crate::plant::{HandInput, PlantParams, PlantTruth};
 use crate::signals::{ActuatorCommand, Measurement};
+use crate::signals::{HandInput, PlantTruth};
+use crate::sim::gantry::SimulatedGantry;
+use crate::sim::plant::PlantParams;
 
 /// The simulated gantry with a mailbox for live plant knobs, so they can reach it without a
 /// downcast of the boxed backend.

@@ -5,10 +5,11 @@ use std::path::PathBuf;
 
 use handoff::control::ControllerKind;
 use handoff::params::{CONTROLLER_SPECS, ControllerParams, Preset};
-use handoff::plant::params::PLANT_SPECS;
-use handoff::plant::{HandInput, PlantParams};
 use handoff::record::Event;
 use handoff::runtime::Command;
+use handoff::signals::HandInput;
+use handoff::sim::plant::PlantParams;
+use handoff::sim::plant::params::PLANT_SPECS;
 
 use super::HandoffApp;
 use super::runs::{RunKind, pace_of};

@@ -14,9 +14,10 @@ use handoff::backend::udp::ForceBiasRequest;
 use handoff::control::ControllerKind;
 use handoff::control_loop::LoopEvent;
 use handoff::params::{ControllerParams, Preset};
-use handoff::plant::{HandInput, PlantParams};
 use handoff::runtime::{Command, LoopStatus, PacingConfig, Rig, Runtime, Tick};
 use handoff::safety::SafetyLimits;
+use handoff::signals::HandInput;
+use handoff::sim::plant::PlantParams;
 use serde::{Deserialize, Serialize};
 
 use super::frame_stats::FrameStats;

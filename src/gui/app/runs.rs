@@ -5,13 +5,14 @@ use std::time::{Duration, Instant};
 
 use handoff::axes::Axes;
 use handoff::backend::Backend as _;
-use handoff::backend::sim::{Operator, SimulatedGantry};
 use handoff::backend::udp::UdpBackend;
 use handoff::control::ControllerKind;
 use handoff::control_loop::ControlLoop;
-use handoff::plant::{HandInput, PlantParams};
 use handoff::runtime::{Command, Pace, Rig};
-use handoff::scenario::Scenario;
+use handoff::signals::HandInput;
+use handoff::sim::gantry::{Operator, SimulatedGantry};
+use handoff::sim::plant::PlantParams;
+use handoff::sim::scenario::Scenario;
 
 use super::{HandoffApp, START_POSITION_M, Settings};
 use crate::gui::hand_view::HandView;

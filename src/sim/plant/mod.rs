@@ -15,73 +15,9 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
 use crate::axes::{Axes, VERTICAL_AXIS};
-use crate::signals::{ActuatorCommand, Measurement};
+use crate::signals::{ActuatorCommand, HandInput, Measurement, PlantTruth};
 use params::MAX_ACTUATION_DELAY_SAMPLES;
 pub use params::{ForceSensorParams, PlantParams, PlatformParams};
-
-/// The operator's hand as the plant feels it: a spring-damper between a hand reference point and
-/// the holder (as MuJoCo's perturbation spring), scaled by how firmly the hand holds and capped in
-/// magnitude so a far-away cursor cannot apply an absurd force.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct HandInput {
-    pub reference_position_m: Axes,
-    pub reference_velocity_m_per_s: Axes,
-    /// 0 = hand off the holder, 1 = holding.
-    pub engagement: f64,
-    pub stiffness_n_per_m: f64,
-    pub damping_ns_per_m: f64,
-    pub max_force_n: f64,
-}
-
-impl HandInput {
-    /// No hand on the holder.
-    pub const RELEASED: HandInput = HandInput {
-        reference_position_m: Axes::new(0.0, 0.0, 0.0),
-        reference_velocity_m_per_s: Axes::new(0.0, 0.0, 0.0),
-        engagement: 0.0,
-        stiffness_n_per_m: 0.0,
-        damping_ns_per_m: 0.0,
-        max_force_n: 0.0,
-    };
-
-    /// The force the hand applies to a holder at `position_m` moving at `velocity_m_per_s`.
-    pub fn force_on_holder(&self, position_m: &Axes, velocity_m_per_s: &Axes) -> Axes {
-        if self.engagement <= 0.0 {
-            return Axes::zeros();
-        }
-        let spring = (self.reference_position_m - position_m) * self.stiffness_n_per_m
-            + (self.reference_velocity_m_per_s - velocity_m_per_s) * self.damping_ns_per_m;
-        let magnitude = spring.norm();
-        let capped = if magnitude > self.max_force_n {
-            spring * (self.max_force_n / magnitude)
-        } else {
-            spring
-        };
-        capped * self.engagement.min(1.0)
-    }
-}
-
-impl Default for HandInput {
-    fn default() -> Self {
-        Self::RELEASED
-    }
-}
-
-/// Ground truth of the plant, which no real machine reports.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct PlantTruth {
-    pub position_m: Axes,
-    pub velocity_m_per_s: Axes,
-    /// Force of the hand on the holder.
-    pub human_force_n: Axes,
-    /// Force of the platform on the tool (normal along +Z, friction along X/Y).
-    pub contact_force_n: Axes,
-    /// Torque the motors applied over the last sample.
-    pub applied_torque_nm: Axes,
-    pub in_contact: bool,
-    /// Latched once any axis has touched an end stop.
-    pub end_stop_hit: bool,
-}
 
 /// The simulated gantry.
 #[derive(Clone, Debug)]

@@ -27,13 +27,13 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use super::Backend;
-use super::protocol::{self, COMMAND_PACKET_LEN, CommandPacket, StatePacket, flags, status};
-use super::sim::SimulatedGantry;
+use super::gantry::SimulatedGantry;
 use crate::axes::Axes;
-use crate::plant::PlantTruth;
-use crate::scenario::Scenario;
+use crate::backend::Backend;
+use crate::backend::protocol::{self, COMMAND_PACKET_LEN, CommandPacket, StatePacket, flags, status};
 use crate::signals::ActuatorCommand;
+use crate::signals::PlantTruth;
+use crate::sim::scenario::Scenario;
 
 /// How to run the stand-in.
 #[derive(Clone, Debug)]

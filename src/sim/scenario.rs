@@ -6,9 +6,10 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::axes::{AXIS_NAMES, Axes};
-use crate::operator::{MAX_REACTION_DELAY_S, OperatorScript};
-use crate::params::{FileError, Preset, parse_versioned, prefix_field, read_text};
-use crate::plant::PlantParams;
+use crate::files::{FileError, parse_versioned, read_input};
+use crate::params::Preset;
+use crate::sim::operator::{MAX_REACTION_DELAY_S, OperatorScript};
+use crate::sim::plant::PlantParams;
 
 /// Version of the scenario format written by this build.
 pub const SCENARIO_FORMAT_VERSION: u32 = 1;
@@ -33,9 +34,9 @@ pub struct Scenario {
 
 /// The scenarios shipped with the tool: (file name, contents).
 pub const SHIPPED: [(&str, &str); 3] = [
-    ("exp1.json", include_str!("../assets/scenarios/exp1.json")),
-    ("exp2.json", include_str!("../assets/scenarios/exp2.json")),
-    ("exp3.json", include_str!("../assets/scenarios/exp3.json")),
+    ("exp1.json", include_str!("../../assets/scenarios/exp1.json")),
+    ("exp2.json", include_str!("../../assets/scenarios/exp2.json")),
+    ("exp3.json", include_str!("../../assets/scenarios/exp3.json")),
 ];
 
 impl Scenario {
@@ -60,7 +61,7 @@ impl Scenario {
     }
 
     pub fn load(path: &Path) -> Result<Self, FileError> {
-        let (name, text) = read_text(path)?;
+        let (name, text) = read_input(path)?;
         Self::from_json(&text, &name)
     }
 
@@ -88,7 +89,7 @@ impl Scenario {
         }
         plant.validate().map_err(|error| FileError::Range {
             source_name: source_name.into(),
-            error: prefix_field(error, "plant."),
+            error: error.within("plant."),
         })?;
         let platform = &plant.platform;
         for (i, name) in ["x", "y"].into_iter().enumerate() {

@@ -27,7 +27,7 @@ mod tests {
     use super::*;
 
     fn platform() -> PlatformParams {
-        crate::plant::PlantParams::default().platform
+        crate::sim::plant::PlantParams::default().platform
     }
 
     #[test]

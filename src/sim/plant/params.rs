@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use super::friction::LugreParams;
 use crate::axes::Axes;
-use crate::spec::{ParamSpec, RangeError};
+use crate::spec::{ParamSpec, RangeError, param_spec};
 
 /// The wrist F/T sensor (an ATI Nano-25 class sensor).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -221,318 +221,113 @@ const LIMITS: &str = "Limits";
 const SENSOR: &str = "F/T sensor";
 const PLATFORM: &str = "Platform";
 
-/// Read and write access to a per-axis field, for [`spec`].
-macro_rules! axes {
-    ($($f:ident).+) => {
-        (|p: &PlantParams| p.$($f).+.as_slice(), |p: &mut PlantParams| p.$($f).+.as_mut_slice())
-    };
-}
-
-macro_rules! scalar {
-    ($($f:ident).+) => {
-        (|p: &PlantParams| std::slice::from_ref(&p.$($f).+), |p: &mut PlantParams| std::slice::from_mut(&mut p.$($f).+))
-    };
-}
-
-/// Read and write access to one field of the plant parameters.
-type Access = (fn(&PlantParams) -> &[f64], fn(&mut PlantParams) -> &mut [f64]);
-
-/// A row of [`PLANT_SPECS`]; the arguments are the table's columns.
-#[allow(clippy::too_many_arguments)]
-const fn spec(
-    path: &'static str,
-    group: &'static str,
-    symbol: &'static str,
-    unit: &'static str,
-    min: f64,
-    max: f64,
-    help: &'static str,
-    access: Access,
-) -> ParamSpec<PlantParams> {
-    ParamSpec {
-        path,
-        group,
-        symbol,
-        unit,
-        equation: "plant",
-        min,
-        max,
-        help,
-        get: access.0,
-        get_mut: access.1,
-    }
-}
-
-/// Domains of the plant's numeric fields.
 pub const PLANT_SPECS: &[ParamSpec<PlantParams>] = &[
-    spec(
-        "moving_mass_kg",
-        DRIVE,
-        "m",
-        "kg",
-        0.1,
-        500.0,
-        "Mass moved by each axis.",
-        axes!(moving_mass_kg),
-    ),
-    spec(
-        "rotor_inertia_kg_m2",
-        DRIVE,
-        "J_rot",
-        "kg·m²",
-        0.0,
-        1.0,
-        "Rotor and pulley inertia.",
-        axes!(rotor_inertia_kg_m2),
-    ),
-    spec(
-        "pulley_radius_m",
-        DRIVE,
-        "r",
-        "m",
-        1e-3,
-        0.2,
-        "Belt pulley radius.",
-        axes!(pulley_radius_m),
-    ),
-    spec(
-        "viscous_friction_ns_per_m",
-        DRIVE,
-        "b",
-        "N·s/m",
-        0.0,
-        5000.0,
-        "True viscous friction (LuGre σ2).",
-        axes!(viscous_friction_ns_per_m),
-    ),
-    spec(
-        "coulomb_friction_n",
-        FRICTION,
-        "F_c",
-        "N",
-        0.0,
-        500.0,
-        "True Coulomb (sliding) friction.",
-        axes!(coulomb_friction_n),
-    ),
-    spec(
-        "static_friction_n",
-        FRICTION,
-        "F_s",
-        "N",
-        0.0,
-        500.0,
-        "True break-away friction, at least F_c.",
-        axes!(static_friction_n),
-    ),
-    spec(
-        "stribeck_speed_m_per_s",
-        FRICTION,
-        "v_s",
-        "m/s",
-        1e-5,
-        1.0,
-        "Stribeck speed: friction falls from F_s to F_c above it.",
-        axes!(stribeck_speed_m_per_s),
-    ),
-    spec(
-        "bristle_stiffness_n_per_m",
-        FRICTION,
-        "σ0",
-        "N/m",
-        1e3,
-        1e8,
-        "Pre-sliding stiffness (LuGre bristles).",
-        axes!(bristle_stiffness_n_per_m),
-    ),
-    spec(
-        "bristle_damping_ns_per_m",
-        FRICTION,
-        "σ1",
-        "N·s/m",
-        0.0,
-        1e5,
-        "Pre-sliding damping (LuGre) at rest.",
-        axes!(bristle_damping_ns_per_m),
-    ),
-    spec(
-        "bristle_damping_fade_speed_m_per_s",
-        FRICTION,
-        "v_d",
-        "m/s",
-        1e-4,
-        10.0,
-        "Speed above which the pre-sliding damping fades out.",
-        axes!(bristle_damping_fade_speed_m_per_s),
-    ),
-    spec(
-        "torque_limit_nm",
-        LIMITS,
-        "τ_max",
-        "N·m",
-        0.01,
-        100.0,
-        "Peak motor torque.",
-        axes!(torque_limit_nm),
-    ),
-    spec(
-        "travel_min_m",
-        LIMITS,
-        "x_min",
-        "m",
-        -10.0,
-        10.0,
-        "Lower end stop.",
-        axes!(travel_min_m),
-    ),
-    spec(
-        "travel_max_m",
-        LIMITS,
-        "x_max",
-        "m",
-        -10.0,
-        10.0,
-        "Upper end stop.",
-        axes!(travel_max_m),
-    ),
-    spec(
-        "end_stop_stiffness_n_per_m",
-        LIMITS,
-        "k_stop",
-        "N/m",
-        1e3,
-        1e8,
-        "End-stop stiffness.",
-        scalar!(end_stop_stiffness_n_per_m),
-    ),
-    spec(
-        "end_stop_damping_ns_per_m",
-        LIMITS,
-        "b_stop",
-        "N·s/m",
-        0.0,
-        1e6,
-        "End-stop damping.",
-        scalar!(end_stop_damping_ns_per_m),
-    ),
-    spec(
-        "brake_force_n",
-        LIMITS,
-        "F_brake",
-        "N",
-        0.0,
-        1e5,
-        "Brake holding force when disabled.",
-        scalar!(brake_force_n),
-    ),
-    spec(
-        "encoder_counts_per_rev",
-        DRIVE,
-        "N_enc",
-        "counts",
-        16.0,
-        1e9,
-        "Encoder resolution.",
-        scalar!(encoder_counts_per_rev),
-    ),
-    spec(
-        "payload_kg",
-        DRIVE,
-        "m_load",
-        "kg",
-        0.0,
-        50.0,
-        "Payload unknown to the controller.",
-        scalar!(payload_kg),
-    ),
-    spec(
-        "gravity_m_per_s2",
-        DRIVE,
-        "g",
-        "m/s²",
-        0.0,
-        20.0,
-        "Gravity along −Z.",
-        scalar!(gravity_m_per_s2),
-    ),
-    spec(
-        "substep_s",
-        DRIVE,
-        "h",
-        "s",
-        1e-6,
-        2e-3,
-        "Plant integration step.",
-        scalar!(substep_s),
-    ),
-    spec(
-        "sensor.noise_std_n",
-        SENSOR,
-        "σ_F",
-        "N",
-        0.0,
-        10.0,
-        "F/T noise standard deviation.",
-        scalar!(sensor.noise_std_n),
-    ),
-    spec(
-        "sensor.bias_n",
-        SENSOR,
-        "F_bias",
-        "N",
-        -50.0,
-        50.0,
-        "F/T offset after taring.",
-        axes!(sensor.bias_n),
-    ),
-    spec(
-        "sensor.filter_cutoff_hz",
-        SENSOR,
-        "f_s",
-        "Hz",
-        1.0,
-        5000.0,
-        "F/T internal filter cut-off.",
-        scalar!(sensor.filter_cutoff_hz),
-    ),
-    spec(
-        "platform.height_m",
-        PLATFORM,
-        "z_p",
-        "m",
-        -10.0,
-        10.0,
-        "Height of the platform surface.",
-        scalar!(platform.height_m),
-    ),
-    spec(
-        "platform.stiffness_n_per_m",
-        PLATFORM,
-        "k_e",
-        "N/m",
-        1e2,
-        1e8,
-        "Contact stiffness.",
-        scalar!(platform.stiffness_n_per_m),
-    ),
-    spec(
-        "platform.damping_s_per_m",
-        PLATFORM,
-        "c_e",
-        "s/m",
-        0.0,
-        10.0,
-        "Hunt–Crossley damping.",
-        scalar!(platform.damping_s_per_m),
-    ),
-    spec(
-        "platform.friction_coefficient",
-        PLATFORM,
-        "μ",
-        "-",
-        0.0,
-        2.0,
-        "Sliding friction on the part.",
-        scalar!(platform.friction_coefficient),
-    ),
+    param_spec!(PlantParams, per_axis moving_mass_kg {
+        group: DRIVE, symbol: "m", unit: "kg", equation: "plant", min: 0.1, max: 500.0,
+        help: "Mass moved by each axis.",
+    }),
+    param_spec!(PlantParams, per_axis rotor_inertia_kg_m2 {
+        group: DRIVE, symbol: "J_rot", unit: "kg·m²", equation: "plant", min: 0.0, max: 1.0,
+        help: "Rotor and pulley inertia.",
+    }),
+    param_spec!(PlantParams, per_axis pulley_radius_m {
+        group: DRIVE, symbol: "r", unit: "m", equation: "plant", min: 1e-3, max: 0.2,
+        help: "Belt pulley radius.",
+    }),
+    param_spec!(PlantParams, per_axis viscous_friction_ns_per_m {
+        group: DRIVE, symbol: "b", unit: "N·s/m", equation: "plant", min: 0.0, max: 5000.0,
+        help: "True viscous friction (LuGre σ2).",
+    }),
+    param_spec!(PlantParams, per_axis coulomb_friction_n {
+        group: FRICTION, symbol: "F_c", unit: "N", equation: "plant", min: 0.0, max: 500.0,
+        help: "True Coulomb (sliding) friction.",
+    }),
+    param_spec!(PlantParams, per_axis static_friction_n {
+        group: FRICTION, symbol: "F_s", unit: "N", equation: "plant", min: 0.0, max: 500.0,
+        help: "True break-away friction, at least F_c.",
+    }),
+    param_spec!(PlantParams, per_axis stribeck_speed_m_per_s {
+        group: FRICTION, symbol: "v_s", unit: "m/s", equation: "plant", min: 1e-5, max: 1.0,
+        help: "Stribeck speed: friction falls from F_s to F_c above it.",
+    }),
+    param_spec!(PlantParams, per_axis bristle_stiffness_n_per_m {
+        group: FRICTION, symbol: "σ0", unit: "N/m", equation: "plant", min: 1e3, max: 1e8,
+        help: "Pre-sliding stiffness (LuGre bristles).",
+    }),
+    param_spec!(PlantParams, per_axis bristle_damping_ns_per_m {
+        group: FRICTION, symbol: "σ1", unit: "N·s/m", equation: "plant", min: 0.0, max: 1e5,
+        help: "Pre-sliding damping (LuGre) at rest.",
+    }),
+    param_spec!(PlantParams, per_axis bristle_damping_fade_speed_m_per_s {
+        group: FRICTION, symbol: "v_d", unit: "m/s", equation: "plant", min: 1e-4, max: 10.0,
+        help: "Speed above which the pre-sliding damping fades out.",
+    }),
+    param_spec!(PlantParams, per_axis torque_limit_nm {
+        group: LIMITS, symbol: "τ_max", unit: "N·m", equation: "plant", min: 0.01, max: 100.0,
+        help: "Peak motor torque.",
+    }),
+    param_spec!(PlantParams, per_axis travel_min_m {
+        group: LIMITS, symbol: "x_min", unit: "m", equation: "plant", min: -10.0, max: 10.0,
+        help: "Lower end stop.",
+    }),
+    param_spec!(PlantParams, per_axis travel_max_m {
+        group: LIMITS, symbol: "x_max", unit: "m", equation: "plant", min: -10.0, max: 10.0,
+        help: "Upper end stop.",
+    }),
+    param_spec!(PlantParams, scalar end_stop_stiffness_n_per_m {
+        group: LIMITS, symbol: "k_stop", unit: "N/m", equation: "plant", min: 1e3, max: 1e8,
+        help: "End-stop stiffness.",
+    }),
+    param_spec!(PlantParams, scalar end_stop_damping_ns_per_m {
+        group: LIMITS, symbol: "b_stop", unit: "N·s/m", equation: "plant", min: 0.0, max: 1e6,
+        help: "End-stop damping.",
+    }),
+    param_spec!(PlantParams, scalar brake_force_n {
+        group: LIMITS, symbol: "F_brake", unit: "N", equation: "plant", min: 0.0, max: 1e5,
+        help: "Brake holding force when disabled.",
+    }),
+    param_spec!(PlantParams, scalar encoder_counts_per_rev {
+        group: DRIVE, symbol: "N_enc", unit: "counts", equation: "plant", min: 16.0, max: 1e9,
+        help: "Encoder resolution.",
+    }),
+    param_spec!(PlantParams, scalar payload_kg {
+        group: DRIVE, symbol: "m_load", unit: "kg", equation: "plant", min: 0.0, max: 50.0,
+        help: "Payload unknown to the controller.",
+    }),
+    param_spec!(PlantParams, scalar gravity_m_per_s2 {
+        group: DRIVE, symbol: "g", unit: "m/s²", equation: "plant", min: 0.0, max: 20.0,
+        help: "Gravity along −Z.",
+    }),
+    param_spec!(PlantParams, scalar substep_s {
+        group: DRIVE, symbol: "h", unit: "s", equation: "plant", min: 1e-6, max: 2e-3,
+        help: "Plant integration step.",
+    }),
+    param_spec!(PlantParams, scalar sensor.noise_std_n {
+        group: SENSOR, symbol: "σ_F", unit: "N", equation: "plant", min: 0.0, max: 10.0,
+        help: "F/T noise standard deviation.",
+    }),
+    param_spec!(PlantParams, per_axis sensor.bias_n {
+        group: SENSOR, symbol: "F_bias", unit: "N", equation: "plant", min: -50.0, max: 50.0,
+        help: "F/T offset after taring.",
+    }),
+    param_spec!(PlantParams, scalar sensor.filter_cutoff_hz {
+        group: SENSOR, symbol: "f_s", unit: "Hz", equation: "plant", min: 1.0, max: 5000.0,
+        help: "F/T internal filter cut-off.",
+    }),
+    param_spec!(PlantParams, scalar platform.height_m {
+        group: PLATFORM, symbol: "z_p", unit: "m", equation: "plant", min: -10.0, max: 10.0,
+        help: "Height of the platform surface.",
+    }),
+    param_spec!(PlantParams, scalar platform.stiffness_n_per_m {
+        group: PLATFORM, symbol: "k_e", unit: "N/m", equation: "plant", min: 1e2, max: 1e8,
+        help: "Contact stiffness.",
+    }),
+    param_spec!(PlantParams, scalar platform.damping_s_per_m {
+        group: PLATFORM, symbol: "c_e", unit: "s/m", equation: "plant", min: 0.0, max: 10.0,
+        help: "Hunt–Crossley damping.",
+    }),
+    param_spec!(PlantParams, scalar platform.friction_coefficient {
+        group: PLATFORM, symbol: "μ", unit: "-", equation: "plant", min: 0.0, max: 2.0,
+        help: "Sliding friction on the part.",
+    }),
 ];

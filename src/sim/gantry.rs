@@ -1,12 +1,13 @@
 //! The simulated gantry as a backend: the plant, and the operator who stands at it (a scripted
 //! operator for repeatable runs, or the GUI's virtual hand).
 
-use super::{Backend, BackendFault};
 use crate::axes::Axes;
-use crate::operator::ScriptedOperator;
-use crate::plant::{HandInput, Plant, PlantParams, PlantTruth};
-use crate::scenario::Scenario;
+use crate::backend::{Backend, BackendFault};
 use crate::signals::{ActuatorCommand, Measurement};
+use crate::signals::{HandInput, PlantTruth};
+use crate::sim::operator::ScriptedOperator;
+use crate::sim::plant::{Plant, PlantParams};
+use crate::sim::scenario::Scenario;
 
 /// Who moves the holder of the simulated gantry.
 #[derive(Clone, Debug)]

@@ -9,7 +9,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::axes::{Axes, AxisName};
-use crate::plant::HandInput;
+use crate::signals::HandInput;
 
 /// One timed action of the operator's script.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

@@ -10,7 +10,35 @@ use std::fs::{File, Metadata, Permissions};
 use std::io::{self, BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
 
-use crate::params::FileError;
+use thiserror::Error;
+
+use crate::spec::RangeError;
+
+mod json;
+pub use json::{parse_json, parse_versioned};
+
+/// Why a preset or scenario file was refused.
+#[derive(Debug, Error)]
+pub enum FileError {
+    #[error("{source_name}: cannot read: {error}")]
+    Io { source_name: String, error: std::io::Error },
+    #[error("{source_name}: field `{field}`: {message}")]
+    Parse {
+        source_name: String,
+        field: String,
+        message: String,
+    },
+    #[error("{source_name}: format_version {found} is not supported (this build reads {expected})")]
+    Version {
+        source_name: String,
+        found: u32,
+        expected: u32,
+    },
+    #[error("{source_name}: {error}")]
+    Range { source_name: String, error: RangeError },
+    #[error("{source_name}: {message}")]
+    Invalid { source_name: String, message: String },
+}
 
 /// Largest preset or scenario file read, in bytes (1 MiB). The shipped files are below 5 KiB; a
 /// scenario with ten thousand scripted actions still fits.
