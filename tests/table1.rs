@@ -6,10 +6,66 @@ use handoff::control::ControllerKind;
 use handoff::experiments::{self, RunSummary};
 use handoff::metrics::TransitionMetrics;
 use handoff::params::Preset;
+use handoff::axes::AxisName;
+use handoff::sim::operator::OperatorAction;
 use handoff::sim::scenario::{RunSetup, Scenario};
 
 /// Force differences below this are not told apart (a few times the F/T noise of 0.05 N).
 const FORCE_RESOLUTION_N: f64 = 0.1;
+
+/// Position swings below this are sensor-level wobble, not an oscillation.
+const SWING_RESOLUTION_M: f64 = 1e-4;
+
+/// How many times `signal` reverses direction after moving more than `resolution` since its last
+/// reversal (a hysteresis count of half-periods, blind to noise below the resolution).
+fn swings_larger_than(signal: &[f64], resolution: f64) -> usize {
+    let Some(&first) = signal.first() else { return 0 };
+    // The extreme reached since the last reversal, and the direction of travel once known.
+    let mut extreme = first;
+    let mut rising: Option<bool> = None;
+    let mut swings = 0;
+    for &x in signal {
+        match rising {
+            None if (x - first).abs() > resolution => {
+                rising = Some(x > first);
+                extreme = x;
+            }
+            None => {}
+            Some(true) if x > extreme => extreme = x,
+            Some(false) if x < extreme => extreme = x,
+            Some(up) if (x - extreme).abs() > resolution => {
+                swings += 1;
+                rising = Some(!up);
+                extreme = x;
+            }
+            Some(_) => {}
+        }
+    }
+    swings
+}
+
+#[test]
+fn the_swing_count_counts_half_periods_and_ignores_small_wobble() {
+    let ringing: Vec<f64> = (0..1000).map(|i| 1e-3 * (i as f64 * 0.05).sin()).collect();
+    // sin(0.05 i) over i < 1000 peaks at 0.05 i = π/2 + kπ for k = 0..=15, and falls back by
+    // more than the resolution after each: 16 reversals.
+    assert_eq!(swings_larger_than(&ringing, 1e-4), 16);
+    let wobble: Vec<f64> = (0..1000).map(|i| 5e-5 * (i as f64 * 0.05).sin()).collect();
+    assert_eq!(swings_larger_than(&wobble, 1e-4), 0);
+    let ramp: Vec<f64> = (0..1000).map(|i| i as f64 * 1e-5).collect();
+    assert_eq!(swings_larger_than(&ramp, 1e-4), 0);
+}
+
+/// Stable is not enough: a loop that rings on is not at rest. Counts the swings of the true
+/// position over the last quarter of the run, well after the last action.
+fn assert_settles_without_ringing(samples: &[handoff::control_loop::Sample], what: &str) {
+    let tail = &samples[samples.len() * 3 / 4..];
+    for axis in 0..3 {
+        let positions: Vec<f64> = tail.iter().map(|s| s.truth.unwrap().position_m[axis]).collect();
+        let swings = swings_larger_than(&positions, SWING_RESOLUTION_M);
+        assert!(swings <= 2, "{what}: {swings} position swings over 0.1 mm on axis {axis} at the end");
+    }
+}
 
 fn setup(file: &str) -> RunSetup {
     RunSetup {
@@ -178,16 +234,22 @@ fn each_baseline_is_stable_in_each_mode_on_its_own() {
             .scenario
             .operator
             .actions
-            .retain(|a| !matches!(a, handoff::sim::operator::OperatorAction::Switch { .. }));
+            .retain(|a| !matches!(a, OperatorAction::Switch { .. }));
         let agm = experiments::run(&agm_only, kind).unwrap();
         assert!(agm.summary.verdict.stable, "{kind} in AgM only");
+        assert_settles_without_ringing(&agm.record.samples, &format!("{kind} in AgM only"));
+        // AutM only: switch at once, then the operator pulls the holder's reference 50 mm along X and lets
+        // go, so a hold that rings has something to ring from.
         let mut autm_only = setup(file);
-        autm_only.scenario.operator.actions = vec![handoff::sim::operator::OperatorAction::Switch {
-            at_s: 0.01,
-            release: true,
-        }];
+        let start_x = autm_only.scenario.initial_position_m[0];
+        autm_only.scenario.operator.actions = vec![
+            OperatorAction::Switch { at_s: 0.01, release: false },
+            OperatorAction::Move { at_s: 1.0, axis: AxisName::X, to_m: start_x + 0.05, duration_s: 0.3 },
+            OperatorAction::Release { at_s: 1.5 },
+        ];
         let autm = experiments::run(&autm_only, kind).unwrap();
         assert!(autm.summary.verdict.stable, "{kind} in AutM only");
+        assert_settles_without_ringing(&autm.record.samples, &format!("{kind} in AutM only"));
         let last = autm.record.samples.last().unwrap();
         let start = autm.record.samples[0].truth.unwrap().position_m;
         assert!(

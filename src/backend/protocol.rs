@@ -312,9 +312,27 @@ mod tests {
         assert!(!sequence_is_newer(4, 5));
     }
 
+    /// Bytes that get past the length and header checks in two cases of three (a packet's exact
+    /// length, its magic and version, random fields), so the field decoding is what is fuzzed;
+    /// the third case is random bytes of any length.
+    fn packet_like_bytes() -> impl Strategy<Value = Vec<u8>> {
+        let with_header = |magic: [u8; 4]| {
+            move |mut bytes: Vec<u8>| {
+                bytes[0..4].copy_from_slice(&magic);
+                bytes[4..6].copy_from_slice(&PROTOCOL_VERSION.to_le_bytes());
+                bytes
+            }
+        };
+        prop_oneof![
+            proptest::collection::vec(any::<u8>(), 0..200),
+            proptest::collection::vec(any::<u8>(), STATE_PACKET_LEN).prop_map(with_header(STATE_MAGIC)),
+            proptest::collection::vec(any::<u8>(), COMMAND_PACKET_LEN).prop_map(with_header(COMMAND_MAGIC)),
+        ]
+    }
+
     proptest! {
         #[test]
-        fn decoders_never_panic_on_arbitrary_bytes(bytes in proptest::collection::vec(any::<u8>(), 0..200)) {
+        fn decoders_never_panic_on_arbitrary_bytes(bytes in packet_like_bytes()) {
             let _ = decode_state(&bytes);
             let _ = decode_command(&bytes);
         }
