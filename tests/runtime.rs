@@ -39,7 +39,11 @@ fn a_reader_that_stalls_never_stalls_the_loop() {
         std::thread::sleep(Duration::from_millis(50));
     }
     let status = *runtime.status();
-    assert!(status.steps >= 2 * queue, "the loop stalled at {} steps", status.steps);
+    if status.steps < 2 * queue {
+        // A loop that waits on the queue would also never join: leak it to report the failure.
+        std::mem::forget(runtime);
+        panic!("the loop stalled at {} steps", status.steps);
+    }
     assert!(
         status.dropped_ticks > 0,
         "the queue filled, so ticks were dropped, not waited for"

@@ -2,11 +2,11 @@
 //! scenarios. Where the physics of the model does not reproduce a claim of the issue, the test
 //! states what the model does give (see README, "What the simulation shows").
 
+use handoff::axes::AxisName;
 use handoff::control::ControllerKind;
 use handoff::experiments::{self, RunSummary};
 use handoff::metrics::TransitionMetrics;
 use handoff::params::Preset;
-use handoff::axes::AxisName;
 use handoff::sim::operator::OperatorAction;
 use handoff::sim::scenario::{RunSetup, Scenario};
 
@@ -63,7 +63,10 @@ fn assert_settles_without_ringing(samples: &[handoff::control_loop::Sample], wha
     for axis in 0..3 {
         let positions: Vec<f64> = tail.iter().map(|s| s.truth.unwrap().position_m[axis]).collect();
         let swings = swings_larger_than(&positions, SWING_RESOLUTION_M);
-        assert!(swings <= 2, "{what}: {swings} position swings over 0.1 mm on axis {axis} at the end");
+        assert!(
+            swings <= 2,
+            "{what}: {swings} position swings over 0.1 mm on axis {axis} at the end"
+        );
     }
 }
 
@@ -243,8 +246,16 @@ fn each_baseline_is_stable_in_each_mode_on_its_own() {
         let mut autm_only = setup(file);
         let start_x = autm_only.scenario.initial_position_m[0];
         autm_only.scenario.operator.actions = vec![
-            OperatorAction::Switch { at_s: 0.01, release: false },
-            OperatorAction::Move { at_s: 1.0, axis: AxisName::X, to_m: start_x + 0.05, duration_s: 0.3 },
+            OperatorAction::Switch {
+                at_s: 0.01,
+                release: false,
+            },
+            OperatorAction::Move {
+                at_s: 1.0,
+                axis: AxisName::X,
+                to_m: start_x + 0.05,
+                duration_s: 0.3,
+            },
             OperatorAction::Release { at_s: 1.5 },
         ];
         let autm = experiments::run(&autm_only, kind).unwrap();

@@ -159,9 +159,10 @@ impl ControlCore {
             Command::ResetTimingStats => self.reset_timing(),
             Command::Replace(rig) => {
                 let old = std::mem::replace(&mut self.rig, rig);
-                // Dropping a rig frees memory; leave that to the host. If its queue is full the
-                // rig is dropped here, which only costs time at a reset.
-                let _ = self.retired.push(old);
+                // Dropping a rig frees memory and closes sockets: the host does it. The host sends
+                // no more replacements than the retired queue holds, so the push has a slot.
+                let pushed = self.retired.push(old);
+                debug_assert!(pushed.is_ok(), "the host keeps a slot for every retired rig");
                 self.generation += 1;
                 self.events_seen = 0;
                 self.ramp = None;

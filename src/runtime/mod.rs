@@ -164,6 +164,10 @@ pub struct Runtime {
     thread: Option<JoinHandle<()>>,
     /// In manual mode the core lives here and the host steps it ([`Runtime::step_manually`]).
     manual: Option<Box<ControlCore>>,
+    /// Rigs sent by [`Command::Replace`] whose predecessors have not yet been dropped here. Kept
+    /// at most [`RETIRED_CAPACITY`], so the control thread always has a slot for the rig it
+    /// retires and never frees one itself.
+    replacements_in_flight: usize,
 }
 
 impl Runtime {
@@ -209,14 +213,28 @@ impl Runtime {
             shutdown: Arc::new(AtomicBool::new(false)),
             thread: None,
             manual: None,
+            replacements_in_flight: 0,
         };
         (runtime, core)
     }
 
-    /// Sends a command without waiting. A full queue gives the command back.
+    /// Sends a command without waiting. A full queue gives the command back, and so does a
+    /// [`Command::Replace`] while [`RETIRED_CAPACITY`] retired rigs are still on their way back
+    /// (the caller tries again after the control thread has caught up).
     #[allow(clippy::result_large_err)]
     pub fn send(&mut self, command: Command) -> Result<(), Command> {
-        self.commands.push(command).map_err(|rtrb::PushError::Full(c)| c)
+        let replaces = matches!(command, Command::Replace(_));
+        if replaces {
+            self.drop_retired_rigs();
+            if self.replacements_in_flight >= RETIRED_CAPACITY {
+                return Err(command);
+            }
+        }
+        self.commands.push(command).map_err(|rtrb::PushError::Full(c)| c)?;
+        if replaces {
+            self.replacements_in_flight += 1;
+        }
+        Ok(())
     }
 
     /// Hands every tick received since the last call to `each`.
@@ -256,6 +274,7 @@ impl Runtime {
         while self.retired.pop().is_ok() {
             n += 1;
         }
+        self.replacements_in_flight -= n;
         n
     }
 
@@ -384,6 +403,32 @@ mod tests {
             ]
         );
         assert!(runtime.status().fault.is_none());
+    }
+
+    /// The control thread never frees a rig: the host sends no more replacements than the
+    /// retired queue holds, and takes them back before it sends more.
+    #[test]
+    fn replacements_wait_until_the_host_has_taken_back_the_retired_rigs() {
+        let mut runtime = Runtime::manual(rig());
+        // The control thread is behind (no steps): as many replacements as the retired queue
+        // holds go through, the next is given back.
+        for _ in 0..RETIRED_CAPACITY {
+            assert!(runtime.send(Command::Replace(Box::new(rig()))).is_ok());
+        }
+        assert!(
+            runtime.send(Command::Replace(Box::new(rig()))).is_err(),
+            "a replacement beyond the retired queue's capacity is given back"
+        );
+        // The thread catches up and retires every old rig into the queue, which has room for all.
+        runtime.step_manually(1);
+        assert_eq!(
+            runtime.retired.slots(),
+            RETIRED_CAPACITY,
+            "every retired rig found a slot"
+        );
+        // The host takes them back, and replacements go through again.
+        assert!(runtime.send(Command::Replace(Box::new(rig()))).is_ok());
+        assert_eq!(runtime.replacements_in_flight, 1);
     }
 
     #[test]
