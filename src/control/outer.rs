@@ -147,13 +147,17 @@ pub fn cap_command_speed(
 mod tests {
     use super::*;
 
+    fn impedance(inertia_kg: f64, damping_ns_per_m: f64, stiffness_n_per_m: f64) -> TargetImpedance {
+        TargetImpedance {
+            inertia_kg,
+            damping_ns_per_m,
+            stiffness_n_per_m,
+        }
+    }
+
     #[test]
     fn the_integrated_motion_command_satisfies_eq_7_at_the_end_of_each_sample() {
-        let z = TargetImpedance {
-            inertia_kg: 5.0,
-            damping_ns_per_m: 200.0,
-            stiffness_n_per_m: 10.0,
-        };
+        let z = impedance(5.0, 200.0, 10.0);
         let desired = DesiredMotion {
             position_m: 0.1,
             ..DesiredMotion::default()
@@ -209,11 +213,7 @@ mod tests {
 
     #[test]
     fn agm_admittance_reaches_the_speed_force_over_damping() {
-        let z = TargetImpedance {
-            inertia_kg: 5.0,
-            damping_ns_per_m: 200.0,
-            stiffness_n_per_m: 10.0,
-        };
+        let z = impedance(5.0, 200.0, 10.0);
         let mut command = MotionCommand::default();
         for _ in 0..2000 {
             command = integrate_motion_command(&command, &z, 0.0, &DesiredMotion::default(), 10.0, 0.002);
@@ -223,14 +223,10 @@ mod tests {
 
     #[test]
     fn autm_impedance_settles_at_the_force_over_stiffness() {
-        let z = TargetImpedance {
-            inertia_kg: 45.0,
-            damping_ns_per_m: 180.0,
-            stiffness_n_per_m: 50.0,
-        };
+        let z = impedance(45.0, 180.0, 50.0);
         let desired = DesiredMotion {
             position_m: 0.1,
-            ..Default::default()
+            ..DesiredMotion::default()
         };
         let mut command = MotionCommand {
             position_m: 0.1,
