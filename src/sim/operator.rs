@@ -7,6 +7,7 @@
 //! time, and grabs the holder again.
 
 use serde::{Deserialize, Serialize};
+use thiserror::Error;
 
 use crate::axes::{Axes, AxisName};
 use crate::signals::HandInput;
@@ -80,6 +81,17 @@ pub struct OperatorScript {
     pub actions: Vec<OperatorAction>,
 }
 
+/// A scripted action the machine cannot carry out: the field, its value with unit, and the rule.
+#[derive(Clone, Debug, PartialEq, Error)]
+#[error("{field} = {value:?} {unit} {rule}")]
+pub struct ActionError {
+    /// The path of the field in the scenario, e.g. `operator.actions[2].to_m`.
+    pub field: String,
+    pub value: f64,
+    pub unit: &'static str,
+    pub rule: String,
+}
+
 /// Longest time an action may last or start after the run's start (a day, the longest run).
 pub const MAX_ACTION_TIME_S: f64 = 24.0 * 3600.0;
 
@@ -87,14 +99,17 @@ impl OperatorScript {
     /// Checks every scripted action against the machine it will drive: times and durations
     /// finite and within a day, a press the arm can apply (0 ..= `max_force_n`), a move that
     /// ends inside the travel. Returns the offending field, its value and the rule it breaks.
-    pub fn validate_actions(&self, travel_min_m: &Axes, travel_max_m: &Axes) -> Result<(), String> {
+    pub fn validate_actions(&self, travel_min_m: &Axes, travel_max_m: &Axes) -> Result<(), ActionError> {
         let time = |field: String, value: f64| {
             if value.is_finite() && (0.0..=MAX_ACTION_TIME_S).contains(&value) {
                 Ok(())
             } else {
-                Err(format!(
-                    "{field} = {value:?} s must be a time in 0 ..= {MAX_ACTION_TIME_S} s"
-                ))
+                Err(ActionError {
+                    field,
+                    value,
+                    unit: "s",
+                    rule: format!("must be a time in 0 ..= {MAX_ACTION_TIME_S} s"),
+                })
             }
         };
         for (index, action) in self.actions.iter().enumerate() {
@@ -107,21 +122,29 @@ impl OperatorScript {
                     time(field("duration_s"), duration_s)?;
                     let (min, max) = (travel_min_m[axis.index()], travel_max_m[axis.index()]);
                     if !(to_m.is_finite() && (min..=max).contains(&to_m)) {
-                        return Err(format!(
-                            "{} = {to_m:?} m is outside the travel of axis {}, {min} ..= {max} m",
-                            field("to_m"),
-                            crate::axes::AXIS_NAMES[axis.index()]
-                        ));
+                        return Err(ActionError {
+                            field: field("to_m"),
+                            value: to_m,
+                            unit: "m",
+                            rule: format!(
+                                "is outside the travel of axis {}, {min} ..= {max} m",
+                                crate::axes::AXIS_NAMES[axis.index()]
+                            ),
+                        });
                     }
                 }
                 OperatorAction::Press { force_n, ramp_s, .. } => {
                     time(field("ramp_s"), ramp_s)?;
                     if !(force_n.is_finite() && (0.0..=self.max_force_n).contains(&force_n)) {
-                        return Err(format!(
-                            "{} = {force_n:?} N must lie in 0 ..= {} N (operator.max_force_n, what the arm can apply)",
-                            field("force_n"),
-                            self.max_force_n
-                        ));
+                        return Err(ActionError {
+                            field: field("force_n"),
+                            value: force_n,
+                            unit: "N",
+                            rule: format!(
+                                "must lie in 0 ..= {} N (operator.max_force_n, what the arm can apply)",
+                                self.max_force_n
+                            ),
+                        });
                     }
                 }
                 OperatorAction::Switch { .. }

@@ -152,7 +152,7 @@ impl Scenario {
             }
         }
         op.validate_actions(&plant.travel_min_m, &plant.travel_max_m)
-            .map_err(invalid)?;
+            .map_err(|error| invalid(error.to_string()))?;
         Ok(())
     }
 }
