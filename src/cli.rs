@@ -8,9 +8,10 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use handoff::control::ControllerKind;
-use handoff::experiments::{self, RunSummary, TableRow};
+use handoff::experiments::{self, RunSummary, StreamError, TableRow};
 use handoff::metrics::TransitionMetrics;
 use handoff::params::Preset;
+use handoff::record::CsvWriter;
 use handoff::scenario::{RunSetup, SHIPPED, Scenario};
 
 use crate::output::outln;
@@ -284,22 +285,33 @@ fn run(args: RunArgs) -> anyhow::Result<Finished> {
     if let Some(url) = &args.backend {
         return run_over_link(&args, &setup, url);
     }
-    let outcome = experiments::run(&setup, args.controller).map_err(|e| anyhow::anyhow!("run stopped: {e}"))?;
-    if let Some(path) = &args.csv {
-        outcome
-            .record
-            .write_csv(path, None)
-            .with_context(|| format!("{}: cannot write", path.display()))?;
+    // The trace is streamed to a temporary file as the run goes and renamed into place at the end;
+    // the metrics and the verdict are computed as it goes too, so memory does not grow with the run.
+    let cannot_write = |path: &Path| format!("{}: cannot write", path.display());
+    let mut csv = match &args.csv {
+        Some(path) => Some(CsvWriter::create(path).with_context(|| cannot_write(path))?),
+        None => None,
+    };
+    let run = experiments::run_streamed(&setup, args.controller, |sample| match &mut csv {
+        Some(csv) => csv.write_sample(sample),
+        None => Ok(()),
+    })
+    .map_err(|error| match (error, &args.csv) {
+        (StreamError::Sink(error), Some(path)) => anyhow::Error::new(error).context(cannot_write(path)),
+        (error, _) => anyhow::anyhow!("run stopped: {error}"),
+    })?;
+    if let (Some(csv), Some(path)) = (csv, &args.csv) {
+        csv.finish(&run.events).with_context(|| cannot_write(path))?;
     }
     if args.json {
-        outln!("{}", serde_json::to_string_pretty(&outcome.summary)?);
+        outln!("{}", serde_json::to_string_pretty(&run.summary)?);
     } else {
-        print_summary(&outcome.summary);
+        print_summary(&run.summary);
         if let Some(path) = &args.csv {
-            outln!("trace: {} ({} samples)", path.display(), outcome.record.samples.len());
+            outln!("trace: {} ({} samples)", path.display(), run.samples);
         }
     }
-    Ok(finished(&outcome.summary.verdict))
+    Ok(finished(&run.summary.verdict))
 }
 
 fn fmt_opt(value: Option<f64>, digits: usize) -> String {
@@ -527,8 +539,9 @@ fn sweep(args: SweepArgs) -> anyhow::Result<()> {
             for (key, value) in &point {
                 setup.set_by("--grid", &format!("{key}={value}"))?;
             }
-            let outcome = experiments::run(&setup, kind).map_err(|e| anyhow::anyhow!("run stopped: {e}"))?;
-            let summary = outcome.summary;
+            let summary = experiments::run_streamed(&setup, kind, |_| Ok::<(), std::convert::Infallible>(()))
+                .map_err(|e| anyhow::anyhow!("run stopped: {e}"))?
+                .summary;
             Ok(SweepRow {
                 point,
                 controller: kind,

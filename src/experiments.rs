@@ -7,7 +7,7 @@ use serde::Serialize;
 use crate::backend::BackendFault;
 use crate::backend::sim::SimulatedGantry;
 use crate::control::ControllerKind;
-use crate::control_loop::ControlLoop;
+use crate::control_loop::{ControlLoop, Sample};
 use crate::metrics::{self, SignalSource, TransitionMetrics};
 use crate::operator::OperatorAction;
 use crate::params::{FileError, Preset};
@@ -66,21 +66,75 @@ impl RunSummary {
     }
 }
 
-/// Runs a scenario in process on the simulated gantry, as fast as the machine allows.
+/// Runs a scenario in process on the simulated gantry, as fast as the machine allows, and keeps
+/// every sample in the outcome's record (about 640 bytes per sample, 1.15 GB per simulated hour:
+/// for tests and short runs; [`run_streamed`] keeps none).
 pub fn run(setup: &RunSetup, kind: ControllerKind) -> Result<RunOutcome, BackendFault> {
+    let steps = (setup.scenario.duration_s / setup.preset.controller.sample_time_s).round() as usize;
+    let mut record = Record::with_capacity(steps);
+    let run = run_streamed(setup, kind, |sample| {
+        record.samples.push(*sample);
+        Ok::<(), std::convert::Infallible>(())
+    })
+    .map_err(|error| match error {
+        StreamError::Backend(fault) => fault,
+        StreamError::Sink(never) => match never {},
+    })?;
+    record.events = run.events;
+    Ok(RunOutcome {
+        controller: kind,
+        record,
+        summary: run.summary,
+    })
+}
+
+/// A run whose samples went to a sink as they were produced.
+#[derive(Clone, Debug)]
+pub struct StreamedRun {
+    pub summary: RunSummary,
+    /// The loop's event log (bounded, [`crate::control_loop::EventLog`]).
+    pub events: Vec<Event>,
+    /// Samples produced.
+    pub samples: usize,
+}
+
+/// Why a streamed run ended early.
+#[derive(Debug, thiserror::Error)]
+pub enum StreamError<E: std::error::Error + 'static> {
+    #[error(transparent)]
+    Backend(BackendFault),
+    /// The sink refused a sample (a CSV that could not be written).
+    #[error(transparent)]
+    Sink(E),
+}
+
+/// Runs a scenario in process on the simulated gantry, as fast as the machine allows, handing
+/// each sample to `sink` as it is produced (a [`crate::record::CsvWriter`], or nothing) and
+/// computing the metrics and the verdict as the run goes ([`RunSummarizer`]): memory does not grow
+/// with the length of the run. The summary is the one [`summarize`] gives for the same samples.
+pub fn run_streamed<E: std::error::Error + 'static>(
+    setup: &RunSetup,
+    kind: ControllerKind,
+    mut sink: impl FnMut(&Sample) -> Result<(), E>,
+) -> Result<StreamedRun, StreamError<E>> {
     let params = setup.preset.controller;
     let dt = params.sample_time_s;
     let backend = SimulatedGantry::from_scenario(&setup.scenario, dt);
     let mut control = ControlLoop::new(Box::new(backend), kind, params);
     let steps = (setup.scenario.duration_s / dt).round() as usize;
-    let mut record = Record::with_capacity(steps);
+    let mut summarizer = RunSummarizer::new(setup, kind);
     let started = Instant::now();
     for _ in 0..steps {
-        record.samples.push(control.step()?);
+        let sample = control.step().map_err(StreamError::Backend)?;
+        summarizer.push(&sample);
+        sink(&sample).map_err(StreamError::Sink)?;
     }
-    record.events = Event::all_of(control.events());
     let wall_time_s = started.elapsed().as_secs_f64();
-    Ok(summarize(setup, kind, record, wall_time_s, None))
+    Ok(StreamedRun {
+        samples: summarizer.samples,
+        summary: summarizer.finish(wall_time_s, None),
+        events: Event::all_of(control.events()),
+    })
 }
 
 /// What a scenario's script expects of the loop, for the verdict.
@@ -105,33 +159,74 @@ pub fn summarize(
     wall_time_s: f64,
     end_fault: Option<Fault>,
 ) -> RunOutcome {
-    let params = kind.effective_params(&setup.preset.controller);
-    let verdict = verdict::judge(&record.samples, &params, &expectations(&setup.scenario), end_fault);
-    let truth_available = verdict.judged_on == SignalSource::Truth;
-    let summary = RunSummary {
-        scenario: setup.scenario.name.clone(),
-        controller: kind,
-        verdict,
-        fault: record
-            .samples
-            .iter()
-            .find_map(|s| s.fault)
-            .or(end_fault)
-            .map(|f| format!("{} at {:.3} s", f.reason, f.time_s)),
-        truth_available,
-        sim_time_s: record.samples.len() as f64 * params.sample_time_s,
-        wall_time_s,
-        transitions: if truth_available {
-            metrics::transitions(&record.samples, &params, SignalSource::Truth)
-        } else {
-            Vec::new()
-        },
-        transitions_estimated: metrics::transitions(&record.samples, &params, SignalSource::Estimate),
-    };
+    let mut summarizer = RunSummarizer::new(setup, kind);
+    for sample in &record.samples {
+        summarizer.push(sample);
+    }
     RunOutcome {
         controller: kind,
         record,
-        summary,
+        summary: summarizer.finish(wall_time_s, end_fault),
+    }
+}
+
+/// The summary of a run computed as its samples arrive: the verdict ([`verdict::Judge`]), the
+/// metrics on both measures ([`metrics::TransitionMeter`]) and the first fault. Its memory is
+/// bounded by one metrics window ([`metrics::MAX_WINDOW_S`]) and by the number of switches.
+#[derive(Clone, Debug)]
+pub struct RunSummarizer {
+    scenario: String,
+    kind: ControllerKind,
+    sample_time_s: f64,
+    judge: verdict::Judge,
+    meter: metrics::TransitionMeter,
+    first_fault: Option<Fault>,
+    samples: usize,
+}
+
+impl RunSummarizer {
+    pub fn new(setup: &RunSetup, kind: ControllerKind) -> Self {
+        let params = kind.effective_params(&setup.preset.controller);
+        Self {
+            scenario: setup.scenario.name.clone(),
+            kind,
+            sample_time_s: params.sample_time_s,
+            judge: verdict::Judge::new(&params, expectations(&setup.scenario)),
+            meter: metrics::TransitionMeter::new(&params),
+            first_fault: None,
+            samples: 0,
+        }
+    }
+
+    /// Adds the next sample of the run.
+    pub fn push(&mut self, sample: &Sample) {
+        self.judge.push(sample);
+        self.meter.push(sample);
+        if self.first_fault.is_none() {
+            self.first_fault = sample.fault;
+        }
+        self.samples += 1;
+    }
+
+    /// The summary. `end_fault` is a fault stop that ended the run without a sample of its own.
+    pub fn finish(self, wall_time_s: f64, end_fault: Option<Fault>) -> RunSummary {
+        let verdict = self.judge.finish(end_fault);
+        let truth_available = verdict.judged_on == SignalSource::Truth;
+        let [truth, estimate] = self.meter.finish();
+        RunSummary {
+            scenario: self.scenario,
+            controller: self.kind,
+            verdict,
+            fault: self
+                .first_fault
+                .or(end_fault)
+                .map(|f| format!("{} at {:.3} s", f.reason, f.time_s)),
+            truth_available,
+            sim_time_s: self.samples as f64 * self.sample_time_s,
+            wall_time_s,
+            transitions: if truth_available { truth } else { Vec::new() },
+            transitions_estimated: estimate,
+        }
     }
 }
 
@@ -209,10 +304,15 @@ pub fn table1(preset: &Preset) -> Result<Vec<TableRow>, TableError> {
                 scenario: Scenario::shipped(e.scenario_file)?,
             };
             let run_with = |controller| {
-                run(&setup, controller).map_err(|fault| TableError::Run {
-                    experiment: e.name,
-                    controller,
-                    fault: Box::new(fault),
+                run_streamed(&setup, controller, |_| Ok::<(), std::convert::Infallible>(())).map_err(|error| {
+                    TableError::Run {
+                        experiment: e.name,
+                        controller,
+                        fault: Box::new(match error {
+                            StreamError::Backend(fault) => fault,
+                            StreamError::Sink(never) => match never {},
+                        }),
+                    }
                 })
             };
             let (proposed, baseline) = rayon::join(|| run_with(ControllerKind::Proposed), || run_with(e.baseline));

@@ -15,10 +15,15 @@
 //! - `min_contact_force_n`: min F(t), positive when contact was held throughout.
 //!
 //! Metrics end at the first fault stop; whether the run was stable is [`crate::verdict`]'s.
+//!
+//! A window longer than [`MAX_WINDOW_S`] is measured over its first [`MAX_WINDOW_S`] (its
+//! `window_s` says so): a transition has long settled by then, and the metrics of a run of any
+//! length are computed as it goes ([`TransitionMeter`]) from that bounded stretch, so a day-long
+//! AutM hold needs no day of samples in memory.
 
 use serde::Serialize;
 
-use crate::axes::AxisRole;
+use crate::axes::{Axes, AxisRole};
 use crate::control::Mode;
 use crate::control_loop::Sample;
 use crate::params::ControllerParams;
@@ -33,6 +38,10 @@ pub const OSCILLATION_BAND: f64 = 0.02;
 pub const POSITION_OSCILLATION_BAND_M: f64 = 1.0e-4;
 /// Contact force below which there is no contact to measure.
 pub const CONTACT_THRESHOLD_N: f64 = 1.0;
+/// Longest stretch after a switch that its metrics are computed over: twenty times the longest
+/// settling time the paper reports (2.28 s) and twice the longest shipped AutM hold (exp3's
+/// 30 s). It bounds the samples a run keeps for its metrics: 30 000 at 500 Hz, about 19 MB.
+pub const MAX_WINDOW_S: f64 = 60.0;
 
 /// Which signals the metrics are computed from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -49,6 +58,7 @@ pub enum SignalSource {
 pub struct TransitionMetrics {
     pub source: SignalSource,
     pub switch_time_s: f64,
+    /// The stretch measured: to the next switch or the end of the run, at most [`MAX_WINDOW_S`].
     pub window_s: f64,
     pub position_overshoot_mm: f64,
     pub position_oscillation_count: u32,
@@ -158,29 +168,111 @@ pub fn count_swings(values: impl Iterator<Item = f64>, center: f64, band: f64) -
     swings
 }
 
-/// Metrics of every switch to AutM in `samples`, over the samples before the first fault stop.
+/// Metrics of every switch to AutM in `samples`, over the samples before the first fault stop
+/// (a [`TransitionMeter`] fed with them).
 pub fn transitions(samples: &[Sample], params: &ControllerParams, source: SignalSource) -> Vec<TransitionMetrics> {
-    let samples = &samples[..before_fault(samples)];
-    autonomous_windows(samples)
-        .map(|(start, end)| {
-            let before = start.checked_sub(1).map(|i| &samples[i]);
-            window_metrics(before, &samples[start..end], params, source)
-        })
-        .collect()
+    let mut meter = TransitionMeter::new(params);
+    for sample in samples {
+        meter.push(sample);
+    }
+    let [truth, estimate] = meter.finish();
+    match source {
+        SignalSource::Truth => truth,
+        SignalSource::Estimate => estimate,
+    }
 }
 
+/// The transition metrics of a run computed as its samples arrive, on both measures. It keeps
+/// the samples of the open AutM window up to [`MAX_WINDOW_S`] (the window's later samples do not
+/// change its metrics) and the metrics of the windows closed so far, so its memory is bounded by
+/// the window and by the number of switches, not by the length of the run.
+#[derive(Clone, Debug)]
+pub struct TransitionMeter {
+    params: ControllerParams,
+    capacity: usize,
+    /// The open AutM window's first `capacity` samples.
+    window: Vec<Sample>,
+    in_window: bool,
+    /// ẋ_m of the sample before the open window's switch.
+    window_before: Option<Axes>,
+    /// ẋ_m of the latest sample.
+    previous: Option<Axes>,
+    /// A fault stop was seen: metrics end there.
+    stopped: bool,
+    /// Metrics of the closed windows: [truth, estimate].
+    closed: [Vec<TransitionMetrics>; 2],
+}
+
+impl TransitionMeter {
+    pub fn new(params: &ControllerParams) -> Self {
+        Self {
+            params: *params,
+            capacity: ((MAX_WINDOW_S / params.sample_time_s).round() as usize).max(1),
+            window: Vec::new(),
+            in_window: false,
+            window_before: None,
+            previous: None,
+            stopped: false,
+            closed: [Vec::new(), Vec::new()],
+        }
+    }
+
+    /// Adds the next sample of the run.
+    pub fn push(&mut self, sample: &Sample) {
+        if self.stopped {
+            return;
+        }
+        if sample.fault.is_some() {
+            self.close();
+            self.stopped = true;
+            return;
+        }
+        if sample.controller.switched {
+            self.close();
+            if sample.controller.target_mode == Mode::Autonomous {
+                self.in_window = true;
+                self.window_before = self.previous;
+            }
+        }
+        if self.in_window && self.window.len() < self.capacity {
+            self.window.push(*sample);
+        }
+        self.previous = Some(sample.controller.command_velocity_m_per_s);
+    }
+
+    fn close(&mut self) {
+        if self.in_window && !self.window.is_empty() {
+            let before = self.window_before.as_ref();
+            for (closed, source) in self
+                .closed
+                .iter_mut()
+                .zip([SignalSource::Truth, SignalSource::Estimate])
+            {
+                closed.push(window_metrics(before, &self.window, &self.params, source));
+            }
+        }
+        self.window.clear();
+        self.in_window = false;
+    }
+
+    /// The metrics of every switch to AutM: [from the truth, from the estimates].
+    pub fn finish(mut self) -> [Vec<TransitionMetrics>; 2] {
+        self.close();
+        self.closed
+    }
+}
+
+/// `before_velocity`: ẋ_m of the sample before the switch (none at the start of a run).
 fn window_metrics(
-    before: Option<&Sample>,
+    before_velocity: Option<&Axes>,
     window: &[Sample],
     params: &ControllerParams,
     source: SignalSource,
 ) -> TransitionMetrics {
     let first = &window[0];
     // The motion command's speed as the switch came: ẋ_m of the sample before it.
-    let command_speed = before
-        .unwrap_or(first)
-        .controller
-        .command_velocity_m_per_s
+    let command_speed = before_velocity
+        .unwrap_or(&first.controller.command_velocity_m_per_s)
         .iter()
         .fold(0.0_f64, |m, v| m.max(v.abs()));
     let t_s = first.time_s;

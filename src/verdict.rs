@@ -107,54 +107,207 @@ pub struct Expectations {
 }
 
 /// Judges a run. `end_fault` is a fault stop that ended the run without a recorded sample (the
-/// link's watchdog); a fault recorded in the samples is found there.
+/// link's watchdog); a fault recorded in the samples is found there. (A [`Judge`] fed with the
+/// samples.)
 pub fn judge(
     samples: &[Sample],
     params: &ControllerParams,
     expected: &Expectations,
     end_fault: Option<Fault>,
 ) -> Verdict {
-    // A link run joined with a stand-in's truth may miss the truth of a few samples; those fall
-    // back to the estimates sample by sample.
-    let source = if samples.iter().any(|s| s.truth.is_some()) {
-        SignalSource::Truth
-    } else {
-        SignalSource::Estimate
-    };
-    let mut reasons = Vec::new();
-    if let Some(fault) = samples.iter().find_map(|s| s.fault).or(end_fault) {
-        reasons.push(Finding {
-            time_s: fault.time_s,
-            kind: FindingKind::FaultStop,
-            detail: format!("fault stop: {}", fault.reason),
-        });
+    let mut judge = Judge::new(params, expected.clone());
+    for sample in samples {
+        judge.push(sample);
     }
-    if let Some(s) = samples.iter().find(|s| s.truth.is_some_and(|t| t.end_stop_hit)) {
-        reasons.push(Finding {
+    judge.finish(end_fault)
+}
+
+/// The measures a run can be judged on, in the order of the judge's per-measure state.
+const SOURCES: [SignalSource; 2] = [SignalSource::Truth, SignalSource::Estimate];
+
+/// The verdict of a run reached as its samples arrive. It keeps the last
+/// [`LIMIT_CYCLE_WINDOW_S`] of samples (six numbers each, for the oscillation test at the end of
+/// each AutM window), the times of the loop's switches and the findings; nothing grows with the
+/// length of the run itself. Both measures are followed until the end, which decides the one
+/// judged on: the truth when any sample had it.
+#[derive(Clone, Debug)]
+pub struct Judge {
+    params: ControllerParams,
+    expected: Expectations,
+    any_truth: bool,
+    first_fault: Option<Fault>,
+    end_stop_at_s: Option<f64>,
+    non_finite: Option<(f64, &'static str)>,
+    /// No fault stop yet: the controller's behaviour is still being judged.
+    active: bool,
+    /// Per measure and axis (the contacting axes are used).
+    contact: [[ContactTracker; 3]; 2],
+    /// The latest active samples' oscillation-test values, at most `tail_len` of them.
+    tail: std::collections::VecDeque<TailRow>,
+    tail_len: usize,
+    /// Samples so far in the open AutM window, if one is open.
+    autonomous_window_len: Option<usize>,
+    limit_cycles: [Vec<Finding>; 2],
+    switch_times_s: Vec<f64>,
+    last_time_s: f64,
+}
+
+/// One sample's values for the oscillation test: per measure and axis, the contact force on a
+/// contacting axis, the position on a position-maintaining one.
+#[derive(Clone, Copy, Debug)]
+struct TailRow {
+    time_s: f64,
+    values: [[f64; 3]; 2],
+}
+
+impl Judge {
+    pub fn new(params: &ControllerParams, expected: Expectations) -> Self {
+        let tail_len = ((LIMIT_CYCLE_WINDOW_S / params.sample_time_s).round() as usize).max(8);
+        Self {
+            params: *params,
+            expected,
+            any_truth: false,
+            first_fault: None,
+            end_stop_at_s: None,
+            non_finite: None,
+            active: true,
+            contact: Default::default(),
+            tail: std::collections::VecDeque::with_capacity(tail_len),
+            tail_len,
+            autonomous_window_len: None,
+            limit_cycles: [Vec::new(), Vec::new()],
+            switch_times_s: Vec::new(),
+            last_time_s: 0.0,
+        }
+    }
+
+    /// Adds the next sample of the run.
+    pub fn push(&mut self, s: &Sample) {
+        // A link run joined with a stand-in's truth may miss the truth of a few samples; those
+        // fall back to the estimates sample by sample.
+        self.any_truth |= s.truth.is_some();
+        self.last_time_s = s.time_s;
+        if s.controller.switched {
+            self.switch_times_s.push(s.time_s);
+        }
+        if self.first_fault.is_none() {
+            self.first_fault = s.fault;
+        }
+        if self.end_stop_at_s.is_none() && s.truth.is_some_and(|t| t.end_stop_hit) {
+            self.end_stop_at_s = Some(s.time_s);
+        }
+        if self.non_finite.is_none() {
+            self.non_finite = first_non_finite(s).map(|signal| (s.time_s, signal));
+        }
+        // The remaining checks are about the controller's behaviour: a fault stop ends it.
+        if !self.active {
+            return;
+        }
+        if s.fault.is_some() {
+            self.active = false;
+            self.close_window();
+            return;
+        }
+        let roles = self.params.transition.axis_roles;
+        for (source_index, source) in SOURCES.into_iter().enumerate() {
+            for axis in (0..3).filter(|&a| roles[a] == AxisRole::Contacting) {
+                self.contact[source_index][axis].push(s, source, axis);
+            }
+        }
+        if s.controller.switched {
+            self.close_window();
+            if s.controller.target_mode == Mode::Autonomous {
+                self.autonomous_window_len = Some(0);
+            }
+        }
+        if let Some(len) = &mut self.autonomous_window_len {
+            *len += 1;
+        }
+        if self.tail.len() == self.tail_len {
+            self.tail.pop_front();
+        }
+        let value = |source, axis| match roles[axis] {
+            AxisRole::Contacting => metrics::contact_force(s, source, axis),
+            AxisRole::PositionMaintaining => metrics::position(s, source, axis),
+        };
+        self.tail.push_back(TailRow {
             time_s: s.time_s,
-            kind: FindingKind::EndStopTouched,
-            detail: "an end stop was touched".to_string(),
+            values: SOURCES.map(|source| [0, 1, 2].map(|axis| value(source, axis))),
         });
     }
-    if let Some((time_s, signal)) = samples.iter().find_map(|s| first_non_finite(s).map(|n| (s.time_s, n))) {
-        reasons.push(Finding {
-            time_s,
-            kind: FindingKind::NonFinite,
-            detail: format!("{signal} is not finite"),
+
+    /// Ends the open AutM window: the oscillation test over its last second.
+    fn close_window(&mut self) {
+        if let Some(len) = self.autonomous_window_len.take()
+            && len >= self.tail_len
+        {
+            let roles = self.params.transition.axis_roles;
+            let start_s = self.tail[0].time_s;
+            for (source_index, findings) in self.limit_cycles.iter_mut().enumerate() {
+                findings.extend(limit_cycles_in_tail(start_s, roles, |axis| {
+                    self.tail.iter().map(|row| row.values[source_index][axis]).collect()
+                }));
+            }
+        }
+    }
+
+    /// The verdict. `end_fault` is a fault stop that ended the run without a sample of its own.
+    pub fn finish(mut self, end_fault: Option<Fault>) -> Verdict {
+        self.close_window();
+        let source = if self.any_truth {
+            SignalSource::Truth
+        } else {
+            SignalSource::Estimate
+        };
+        let source_index = SOURCES.iter().position(|&s| s == source).unwrap_or(1);
+        let mut reasons = Vec::new();
+        if let Some(fault) = self.first_fault.or(end_fault) {
+            reasons.push(Finding {
+                time_s: fault.time_s,
+                kind: FindingKind::FaultStop,
+                detail: format!("fault stop: {}", fault.reason),
+            });
+        }
+        if let Some(time_s) = self.end_stop_at_s {
+            reasons.push(Finding {
+                time_s,
+                kind: FindingKind::EndStopTouched,
+                detail: "an end stop was touched".to_string(),
+            });
+        }
+        if let Some((time_s, signal)) = self.non_finite {
+            reasons.push(Finding {
+                time_s,
+                kind: FindingKind::NonFinite,
+                detail: format!("{signal} is not finite"),
+            });
+        }
+        let [contact_truth, contact_estimate] = self.contact;
+        let contact = if source_index == 0 {
+            contact_truth
+        } else {
+            contact_estimate
+        };
+        for tracker in contact {
+            reasons.extend(tracker.findings);
+        }
+        let [cycles_truth, cycles_estimate] = self.limit_cycles;
+        reasons.extend(if source_index == 0 {
+            cycles_truth
+        } else {
+            cycles_estimate
         });
-    }
-    // The remaining checks are about the controller's behaviour: a fault stop ends it.
-    let active = &samples[..metrics::before_fault(samples)];
-    for axis in (0..3).filter(|&a| params.transition.axis_roles[a] == AxisRole::Contacting) {
-        reasons.extend(contact_findings(active, source, axis));
-    }
-    reasons.extend(limit_cycles(active, params, source));
-    reasons.extend(switches_not_taken(samples, expected));
-    reasons.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
-    Verdict {
-        stable: reasons.is_empty(),
-        judged_on: source,
-        reasons,
+        reasons.extend(switches_not_taken(
+            &self.switch_times_s,
+            self.last_time_s,
+            &self.expected,
+        ));
+        reasons.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
+        Verdict {
+            stable: reasons.is_empty(),
+            judged_on: source,
+            reasons,
+        }
     }
 }
 
@@ -198,41 +351,45 @@ fn in_contact(s: &Sample, source: SignalSource, axis: usize, was_in_contact: boo
     }
 }
 
-/// Contact lost while AutM holds it, and bounces anywhere.
-fn contact_findings(samples: &[Sample], source: SignalSource, axis: usize) -> Vec<Finding> {
-    let mut findings = Vec::new();
-    let mut holding_since: Option<f64> = None;
-    let mut lost_reported = false;
-    let mut was_in_contact = false;
-    let mut lost_at: Option<f64> = None;
-    let mut bounces = 0;
-    for s in samples {
-        let contact = in_contact(s, source, axis, was_in_contact);
+/// Contact lost while AutM holds it, and bounces anywhere, on one axis and measure.
+#[derive(Clone, Debug, Default)]
+struct ContactTracker {
+    holding_since: Option<f64>,
+    lost_reported: bool,
+    was_in_contact: bool,
+    lost_at: Option<f64>,
+    bounces: u32,
+    findings: Vec<Finding>,
+}
+
+impl ContactTracker {
+    fn push(&mut self, s: &Sample, source: SignalSource, axis: usize) {
+        let contact = in_contact(s, source, axis, self.was_in_contact);
         if s.controller.switched {
-            holding_since = (s.controller.target_mode == Mode::Autonomous && contact).then_some(s.time_s);
+            self.holding_since = (s.controller.target_mode == Mode::Autonomous && contact).then_some(s.time_s);
         }
-        if holding_since.is_some() && !contact && !lost_reported {
-            lost_reported = true;
-            findings.push(Finding {
+        if self.holding_since.is_some() && !contact && !self.lost_reported {
+            self.lost_reported = true;
+            self.findings.push(Finding {
                 time_s: s.time_s,
                 kind: FindingKind::ContactLost,
                 detail: format!(
                     "contact on {} lost in AutM (held since the switch at {:.3} s)",
                     AXIS_NAMES[axis],
-                    holding_since.unwrap_or_default()
+                    self.holding_since.unwrap_or_default()
                 ),
             });
         }
-        if was_in_contact && !contact {
-            lost_at = Some(s.time_s);
-        } else if !was_in_contact
+        if self.was_in_contact && !contact {
+            self.lost_at = Some(s.time_s);
+        } else if !self.was_in_contact
             && contact
-            && let Some(t) = lost_at.take()
+            && let Some(t) = self.lost_at.take()
             && s.time_s - t <= BOUNCE_REGAIN_S
         {
-            bounces += 1;
-            if bounces == CHATTER_BOUNCES {
-                findings.push(Finding {
+            self.bounces += 1;
+            if self.bounces == CHATTER_BOUNCES {
+                self.findings.push(Finding {
                     time_s: s.time_s,
                     kind: FindingKind::ContactChatter,
                     detail: format!(
@@ -242,47 +399,37 @@ fn contact_findings(samples: &[Sample], source: SignalSource, axis: usize) -> Ve
                 });
             }
         }
-        was_in_contact = contact;
+        self.was_in_contact = contact;
     }
-    findings
 }
 
-/// Undamped oscillations over the last second of every AutM window.
-fn limit_cycles(samples: &[Sample], params: &ControllerParams, source: SignalSource) -> Vec<Finding> {
-    let roles = params.transition.axis_roles;
-    let len = ((LIMIT_CYCLE_WINDOW_S / params.sample_time_s).round() as usize).max(8);
+/// Undamped oscillations in the last second of an AutM window, which starts at `start_s`;
+/// `values(axis)` gives that second's contact force (a contacting axis) or position.
+fn limit_cycles_in_tail(start_s: f64, roles: [AxisRole; 3], values: impl Fn(usize) -> Vec<f64>) -> Vec<Finding> {
     let mut findings = Vec::new();
-    for (start, end) in metrics::autonomous_windows(samples) {
-        if end - start < len {
-            continue;
-        }
-        let tail = &samples[end - len..end];
-        for axis in 0..3 {
-            let (values, band, what): (Vec<f64>, f64, &str) = match roles[axis] {
-                AxisRole::Contacting => {
-                    let forces: Vec<f64> = tail.iter().map(|s| metrics::contact_force(s, source, axis)).collect();
-                    let mean = forces.iter().sum::<f64>() / forces.len() as f64;
-                    let band = LIMIT_CYCLE_FORCE_BAND_N.max(metrics::OSCILLATION_BAND * mean);
-                    (forces, band, "contact force")
-                }
-                AxisRole::PositionMaintaining => (
-                    tail.iter().map(|s| metrics::position(s, source, axis)).collect(),
-                    LIMIT_CYCLE_POSITION_BAND_M,
-                    "position",
-                ),
-            };
-            if let Some(amplitude) = undamped_oscillation(&values, band) {
-                let unit = if what == "position" { "mm" } else { "N" };
-                let shown = if what == "position" { amplitude * 1e3 } else { amplitude };
-                findings.push(Finding {
-                    time_s: tail[0].time_s,
-                    kind: FindingKind::LimitCycle,
-                    detail: format!(
-                        "{what} on {} oscillates without decay (amplitude {shown:.3} {unit} over the last {LIMIT_CYCLE_WINDOW_S} s)",
-                        AXIS_NAMES[axis]
-                    ),
-                });
+    for axis in 0..3 {
+        let values = values(axis);
+        let (band, what) = match roles[axis] {
+            AxisRole::Contacting => {
+                let mean = values.iter().sum::<f64>() / values.len() as f64;
+                (
+                    LIMIT_CYCLE_FORCE_BAND_N.max(metrics::OSCILLATION_BAND * mean),
+                    "contact force",
+                )
             }
+            AxisRole::PositionMaintaining => (LIMIT_CYCLE_POSITION_BAND_M, "position"),
+        };
+        if let Some(amplitude) = undamped_oscillation(&values, band) {
+            let unit = if what == "position" { "mm" } else { "N" };
+            let shown = if what == "position" { amplitude * 1e3 } else { amplitude };
+            findings.push(Finding {
+                time_s: start_s,
+                kind: FindingKind::LimitCycle,
+                detail: format!(
+                    "{what} on {} oscillates without decay (amplitude {shown:.3} {unit} over the last {LIMIT_CYCLE_WINDOW_S} s)",
+                    AXIS_NAMES[axis]
+                ),
+            });
         }
     }
     findings
@@ -308,14 +455,9 @@ pub fn undamped_oscillation(values: &[f64], band: f64) -> Option<f64> {
     (second >= LIMIT_CYCLE_MIN_AMPLITUDE_RATIO * first).then_some(second)
 }
 
-/// Every switch press of the scenario must be followed by a switch of the loop.
-fn switches_not_taken(samples: &[Sample], expected: &Expectations) -> Vec<Finding> {
-    let switch_times: Vec<f64> = samples
-        .iter()
-        .filter(|s| s.controller.switched)
-        .map(|s| s.time_s)
-        .collect();
-    let end_s = samples.last().map_or(0.0, |s| s.time_s);
+/// Every switch press of the scenario must be followed by a switch of the loop (`switch_times`,
+/// in a run whose last sample is at `end_s`).
+fn switches_not_taken(switch_times: &[f64], end_s: f64, expected: &Expectations) -> Vec<Finding> {
     let mut taken = switch_times.iter().peekable();
     let mut findings = Vec::new();
     for &press in &expected.switch_presses_s {
