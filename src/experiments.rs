@@ -208,6 +208,12 @@ impl RunSummarizer {
         self.samples += 1;
     }
 
+    /// Samples held (the open metrics window and the oscillation test's last second): bounded by
+    /// [`metrics::MAX_WINDOW_S`] and [`verdict::LIMIT_CYCLE_WINDOW_S`], not by the run's length.
+    pub fn kept_samples(&self) -> usize {
+        self.meter.kept_samples() + self.judge.kept_samples()
+    }
+
     /// The summary. `end_fault` is a fault stop that ended the run without a sample of its own.
     pub fn finish(self, wall_time_s: f64, end_fault: Option<Fault>) -> RunSummary {
         let verdict = self.judge.finish(end_fault);

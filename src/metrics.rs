@@ -232,6 +232,8 @@ impl TransitionMeter {
             if sample.controller.target_mode == Mode::Autonomous {
                 self.in_window = true;
                 self.window_before = self.previous;
+                // Once, exactly: a doubling Vec would end at 32 768 samples for a 30 000 window.
+                self.window.reserve_exact(self.capacity);
             }
         }
         if self.in_window && self.window.len() < self.capacity {
@@ -253,6 +255,11 @@ impl TransitionMeter {
         }
         self.window.clear();
         self.in_window = false;
+    }
+
+    /// Samples held for the open window (at most [`MAX_WINDOW_S`] of them).
+    pub fn kept_samples(&self) -> usize {
+        self.window.len()
     }
 
     /// The metrics of every switch to AutM: [from the truth, from the estimates].

@@ -251,6 +251,11 @@ impl Judge {
         }
     }
 
+    /// Samples held for the oscillation test (at most [`LIMIT_CYCLE_WINDOW_S`] of them).
+    pub fn kept_samples(&self) -> usize {
+        self.tail.len()
+    }
+
     /// The verdict. `end_fault` is a fault stop that ended the run without a sample of its own.
     pub fn finish(mut self, end_fault: Option<Fault>) -> Verdict {
         self.close_window();
@@ -403,8 +408,8 @@ impl ContactTracker {
     }
 }
 
-/// Undamped oscillations in the last second of an AutM window, which starts at `start_s`;
-/// `values(axis)` gives that second's contact force (a contacting axis) or position.
+/// Undamped oscillations in the last second of an AutM window (that second starts at `start_s`);
+/// `values(axis)` gives its contact force (a contacting axis) or position.
 fn limit_cycles_in_tail(start_s: f64, roles: [AxisRole; 3], values: impl Fn(usize) -> Vec<f64>) -> Vec<Finding> {
     let mut findings = Vec::new();
     for axis in 0..3 {
