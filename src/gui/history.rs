@@ -5,7 +5,12 @@
 //! 200 bytes per sample, and a min/max pyramid (buckets of 32 and 1024 samples, with where each
 //! extreme occurred) per column so a plot of the whole run draws a few thousand points, not a
 //! million, with every extreme at its own time.
+//!
+//! It keeps the latest [`MAX_HISTORY_S`] (30 minutes, about 190 MB at 500 Hz) and then drops the
+//! oldest samples, a minute's worth at a time ([`DROP_STEP_S`]), so a session of any length runs
+//! in bounded memory. The export row says how much it holds and how much it dropped.
 
+use std::collections::VecDeque;
 use std::path::Path;
 
 use handoff::axes::Axes;
@@ -37,6 +42,12 @@ pub enum Channel {
 }
 
 const CHANNELS: usize = handoff::record::AXIS_COLUMNS.len();
+
+/// The history kept: the latest 30 minutes.
+pub const MAX_HISTORY_S: f64 = 1800.0;
+/// How far the history may grow past [`MAX_HISTORY_S`] before the oldest samples are dropped
+/// (dropping in steps, not every sample, keeps the cost of a drop rare and small).
+pub const DROP_STEP_S: f64 = 60.0;
 
 /// Bucket sizes of the stored decimation levels. Finer buckets are computed from the raw values
 /// when drawn (a window that needs them holds at most `32 × max_points / 2` samples).
@@ -92,20 +103,34 @@ impl Extremes {
 /// One column and its min/max pyramid.
 #[derive(Default)]
 struct Column {
-    values: Vec<f32>,
-    levels: [Vec<Extremes>; 2],
+    values: VecDeque<f32>,
+    levels: [VecDeque<Extremes>; 2],
 }
 
 impl Column {
     fn push(&mut self, value: f32) {
         let index = self.values.len();
-        self.values.push(value);
+        self.values.push_back(value);
         for (level, &size) in self.levels.iter_mut().zip(&LEVEL_SIZES) {
             if index.is_multiple_of(size) {
-                level.push(Extremes::EMPTY);
+                level.push_back(Extremes::EMPTY);
             }
-            if let Some(bucket) = level.last_mut() {
+            if let Some(bucket) = level.back_mut() {
                 bucket.add(index, value);
+            }
+        }
+    }
+
+    /// Drops the oldest `n` samples, `n` a multiple of every bucket size (so the buckets stay
+    /// aligned); the kept extremes' indices move down by `n`.
+    fn drop_oldest(&mut self, n: usize) {
+        debug_assert!(LEVEL_SIZES.iter().all(|&size| n.is_multiple_of(size)));
+        self.values.drain(..n.min(self.values.len()));
+        for (level, &size) in self.levels.iter_mut().zip(&LEVEL_SIZES) {
+            level.drain(..(n / size).min(level.len()));
+            for bucket in level.iter_mut().filter(|b| !b.is_empty()) {
+                bucket.lo_at -= n as u32;
+                bucket.hi_at -= n as u32;
             }
         }
     }
@@ -192,14 +217,17 @@ pub fn for_display(sample: &Sample, transmission_m_per_rad: &Axes) -> Sample {
 
 #[derive(Default)]
 pub struct History {
-    time_s: Vec<f64>,
+    time_s: VecDeque<f64>,
     phi: Column,
-    autonomous: Vec<bool>,
+    autonomous: VecDeque<bool>,
     axes: Vec<[Column; CHANNELS]>,
-    /// Sample index and target mode of every switch.
+    /// Sample index and target mode of every switch still in the history.
     pub switches: Vec<(usize, Mode)>,
     /// Whether the samples carry ground truth (a simulation).
     pub has_truth: bool,
+    /// Samples dropped from the front ([`MAX_HISTORY_S`]), and the time they spanned.
+    dropped: usize,
+    dropped_s: f64,
 }
 
 impl History {
@@ -220,18 +248,23 @@ impl History {
     }
 
     pub fn duration_s(&self) -> f64 {
-        match (self.time_s.first(), self.time_s.last()) {
+        match (self.time_s.front(), self.time_s.back()) {
             (Some(a), Some(b)) => b - a,
             _ => 0.0,
         }
     }
 
     pub fn first_time_s(&self) -> Option<f64> {
-        self.time_s.first().copied()
+        self.time_s.front().copied()
     }
 
     pub fn last_time_s(&self) -> Option<f64> {
-        self.time_s.last().copied()
+        self.time_s.back().copied()
+    }
+
+    /// Samples dropped so far to keep the history at [`MAX_HISTORY_S`], and the time they spanned.
+    pub fn dropped(&self) -> (usize, f64) {
+        (self.dropped, self.dropped_s)
     }
 
     pub fn push(&mut self, sample: &Sample) {
@@ -241,14 +274,41 @@ impl History {
         if c.switched {
             self.switches.push((self.time_s.len(), c.target_mode));
         }
-        self.time_s.push(sample.time_s);
+        self.time_s.push_back(sample.time_s);
         self.phi.push(c.phi as f32);
-        self.autonomous.push(c.target_mode == Mode::Autonomous);
+        self.autonomous.push_back(c.target_mode == Mode::Autonomous);
         for (axis, columns) in self.axes.iter_mut().enumerate() {
             let values = axis_channels(sample, axis).map(|v| v.map_or(f32::NAN, |v| v as f32));
             for (column, value) in columns.iter_mut().zip(values) {
                 column.push(value);
             }
+        }
+        if self.duration_s() > MAX_HISTORY_S + DROP_STEP_S {
+            self.drop_before(sample.time_s - MAX_HISTORY_S);
+        }
+    }
+
+    /// Drops the samples older than `t_s`, rounded down to whole top-level buckets.
+    fn drop_before(&mut self, t_s: f64) {
+        let bucket = LEVEL_SIZES[LEVEL_SIZES.len() - 1];
+        let n = self.time_s.partition_point(|&t| t < t_s) / bucket * bucket;
+        if n == 0 {
+            return;
+        }
+        // n < len: the history holds more than MAX_HISTORY_S after t_s.
+        self.dropped_s += self.time_s[n] - self.time_s[0];
+        self.dropped += n;
+        self.time_s.drain(..n);
+        self.autonomous.drain(..n);
+        self.phi.drop_oldest(n);
+        for columns in &mut self.axes {
+            for column in columns.iter_mut() {
+                column.drop_oldest(n);
+            }
+        }
+        self.switches.retain(|&(i, _)| i >= n);
+        for (i, _) in &mut self.switches {
+            *i -= n;
         }
     }
 
@@ -601,6 +661,56 @@ mod tests {
             h.push(&sample(i));
         }
         assert_eq!(h.series(Channel::Position, 0, 0.0, 1.0, 4000, 1.0).segments.len(), 2);
+    }
+
+    #[test]
+    fn the_history_keeps_the_latest_30_minutes_and_drops_the_oldest() {
+        // 50 Hz for two hours: a top-level bucket is 20.48 s here (2.048 s at 500 Hz).
+        let dt = 0.02;
+        let mut h = History::new();
+        let switch_at = |i: usize| i == 1000 || i == 300_000;
+        let total = 360_000;
+        for i in 0..total {
+            let mut s = sample(i);
+            s.time_s = i as f64 * dt;
+            s.controller.switched = switch_at(i);
+            s.controller.target_mode = Mode::Autonomous;
+            h.push(&s);
+            if i % 10_000 == 0 {
+                assert!(
+                    h.duration_s() <= MAX_HISTORY_S + DROP_STEP_S + 1024.0 * dt,
+                    "{}",
+                    h.duration_s()
+                );
+            }
+        }
+        let newest = (total - 1) as f64 * dt;
+        assert_eq!(h.last_time_s(), Some(newest));
+        assert!(
+            h.duration_s() >= MAX_HISTORY_S,
+            "at least 30 minutes kept: {}",
+            h.duration_s()
+        );
+        let (dropped, dropped_s) = h.dropped();
+        assert_eq!(
+            dropped + h.len(),
+            total,
+            "every sample is either kept or counted as dropped"
+        );
+        assert!(
+            (h.first_time_s().unwrap() - dropped_s).abs() < 1e-6,
+            "the dropped time is the gap before the first kept"
+        );
+        let switches: Vec<f64> = h.switch_times().map(|(t, _)| t).collect();
+        assert_eq!(switches, [300_000.0 * dt], "the early switch went with its samples");
+        // The pyramid still points at the right samples: the whole kept run's extremes are the
+        // first and the newest kept values (x = i rises).
+        let s = h.series(Channel::Position, 0, 0.0, 1e9, 4000, 1.0);
+        let (lo, hi) = s
+            .points()
+            .fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p[1]), hi.max(p[1])));
+        assert_eq!((lo, hi), (dropped as f64, (total - 1) as f64));
+        assert!(s.points().all(|p| p[0] >= h.first_time_s().unwrap() && p[0] <= newest));
     }
 
     #[test]

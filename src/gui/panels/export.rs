@@ -36,11 +36,17 @@ pub fn show(
                 range_s: Some((end - window, end + 1.0)),
             });
         }
-        ui.weak(format!(
-            "{} samples, {:.1} s recorded",
-            history.len(),
-            history.duration_s()
-        ));
+        let (dropped, dropped_s) = history.dropped();
+        let kept = format!("{} samples, {:.1} s recorded", history.len(), history.duration_s());
+        let minutes = crate::gui::history::MAX_HISTORY_S / 60.0;
+        if dropped == 0 {
+            ui.weak(kept)
+                .on_hover_text(format!("The history keeps the latest {minutes:.0} min, then drops the oldest"));
+        } else {
+            ui.weak(format!(
+                "{kept}: the latest {minutes:.0} min are kept, the first {dropped_s:.0} s ({dropped} samples) were dropped"
+            ));
+        }
     });
     ui.horizontal_wrapped(|ui| {
         ui.label("PNG");
