@@ -77,7 +77,7 @@ pub fn run(setup: &RunSetup, kind: ControllerKind) -> Result<RunOutcome, Backend
         Ok::<(), std::convert::Infallible>(())
     })
     .map_err(|error| match error {
-        StreamError::Backend(fault) => fault,
+        StreamError::Backend(fault) => *fault,
         StreamError::Sink(never) => match never {},
     })?;
     record.events = run.events;
@@ -102,7 +102,7 @@ pub struct StreamedRun {
 #[derive(Debug, thiserror::Error)]
 pub enum StreamError<E: std::error::Error + 'static> {
     #[error(transparent)]
-    Backend(BackendFault),
+    Backend(Box<BackendFault>),
     /// The sink refused a sample (a CSV that could not be written).
     #[error(transparent)]
     Sink(E),
@@ -125,7 +125,7 @@ pub fn run_streamed<E: std::error::Error + 'static>(
     let mut summarizer = RunSummarizer::new(setup, kind);
     let started = Instant::now();
     for _ in 0..steps {
-        let sample = control.step().map_err(StreamError::Backend)?;
+        let sample = control.step().map_err(|fault| StreamError::Backend(Box::new(fault)))?;
         summarizer.push(&sample);
         sink(&sample).map_err(StreamError::Sink)?;
     }
@@ -314,10 +314,10 @@ pub fn table1(preset: &Preset) -> Result<Vec<TableRow>, TableError> {
                     TableError::Run {
                         experiment: e.name,
                         controller,
-                        fault: Box::new(match error {
+                        fault: match error {
                             StreamError::Backend(fault) => fault,
                             StreamError::Sink(never) => match never {},
-                        }),
+                        },
                     }
                 })
             };
