@@ -381,6 +381,35 @@ mod tests {
     }
 
     #[test]
+    fn a_window_longer_than_a_minute_is_measured_over_its_first_minute_and_no_more_is_kept() {
+        let params = ControllerParams::paper();
+        let mut meter = TransitionMeter::new(&params);
+        let capacity = (MAX_WINDOW_S / params.sample_time_s).round() as usize;
+        for i in 0..capacity + 5000 {
+            let mut s = Sample {
+                time_s: i as f64 * params.sample_time_s,
+                ..Sample::default()
+            };
+            s.controller.switched = i == 0;
+            s.controller.target_mode = Mode::Autonomous;
+            s.controller.position_m.x = if i < capacity { 0.0 } else { 1.0 };
+            meter.push(&s);
+            assert!(meter.kept_samples() <= capacity);
+        }
+        let [_, estimate] = meter.finish();
+        assert_eq!(estimate.len(), 1);
+        assert!(
+            (estimate[0].window_s - MAX_WINDOW_S).abs() < 1e-9,
+            "{}",
+            estimate[0].window_s
+        );
+        assert_eq!(
+            estimate[0].position_overshoot_mm, 0.0,
+            "the jump after the first minute is not in it"
+        );
+    }
+
+    #[test]
     fn the_reversal_is_the_retreat_from_the_peak_excursion() {
         let coast_and_pull_back = [0.0, 2.0, 5.0, 6.0, 5.5, 4.0, 4.5];
         assert_eq!(reversal_after_peak(coast_and_pull_back.into_iter()), 2.0);

@@ -107,7 +107,13 @@ fn random_actions(seed: u64, duration_s: f64) -> Vec<OperatorAction> {
                     at_s: t,
                     release: let_go,
                 });
-                t += rng.random_range(2.0..20.0);
+                // Mostly a short hold; one in ten longer than a metrics window, so the
+                // summarizer's bound on what it keeps is reached.
+                t += if rng.random_bool(0.1) {
+                    rng.random_range(MAX_WINDOW_S..4.0 * MAX_WINDOW_S)
+                } else {
+                    rng.random_range(2.0..20.0)
+                };
                 if let_go {
                     actions.push(OperatorAction::Grab { at_s: t });
                     t += rng.random_range(0.4..1.0);
