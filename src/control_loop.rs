@@ -179,8 +179,9 @@ impl ControlLoop {
     }
 
     /// The operator's payload tare (the machine's button, the tool's action): the controller
-    /// averages F̂_en on the vertical axis over the tare time and removes it from then on. The
-    /// tool must be in free space.
+    /// averages F̂_en on the vertical axis over the tare time's worth of samples in which the tool
+    /// moves in AgM, and removes it from then on (see `control::PayloadTare`). The tool must be in
+    /// free space.
     pub fn tare_payload(&mut self) {
         self.controller.request_tare();
         self.events.push(LoopEvent {

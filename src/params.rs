@@ -112,8 +112,9 @@ pub struct ObserverParams {
     /// torque the motors applied.
     #[serde(default = "default_actuation_delay_samples")]
     pub actuation_delay_samples: f64,
-    /// On contacting axes, subtract F_h passed through the observer's own first-order lag
-    /// (bandwidth K_r) in eq. (4), so both terms of F̂_en = F̂_ext − F_h lag alike as the operator
+    /// On contacting axes, subtract the F/T reading (saturated, not through the 10 Hz
+    /// conditioning filter, which the observer does not see) passed through the observer's own
+    /// first-order lag (bandwidth K_r) in eq. (4), so both terms of F̂_en = F̂_ext − F_h lag alike as the operator
     /// lets go of the contact; off is the paper's eq. (4). (On position-maintaining axes the
     /// lagged F_h would leave the hand's release in F̂_en for 1/K_r and push the held position.)
     #[serde(default)]

@@ -134,15 +134,16 @@ fn exp2_grid_point(
     )
 }
 
-/// The handover without a bump: over the Exp2 robustness grid on the shipped and on a nearly
-/// friction-free gantry, the extended scheme (bumpless transfer, release feed-forward, lagged F_h
-/// in eq. 4) stays stable and overshoots less than the paper's scheme on both measures at every
-/// point, and it loses at most 1 N at every point but the fastest release (0.1 s) on the
-/// friction-free gantry, where the feed-forward comes a few samples after the hand lets go and
-/// the loss is reported against VAC's (it must stay under a fifth of it). The printed table gives
-/// every figure against the issue's 1 N targets.
+/// The handover without a bump: over the Exp2 robustness grid (release 0.1-0.5 s × contact
+/// stiffness 1e4-2e5 N/m) on the shipped and on a nearly friction-free gantry, the extended scheme
+/// (bumpless transfer, release feed-forward, the raw F_h lagged like the observer in eq. 4) stays
+/// stable, and the contact force neither drops nor overshoots by more than 1 N on either measure
+/// at any point. Its steady-state error on the estimate (what the controller regulates) is no
+/// worse than the paper's scheme's by more than the F/T sensor's noise (0.05 N); the true figures
+/// are printed beside it (on the shipped gantry they vary with where static friction holds the
+/// carriage).
 #[test]
-fn the_extended_handover_neither_drops_nor_bumps_over_the_exp2_grid() {
+fn the_extended_handover_neither_drops_nor_overshoots_by_more_than_1_n_over_the_exp2_grid() {
     let (mut worst_drop, mut worst_overshoot) = (0.0_f64, 0.0_f64);
     for coulomb_z_n in [4.0, 0.5] {
         for release_s in [0.1, 0.3, 0.5] {
@@ -152,39 +153,35 @@ fn the_extended_handover_neither_drops_nor_bumps_over_the_exp2_grid() {
                     exp2_grid_point(preset("paper.json"), release_s, stiffness, coulomb_z_n);
                 let point = format!("F_c,z {coulomb_z_n} N, release {release_s} s, k {stiffness:e} N/m");
                 println!(
-                    "{point}: drop {:.2} | {:.2} N, overshoot {:.2} | {:.2} N (est. | true); paper overshoot {:.2} | {:.2} N",
+                    "{point}: drop {:.2} | {:.2} N, overshoot {:.2} | {:.2} N, ss error {:.3} | {:.3} N (est. | true); \
+                     paper: drop {:.2} | {:.2} N, overshoot {:.2} | {:.2} N, ss error {:.3} | {:.3} N",
                     est.force_drop_n.unwrap(),
                     truth.force_drop_n.unwrap(),
                     est.force_overshoot_n.unwrap(),
                     truth.force_overshoot_n.unwrap(),
+                    est.steady_state_error_n.unwrap(),
+                    truth.steady_state_error_n.unwrap(),
+                    paper_est.force_drop_n.unwrap(),
+                    paper_truth.force_drop_n.unwrap(),
                     paper_est.force_overshoot_n.unwrap(),
-                    paper_truth.force_overshoot_n.unwrap()
+                    paper_truth.force_overshoot_n.unwrap(),
+                    paper_est.steady_state_error_n.unwrap(),
+                    paper_truth.steady_state_error_n.unwrap(),
                 );
                 assert!(stable, "{point}");
-                let fastest_release_without_friction = coulomb_z_n < 1.0 && release_s < 0.2;
-                let drop_limit = if fastest_release_without_friction {
-                    let mut vac = preset("paper.json");
-                    vac.controller = ControllerKind::Vac.effective_params(&vac.controller);
-                    let (_, _, vac_truth) = exp2_grid_point(vac, release_s, stiffness, coulomb_z_n);
-                    0.2 * vac_truth.force_drop_n.unwrap()
-                } else {
-                    1.0
-                };
-                for (m, paper) in [(&est, &paper_est), (&truth, &paper_truth)] {
-                    assert!(
-                        m.force_drop_n.unwrap() <= drop_limit,
-                        "{point}: drop {:?}",
-                        m.force_drop_n
-                    );
-                    assert!(
-                        m.force_overshoot_n.unwrap() < paper.force_overshoot_n.unwrap().max(0.05),
-                        "{point}: overshoot {:?} against the paper's {:?}",
-                        m.force_overshoot_n,
-                        paper.force_overshoot_n
-                    );
-                    worst_drop = worst_drop.max(m.force_drop_n.unwrap());
-                    worst_overshoot = worst_overshoot.max(m.force_overshoot_n.unwrap());
+                for m in [&est, &truth] {
+                    let (drop, overshoot) = (m.force_drop_n.unwrap(), m.force_overshoot_n.unwrap());
+                    assert!(drop <= 1.0, "{point} ({:?}): drop {drop:.2} N", m.source);
+                    assert!(overshoot <= 1.0, "{point} ({:?}): overshoot {overshoot:.2} N", m.source);
+                    worst_drop = worst_drop.max(drop);
+                    worst_overshoot = worst_overshoot.max(overshoot);
                 }
+                assert!(
+                    est.steady_state_error_n.unwrap() <= paper_est.steady_state_error_n.unwrap() + 0.05,
+                    "{point}: estimated ss error {:?} against the paper's {:?}",
+                    est.steady_state_error_n,
+                    paper_est.steady_state_error_n
+                );
             }
         }
     }

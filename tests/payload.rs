@@ -1,25 +1,53 @@
-//! An unknown payload does not fool the force: a tare in free space removes its weight from F̂_en,
-//! so AutM regulates the true contact force and not the contact force plus the payload's weight.
+//! An unknown payload does not fool the force: a tare while the tool moves in free space in AgM
+//! (up and down, so that the friction the observer does not know cancels) removes the payload's
+//! weight from F̂_en, so AutM regulates the true contact force and not the contact force plus the
+//! payload's weight.
 
+use std::path::Path;
+
+use handoff::axes::AxisName;
 use handoff::control::ControllerKind;
 use handoff::experiments;
 use handoff::operator::OperatorAction;
 use handoff::params::Preset;
 use handoff::scenario::{RunSetup, Scenario};
 
-fn with_payload(file: &str, payload_kg: f64, tare: bool) -> RunSetup {
+fn preset(name: &str) -> Preset {
+    Preset::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("presets").join(name)).unwrap()
+}
+
+/// The tare procedure added to a shipped scenario before its approach in free space: the
+/// operator presses Tare and lifts the tool by a couple of centimetres; the approach that follows
+/// in the script is the downward half.
+fn tare_procedure(file: &str) -> [OperatorAction; 2] {
+    let (at_s, lift_to_m, duration_s) = match file {
+        // The approach starts at 0.5 s from z = 0.08 m.
+        "exp2.json" => (0.1, 0.095, 0.35),
+        // The approach starts at 3.0 s from z = 0.1 m (after the X/Y move).
+        "exp3.json" => (2.5, 0.115, 0.45),
+        _ => unreachable!("{file}"),
+    };
+    [
+        OperatorAction::Tare { at_s },
+        OperatorAction::Move {
+            at_s,
+            axis: AxisName::Z,
+            to_m: lift_to_m,
+            duration_s,
+        },
+    ]
+}
+
+fn with_payload(preset: Preset, file: &str, payload_kg: f64, tare: bool) -> RunSetup {
     let mut setup = RunSetup {
-        preset: Preset::paper(),
+        preset,
         scenario: Scenario::shipped(file).unwrap(),
     };
     setup.set(&format!("plant.payload_kg={payload_kg}")).unwrap();
     if tare {
-        // At rest in free space, before the first move at 0.5 s.
-        setup
-            .scenario
-            .operator
-            .actions
-            .insert(0, OperatorAction::Tare { at_s: 0.2 });
+        let actions = &mut setup.scenario.operator.actions;
+        actions.extend(tare_procedure(file));
+        actions.sort_by(|a, b| a.at_s().total_cmp(&b.at_s()));
     }
     setup
 }
@@ -37,41 +65,55 @@ fn outcome(setup: &RunSetup) -> (f64, f64) {
     (error, last.controller.payload_estimate_kg)
 }
 
-/// A tare at rest can only be as good as the static friction lets it: a stuck carriage carries
-/// part of the weight on its friction (up to F_s), which the tare cannot see. So the estimate is
-/// within F_s/g of the payload, and the tared run is far closer to the target than the untared
-/// one. (The issue's 5 % / 10 % targets need a tare while moving; see the README.)
+/// The issue's targets: with 0-3 kg on the tool that the controller does not know, a tare while
+/// moving finds the payload within 10 % (0.1 kg at 0 kg), and Exp2 and Exp3 end within 5 % of the
+/// target on the true force, with the extended preset. The paper's preset is printed beside it
+/// (its handover bump leaves the carriage stuck wherever static friction catches it).
 #[test]
-fn a_tare_at_rest_finds_the_payload_within_the_static_friction_and_removes_most_of_its_error() {
-    let setup = with_payload("exp2.json", 0.0, false);
-    let static_friction_kg = setup.scenario.plant.static_friction_n.z / 9.80665;
+fn a_tare_while_moving_finds_the_payload_within_10_percent_and_the_true_force_ends_within_5_percent() {
     for file in ["exp2.json", "exp3.json"] {
-        for payload_kg in [1.0, 2.0, 3.0] {
-            let (tared, estimate) = outcome(&with_payload(file, payload_kg, true));
-            let (untared, _) = outcome(&with_payload(file, payload_kg, false));
+        for payload_kg in [0.0, 1.0, 2.0, 3.0] {
+            let (error, estimate) = outcome(&with_payload(preset("extended.json"), file, payload_kg, true));
+            let (paper_error, paper_estimate) = outcome(&with_payload(preset("paper.json"), file, payload_kg, true));
             println!(
-                "{file} {payload_kg} kg: payload estimate {estimate:.3} kg; true error {tared:.2} % tared, {untared:.2} % untared"
+                "{file} {payload_kg} kg: payload estimate {estimate:.3} kg, true ss error {error:.2} % (extended); \
+                 {paper_estimate:.3} kg, {paper_error:.2} % (paper)"
             );
-            assert!(
-                (estimate - payload_kg).abs() <= static_friction_kg + 0.05,
-                "{file}: estimated {estimate:.3} kg for {payload_kg} kg"
-            );
-            assert!(
-                tared < 0.5 * untared,
-                "{file} {payload_kg} kg: {tared:.2} % tared, {untared:.2} % untared"
-            );
+            let tolerance_kg = (0.1 * payload_kg).max(0.1);
+            for found in [estimate, paper_estimate] {
+                assert!(
+                    (found - payload_kg).abs() <= tolerance_kg,
+                    "{file}: estimated {found:.3} kg for {payload_kg} kg"
+                );
+            }
+            assert!(error <= 5.0, "{file} {payload_kg} kg: true ss error {error:.2} %");
         }
     }
 }
 
 #[test]
 fn without_a_tare_the_payloads_weight_is_read_as_contact_force() {
-    let (untared, estimate) = outcome(&with_payload("exp2.json", 2.0, false));
-    let (tared, _) = outcome(&with_payload("exp2.json", 2.0, true));
+    let (untared, estimate) = outcome(&with_payload(preset("extended.json"), "exp2.json", 2.0, false));
+    let (tared, _) = outcome(&with_payload(preset("extended.json"), "exp2.json", 2.0, true));
     println!("exp2 2 kg: true error {untared:.2} % untared, {tared:.2} % tared");
     assert_eq!(estimate, 0.0, "no tare, no estimate");
     assert!(
         untared > 2.0 * tared && untared > 10.0,
         "untared {untared:.2} %, tared {tared:.2} %"
     );
+}
+
+/// Moving one way only, the friction the observer does not know reads like a weight; a tare that
+/// has not seen both directions does not finish, and the old value stays.
+#[test]
+fn a_tare_that_never_sees_the_tool_move_up_does_not_finish() {
+    let mut setup = with_payload(preset("extended.json"), "exp2.json", 2.0, false);
+    setup
+        .scenario
+        .operator
+        .actions
+        .insert(0, OperatorAction::Tare { at_s: 0.1 });
+    let outcome = experiments::run(&setup, ControllerKind::Proposed).unwrap();
+    let last = outcome.record.samples.last().unwrap();
+    assert_eq!(last.controller.payload_estimate_kg, 0.0);
 }

@@ -156,7 +156,7 @@ pub struct ControllerState {
     pub transition: TransitionState,
     /// State of the F_h low-pass.
     pub human_force_filtered_n: Axes,
-    /// F_h through the observer's lag (the eq. 4 option).
+    /// The saturated F/T reading through the observer's lag (the eq. 4 option).
     pub human_force_lagged_n: Axes,
     /// The torque commands sent, newest first: `[0]` is the previous sample's.
     pub sent_torque_nm: [Axes; MAX_ACTUATION_DELAY_SAMPLES + 1],
@@ -212,38 +212,92 @@ pub fn initial_parameters(params: &ControllerParams, axis: usize) -> [f64; 2] {
 /// Smallest inertia estimate adaptation may reach, as a fraction of the datasheet value.
 const MIN_INERTIA_FRACTION: f64 = 0.1;
 
-/// The payload tare: the vertical F̂_en averaged over the tare time while the tool is in free
-/// space, then subtracted from F̂_en (eq. 4) so the payload's weight is not read as contact force.
+/// Slowest vertical speed at which a tare sample counts: below it the carriage may be stuck, and
+/// static friction then carries part of the payload's weight where the observer cannot see it.
+pub const TARE_MIN_SPEED_M_PER_S: f64 = 0.005;
+/// Largest commanded vertical acceleration at which a tare sample counts: the observer knows the
+/// carriage's inertia but not the payload's, so an accelerating payload reads as m ẍ on top of
+/// its weight (0.3 m/s² is 3 % of g).
+pub const TARE_MAX_ACCELERATION_M_PER_S2: f64 = 0.3;
+
+/// The payload tare: the untared vertical F̂_en averaged while the tool moves in free space in
+/// AgM (the observer's residual with the measured operator force removed, eq. 4), then
+/// subtracted from F̂_en so that the payload's weight is not read as contact force.
+///
+/// While the tool slides, F̂_en is the payload's weight −m g plus the friction the observer's
+/// model does not know, which points against the motion: one direction alone cannot tell the
+/// two apart (on the shipped gantry the unknown friction is 3-6 N, the weight of half a kilogram
+/// or more). So the tare averages the samples moving up and those moving down separately, half
+/// the tare time each, and takes the mean of the two averages: a friction that is the same both
+/// ways cancels, the weight stays. Samples at rest (the carriage may be stuck on static friction,
+/// which hides the weight), at more than [`TARE_MAX_ACCELERATION_M_PER_S2`] or outside AgM do not
+/// count: a tare asked for at rest waits until the operator has moved the tool up and down.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PayloadTare {
     /// The payload's force on the tool that is removed from F̂_en, N (−m g on the vertical axis).
     pub force_n: f64,
-    /// Samples still to average in a tare under way.
-    pub remaining_samples: u32,
-    sum_n: f64,
-    count: u32,
+    /// Samples still to average in a tare under way, per direction (up, down).
+    pub remaining_samples: [u32; 2],
+    sum_n: [f64; 2],
+    count: [u32; 2],
 }
 
 /// Standard gravity, for reading a tared force as a mass.
 const STANDARD_GRAVITY_M_PER_S2: f64 = 9.80665;
 
+/// What one sample offers a tare on the vertical axis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TareSample {
+    /// F̂_en before any tare, N.
+    pub untared_environment_force_n: f64,
+    /// Measured speed ẋ, m/s.
+    pub velocity_m_per_s: f64,
+    /// Commanded acceleration ẍ_m, m/s².
+    pub command_acceleration_m_per_s2: f64,
+    /// True in AgM with Φ = 0 (the operator drives; no latched contact force).
+    pub augmentation: bool,
+}
+
+impl TareSample {
+    /// Whether the sample shows the payload's weight: moving, not accelerating, in AgM.
+    pub fn shows_the_weight(&self) -> bool {
+        self.augmentation
+            && self.velocity_m_per_s.abs() >= TARE_MIN_SPEED_M_PER_S
+            && self.command_acceleration_m_per_s2.abs() <= TARE_MAX_ACCELERATION_M_PER_S2
+    }
+}
+
 impl PayloadTare {
+    /// A tare requested by the operator, to start at the next sample.
+    const REQUESTED: [u32; 2] = [u32::MAX; 2];
+
     fn start(&mut self, duration_s: f64, dt_s: f64) {
-        self.remaining_samples = ((duration_s / dt_s).round() as u32).max(1);
-        self.sum_n = 0.0;
-        self.count = 0;
+        let per_direction = ((0.5 * duration_s / dt_s).round() as u32).max(1);
+        self.remaining_samples = [per_direction; 2];
+        self.sum_n = [0.0; 2];
+        self.count = [0; 2];
     }
 
-    /// Adds the untared vertical F̂_en of one sample to a tare under way.
-    fn observe(&mut self, untared_environment_force_n: f64) {
-        if self.remaining_samples == 0 {
+    /// True while a tare is collecting samples.
+    pub fn under_way(&self) -> bool {
+        self.remaining_samples != [0, 0]
+    }
+
+    /// Adds one sample to a tare under way, if it shows the weight.
+    fn observe(&mut self, sample: &TareSample) {
+        if !self.under_way() || !sample.shows_the_weight() {
             return;
         }
-        self.sum_n += untared_environment_force_n;
-        self.count += 1;
-        self.remaining_samples -= 1;
-        if self.remaining_samples == 0 {
-            self.force_n = self.sum_n / f64::from(self.count);
+        let direction = usize::from(sample.velocity_m_per_s < 0.0);
+        if self.remaining_samples[direction] == 0 {
+            return;
+        }
+        self.sum_n[direction] += sample.untared_environment_force_n;
+        self.count[direction] += 1;
+        self.remaining_samples[direction] -= 1;
+        if !self.under_way() {
+            let mean = |d: usize| self.sum_n[d] / f64::from(self.count[d]);
+            self.force_n = 0.5 * (mean(0) + mean(1));
         }
     }
 
@@ -262,9 +316,10 @@ impl PayloadTare {
 }
 
 impl Controller {
-    /// Starts a payload tare over the next `observer.tare_duration_s` (see [`PayloadTare`]).
+    /// Starts a payload tare over the next `observer.tare_duration_s` of free-space motion, half
+    /// of it up and half down (see [`PayloadTare`]).
     pub fn request_tare(&mut self) {
-        self.state.tare.remaining_samples = u32::MAX;
+        self.state.tare.remaining_samples = PayloadTare::REQUESTED;
     }
 
     pub fn new(kind: ControllerKind) -> Self {
@@ -344,8 +399,16 @@ impl Controller {
                 commanded[axis],
                 dt,
             );
-            s.human_force_lagged_n[axis] =
-                observer::lag_like_the_observer(s.human_force_lagged_n[axis], human_force[axis], bandwidth, dt);
+            // The observer sees the hand's force as it acts, not through the 10 Hz conditioning
+            // filter: the lag option lags the raw reading (saturated alike), so that F̂_ext and
+            // the subtracted F_h carry the same lag and nothing else.
+            let limit = p.human_force.saturation_n[axis];
+            s.human_force_lagged_n[axis] = observer::lag_like_the_observer(
+                s.human_force_lagged_n[axis],
+                measurement.human_force_n[axis].clamp(-limit, limit),
+                bandwidth,
+                dt,
+            );
             let contacting = p.transition.axis_roles[axis] == crate::axes::AxisRole::Contacting;
             let subtracted_human_force = if p.observer.lag_human_force && contacting {
                 s.human_force_lagged_n[axis]
@@ -356,10 +419,16 @@ impl Controller {
             d.environment_force_n[axis] =
                 observer::environment_force_estimate(d.external_force_n[axis], subtracted_human_force);
             if axis == VERTICAL_AXIS {
-                if s.tare.remaining_samples == u32::MAX {
+                if s.tare.remaining_samples == PayloadTare::REQUESTED {
                     s.tare.start(p.observer.tare_duration_s, dt);
                 }
-                s.tare.observe(d.environment_force_n[axis]);
+                // The command of the previous sample: this sample's is integrated below.
+                s.tare.observe(&TareSample {
+                    untared_environment_force_n: d.environment_force_n[axis],
+                    velocity_m_per_s: velocity[axis],
+                    command_acceleration_m_per_s2: s.motion[axis].acceleration_m_per_s2,
+                    augmentation: d.target_mode == Mode::Augmentation && d.phi == 0.0,
+                });
                 d.environment_force_n[axis] -= s.tare.force_n;
             }
             d.torque_nm[axis] = match self.kind {
