@@ -38,6 +38,9 @@ pub enum Command {
     Table1(Table1Args),
     /// Run a grid of overrides on all cores and print one row of metrics per point.
     Sweep(SweepArgs),
+    /// Run the extended preset with each of its extensions off in turn (and all on, all off) on
+    /// the cases they are for, and print one row per variant.
+    Ablation(AblationArgs),
     /// Run the simulated gantry behind the UDP protocol in real time (the stand-in for a machine).
     GantrySim(GantrySimArgs),
     /// List every numeric parameter a preset or scenario has, with its `--set` path, symbol, unit
@@ -146,6 +149,22 @@ pub struct Table1Args {
     /// Preset file (default: the paper's).
     #[arg(long)]
     pub preset: Option<PathBuf>,
+    /// Preset of the extended scheme's row (default: presets/extended.json, compiled in).
+    #[arg(long)]
+    pub extended_preset: Option<PathBuf>,
+    /// Leave out the extended scheme's row.
+    #[arg(long)]
+    pub without_extended: bool,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct AblationArgs {
+    /// The extended preset to ablate (default: presets/extended.json, compiled in).
+    #[arg(long)]
+    pub preset: Option<PathBuf>,
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
@@ -181,6 +200,7 @@ pub fn execute(command: Command) -> anyhow::Result<Finished> {
         Command::Run(args) => run(args),
         Command::Table1(args) => table1(args).map(|()| Finished::Done),
         Command::Sweep(args) => sweep(args).map(|()| Finished::Done),
+        Command::Ablation(args) => ablation(args).map(|()| Finished::Done),
         Command::GantrySim(args) => gantry_sim(args).map(|()| Finished::Done),
         Command::Params => {
             params_table();
@@ -319,6 +339,9 @@ fn print_summary(s: &RunSummary) {
     for finding in &s.verdict.reasons {
         outln!("  at {:.3} s: {}", finding.time_s, finding.detail);
     }
+    for warning in &s.warnings {
+        outln!("  warning: {warning}");
+    }
     if s.transitions_estimated.is_empty() {
         outln!("  no switch to AutM in this run");
     }
@@ -363,7 +386,12 @@ fn print_summary(s: &RunSummary) {
 
 fn table1(args: Table1Args) -> anyhow::Result<()> {
     let preset = load_preset(args.preset.as_deref())?;
-    let rows = experiments::table1(&preset)?;
+    let extended = match (&args.extended_preset, args.without_extended) {
+        (_, true) => None,
+        (Some(path), false) => Some(Preset::load(path)?),
+        (None, false) => Some(Preset::extended()),
+    };
+    let rows = experiments::table1(&preset, extended.as_ref())?;
     if args.json {
         outln!("{}", serde_json::to_string_pretty(&rows)?);
         return Ok(());
@@ -379,8 +407,77 @@ fn table1(args: Table1Args) -> anyhow::Result<()> {
     );
     outln!("|---|---|---|---|---|---|---|---|---|");
     for row in &rows {
-        print_table_row(row, &row.proposed, row.paper_proposed);
-        print_table_row(row, &row.baseline, row.paper_baseline);
+        print_table_row(row, &row.proposed, "", row.paper_proposed);
+        if let (Some(extended), Some(x)) = (&row.extended, &extended) {
+            print_table_row(row, extended, &format!(" (`{}`)", x.name), "– (beyond the paper)");
+        }
+        print_table_row(row, &row.baseline, "", row.paper_baseline);
+    }
+    Ok(())
+}
+
+fn ablation(args: AblationArgs) -> anyhow::Result<()> {
+    use handoff::ablation::{self, CASES, VARIANTS};
+    let preset = match &args.preset {
+        Some(path) => Preset::load(path)?,
+        None => Preset::extended(),
+    };
+    let runs = ablation::run(&preset)?;
+    if args.json {
+        outln!("{}", serde_json::to_string_pretty(&runs)?);
+        return Ok(());
+    }
+    outln!(
+        "Ablation of preset `{}`, proposed scheme; each metric est. | true.\n",
+        preset.name
+    );
+    let mut header = String::from("| variant |");
+    let mut rule = String::from("|---|");
+    for case in &CASES {
+        if case.scenario_file == "exp1.json" {
+            header += &format!(" {}: pos. overshoot [mm] \\| reversal [mm] (true) |", case.name);
+            rule += "---|";
+        } else {
+            header += &format!(
+                " {}: force drop [N] est. \\| true | force overshoot [N] est. \\| true | ss error [%] est. \\| true |",
+                case.name
+            );
+            rule += "---|---|---|";
+        }
+    }
+    header += " verdicts | warnings |";
+    rule += "---|---|";
+    outln!("{header}");
+    outln!("{rule}");
+    for variant in &VARIANTS {
+        let mut line = format!("| {} |", variant.name);
+        let mut verdicts = Vec::new();
+        let mut warnings = 0;
+        for case in &CASES {
+            let Some(run) = runs.iter().find(|r| r.variant == variant.name && r.case == case.name) else {
+                continue;
+            };
+            let s = &run.summary;
+            verdicts.push(if s.verdict.stable { "stable" } else { "**unstable**" });
+            warnings += s.warnings.len();
+            if case.scenario_file == "exp1.json" {
+                let m = s.first();
+                line += &format!(
+                    " {} \\| {} |",
+                    fmt_opt(m.map(|m| m.position_overshoot_mm), 2),
+                    fmt_opt(m.map(|m| m.position_reversal_mm), 2)
+                );
+            } else {
+                line += &format!(
+                    " {} | {} | {} |",
+                    both(s, 2, |m| m.force_drop_n),
+                    both(s, 2, |m| m.force_overshoot_n),
+                    both(s, 2, |m| m.steady_state_error_pct)
+                );
+            }
+        }
+        line += &format!(" {} | {warnings} |", verdicts.join(", "));
+        outln!("{line}");
     }
     Ok(())
 }
@@ -401,11 +498,12 @@ fn verdict_cell(verdict: &Verdict) -> String {
     }
 }
 
-fn print_table_row(row: &TableRow, s: &RunSummary, paper: &str) {
+fn print_table_row(row: &TableRow, s: &RunSummary, preset_note: &str, paper: &str) {
     outln!(
-        "| {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+        "| {} | {}{} | {} | {} | {} | {} | {} | {} | {} |",
         row.experiment,
         s.controller,
+        preset_note,
         verdict_cell(&s.verdict),
         both(s, 2, |m| Some(m.position_overshoot_mm)),
         both(s, 2, |m| m.force_drop_n),

@@ -44,6 +44,30 @@ pub struct RunSummary {
     /// The same, from the controller's estimates (measured position, F̂_en): what the paper's
     /// robot, with one F/T sensor at the wrist, could measure.
     pub transitions_estimated: Vec<TransitionMetrics>,
+    /// Warnings that do not make the run unstable: a transition in which the passivity observer
+    /// saw the controller generate energy (more than [`GENERATED_ENERGY_WARNING_J`]). Not part
+    /// of the verdict: a passive controller is sufficient for stability, not necessary, and the
+    /// verdict judges what happened, not a sufficient condition.
+    pub warnings: Vec<String>,
+}
+
+/// Generated energy on the admittance port above which a run warns (rounding stays far below).
+pub const GENERATED_ENERGY_WARNING_J: f64 = 1e-6;
+
+/// The passivity warnings of a run's transitions.
+fn passivity_warnings(transitions: &[TransitionMetrics]) -> Vec<String> {
+    transitions
+        .iter()
+        .filter_map(|m| {
+            let generated = m.energy_generated_j?;
+            (generated > GENERATED_ENERGY_WARNING_J).then(|| {
+                format!(
+                    "not passive: the controller generated {generated:.4} J on its F_ta → ẋ_m port after the switch at {:.3} s",
+                    m.switch_time_s
+                )
+            })
+        })
+        .collect()
 }
 
 impl RunSummary {
@@ -127,6 +151,11 @@ pub fn summarize(
             Vec::new()
         },
         transitions_estimated: metrics::transitions(&record.samples, &params, SignalSource::Estimate),
+        warnings: Vec::new(),
+    };
+    let summary = RunSummary {
+        warnings: passivity_warnings(&summary.transitions_estimated),
+        ..summary
     };
     RunOutcome {
         controller: kind,
@@ -143,6 +172,8 @@ pub struct TableRow {
     pub paper_proposed: &'static str,
     pub paper_baseline: &'static str,
     pub proposed: RunSummary,
+    /// The proposed scheme with the extended preset (this project's extensions), when asked for.
+    pub extended: Option<RunSummary>,
     pub baseline: RunSummary,
 }
 
@@ -198,31 +229,44 @@ pub enum TableError {
     },
 }
 
-/// Runs Table I with `preset` (the six runs in parallel).
-pub fn table1(preset: &Preset) -> Result<Vec<TableRow>, TableError> {
+/// Runs Table I with `preset` (the runs in parallel), and the proposed scheme once more with
+/// `extended` when given.
+pub fn table1(preset: &Preset, extended: Option<&Preset>) -> Result<Vec<TableRow>, TableError> {
     use rayon::prelude::*;
     EXPERIMENTS
         .par_iter()
         .map(|e| {
-            let setup = RunSetup {
-                preset: preset.clone(),
-                scenario: Scenario::shipped(e.scenario_file)?,
+            let scenario = Scenario::shipped(e.scenario_file)?;
+            let run_with = |preset: &Preset, controller| {
+                let setup = RunSetup {
+                    preset: preset.clone(),
+                    scenario: scenario.clone(),
+                };
+                run(&setup, controller)
+                    .map(|outcome| outcome.summary)
+                    .map_err(|fault| TableError::Run {
+                        experiment: e.name,
+                        controller,
+                        fault: Box::new(fault),
+                    })
             };
-            let run_with = |controller| {
-                run(&setup, controller).map_err(|fault| TableError::Run {
-                    experiment: e.name,
-                    controller,
-                    fault: Box::new(fault),
-                })
-            };
-            let (proposed, baseline) = rayon::join(|| run_with(ControllerKind::Proposed), || run_with(e.baseline));
+            let ((proposed, baseline), extended) = rayon::join(
+                || {
+                    rayon::join(
+                        || run_with(preset, ControllerKind::Proposed),
+                        || run_with(preset, e.baseline),
+                    )
+                },
+                || extended.map(|x| run_with(x, ControllerKind::Proposed)).transpose(),
+            );
             Ok(TableRow {
                 experiment: e.name,
                 what: e.what,
                 paper_proposed: e.paper_proposed,
                 paper_baseline: e.paper_baseline,
-                proposed: proposed?.summary,
-                baseline: baseline?.summary,
+                proposed: proposed?,
+                extended: extended?,
+                baseline: baseline?,
             })
         })
         .collect()

@@ -21,6 +21,7 @@
 //! operator presses down, F_h,z < 0 and the contact force F_en,z > 0. Joint quantities are at the
 //! motor shaft (rad, N·m); x = J q with J the pulley radius.
 
+pub mod ablation;
 pub mod axes;
 pub mod backend;
 pub mod control;

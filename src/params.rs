@@ -16,6 +16,8 @@ pub const PRESET_FORMAT_VERSION: u32 = 1;
 
 /// The paper's preset, shipped in `presets/paper.json` and compiled into the binary.
 pub const PAPER_PRESET_JSON: &str = include_str!("../presets/paper.json");
+/// The paper's preset with this project's extensions on.
+pub const EXTENDED_PRESET_JSON: &str = include_str!("../presets/extended.json");
 
 /// Outer loop: unified variable admittance/impedance, eqs. (7)-(12).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -361,6 +363,11 @@ impl Preset {
     /// The paper's preset (compiled in from `presets/paper.json`).
     pub fn paper() -> Self {
         Self::from_json(PAPER_PRESET_JSON, "presets/paper.json").expect("the shipped paper preset is valid")
+    }
+
+    /// The extended preset (compiled in from `presets/extended.json`).
+    pub fn extended() -> Self {
+        Self::from_json(EXTENDED_PRESET_JSON, "presets/extended.json").expect("the shipped extended preset is valid")
     }
 
     /// Parses and validates a preset.

@@ -87,11 +87,13 @@ fn the_extensions_are_off_in_the_papers_preset_and_never_reach_the_baselines() {
     }
 }
 
-/// The passivity observer on the F_ta → ẋ_m port: over every Exp1 switch time and Exp2, with the
-/// paper's preset and the extended one, the admittance gives back no more energy than it stored
-/// (V_s at the switch): what a switch while moving costs is position (coasting), not passivity.
+/// The passivity observer on the F_ta → ẋ_m port (a one-second sliding window of eq. 17's
+/// dissipation, storage V_s with the spring weighted by Φ): over every Exp1 switch time, with the
+/// paper's preset and the extended one, the admittance never gives back more energy than it
+/// stored: what a switch while moving costs on this gantry is position (coasting against B̂_d),
+/// not passivity.
 #[test]
-fn the_passivity_observer_finds_no_generated_energy_in_the_shipped_transitions() {
+fn the_passivity_observer_finds_no_generated_energy_in_the_exp1_switch_sweep() {
     for name in ["paper.json", "extended.json"] {
         for at_s in [1.0, 1.5, 2.0, 2.5, 4.5] {
             let (_, m) = exp1_switched_at(preset(name), at_s, ControllerKind::Proposed);
@@ -104,6 +106,34 @@ fn the_passivity_observer_finds_no_generated_energy_in_the_shipped_transitions()
             None,
             "the force-position baseline has no F_ta port"
         );
+    }
+}
+
+/// Where the observer does see energy generated: in Exp2 the switch latches x_d at the measured
+/// position while the admittance's x_m sits inside the platform, and Φ's ramp switches the
+/// spring K_d in stretched by e = x_d − x_m, storing ½ K_d e² that nothing put in. The observer
+/// reads that energy (with both presets), in joules, no more than ½ K_d e² and at least a part of
+/// it; and the run warns without being unstable.
+#[test]
+fn the_passivity_observer_reads_the_energy_of_a_spring_switched_in_stretched() {
+    for name in ["paper.json", "extended.json"] {
+        let setup = RunSetup {
+            preset: preset(name),
+            scenario: Scenario::shipped("exp2.json").unwrap(),
+        };
+        let outcome = experiments::run(&setup, ControllerKind::Proposed).unwrap();
+        let switch = outcome.record.samples.iter().find(|s| s.controller.switched).unwrap();
+        let e = switch.controller.desired_position_m.z - switch.controller.command_position_m.z;
+        let stored = 0.5 * setup.preset.controller.outer.stiffness_n_per_m.z * e * e;
+        let generated = outcome.summary.transitions_estimated[0].energy_generated_j.unwrap();
+        println!(
+            "{name}: e = {:.2} mm, ½ K_d e² = {stored:.5} J, generated {generated:.5} J",
+            e * 1e3
+        );
+        assert!(generated <= 1.05 * stored, "{name}");
+        assert!(generated > 0.0, "{name}");
+        assert!(outcome.summary.verdict.stable);
+        assert!(!outcome.summary.warnings.is_empty(), "{name}: the run warns");
     }
 }
 
@@ -186,4 +216,45 @@ fn the_extended_handover_neither_drops_nor_overshoots_by_more_than_1_n_over_the_
         }
     }
     println!("worst over the grid, both measures: drop {worst_drop:.2} N, overshoot {worst_overshoot:.2} N");
+}
+
+/// The ablation: each extension is what fixes its own case. Turned off alone, the stopping
+/// extension lets Exp1 coast again, the bumpless transfer brings back the handover's overshoot
+/// and the release feed-forward its drop; and Table I's extended row is the extended preset's run.
+#[test]
+fn each_extension_turned_off_alone_brings_back_the_problem_it_fixes() {
+    use handoff::ablation::{self, CASES, VARIANTS};
+    let runs = ablation::run(&preset("extended.json")).unwrap();
+    let cell = |variant: usize, case: usize| {
+        let run = runs
+            .iter()
+            .find(|r| r.variant == VARIANTS[variant].name && r.case == CASES[case].name)
+            .unwrap();
+        (
+            run.summary.first().unwrap().clone(),
+            run.summary.first_estimated().unwrap().clone(),
+        )
+    };
+    let (all_on_exp1, _) = cell(0, 0);
+    let (no_stop_exp1, _) = cell(1, 0);
+    assert!(no_stop_exp1.position_overshoot_mm > 3.0 * all_on_exp1.position_overshoot_mm);
+    let (no_bumpless, no_bumpless_est) = cell(2, 2);
+    assert!(no_bumpless.force_overshoot_n.unwrap() > 1.0 && no_bumpless_est.force_overshoot_n.unwrap() > 1.0);
+    let (no_feedforward, no_feedforward_est) = cell(3, 2);
+    assert!(no_feedforward.force_drop_n.unwrap() > 1.0 && no_feedforward_est.force_drop_n.unwrap() > 1.0);
+    for case in 0..CASES.len() {
+        let (truth, est) = cell(0, case);
+        for m in [truth, est] {
+            assert!(m.force_drop_n.unwrap_or(0.0) <= 1.0 && m.force_overshoot_n.unwrap_or(0.0) <= 1.0);
+        }
+    }
+    let rows = experiments::table1(&preset("paper.json"), Some(&preset("extended.json"))).unwrap();
+    let exp2 = &rows[1];
+    let extended = exp2.extended.as_ref().expect("the extended row");
+    let (_, _, direct) = exp2_grid_point(preset("extended.json"), 0.3, 5e4, 4.0);
+    assert_eq!(
+        extended.first().unwrap(),
+        &direct,
+        "exp2's extended row is the extended preset's run"
+    );
 }

@@ -7,6 +7,7 @@ pub mod baselines;
 pub mod inner;
 pub mod observer;
 pub mod outer;
+pub mod passivity;
 pub mod transition;
 
 use serde::{Deserialize, Serialize};
@@ -130,11 +131,12 @@ pub struct Diagnostics {
     pub payload_estimate_kg: f64,
     /// The stopping extension's cap on |ẋ_m| this sample (infinite when it does not act).
     pub command_speed_cap_m_per_s: f64,
-    /// Passivity observer (Hannaford and Ryu, 2002) on the port Theorem 1 is about, F_ta → ẋ_m,
-    /// summed over the axes: the storage V_s (eq. 15) at the latest switch plus the energy put in
-    /// since, Σ T F_ta ẋ_m (eq. 17's left side). A passive admittance keeps it ≥ 0; below zero
-    /// the controller has generated that much energy. Zero for the force-position baseline,
-    /// which has no such port.
+    /// Passivity observer (Hannaford and Ryu, 2002, see [`passivity`]) on the port Theorem 1 is
+    /// about, F_ta → ẋ_m, summed over the axes: the energy the port dissipated over the last
+    /// second, T Σ F_ta ẋ_m less the gain of its storage V_s (eq. 17's ∫W over the window). A
+    /// passive admittance keeps it ≥ 0; below zero the controller has generated that much energy
+    /// into the human and the environment. Zero for the force-position baseline, which has no such
+    /// port.
     pub port_energy_j: f64,
 }
 
@@ -162,6 +164,8 @@ pub struct ControllerState {
     pub sent_torque_nm: [Axes; MAX_ACTUATION_DELAY_SAMPLES + 1],
     pub tare: PayloadTare,
     /// The passivity observer of the F_ta → ẋ_m port (see [`Diagnostics::port_energy_j`]).
+    pub passivity: passivity::PassivityObserver,
+    /// Its latest reading, J.
     pub port_energy_j: f64,
     /// F_h at the latest switch to AutM (the release feed-forward's reference).
     pub human_force_at_switch_n: Axes,
@@ -389,6 +393,7 @@ impl Controller {
         if d.switched && d.target_mode == Mode::Autonomous {
             s.human_force_at_switch_n = measurement.human_force_n;
         }
+        let command_velocity_before = Axes::from_fn(|axis, _| s.motion[axis].velocity_m_per_s);
         for axis in 0..3 {
             let model = joint_model(&p, axis);
             let bandwidth = p.observer.bandwidth_per_s[axis];
@@ -444,20 +449,20 @@ impl Controller {
         }
         d.payload_estimate_kg = s.tare.payload_kg();
         if self.kind != ControllerKind::ForcePosition {
-            if d.switched {
-                // V_s(t_s): what the admittance may give back without generating energy.
-                s.port_energy_j = (0..3)
-                    .map(|axis| {
-                        let z = TargetImpedance {
-                            inertia_kg: p.outer.inertia_kg[axis],
-                            damping_ns_per_m: d.damping_ns_per_m[axis],
-                            stiffness_n_per_m: p.outer.stiffness_n_per_m[axis],
-                        };
-                        outer::storage_function(&z, d.phi, &s.motion[axis], d.desired_position_m[axis])
-                    })
-                    .sum();
+            // The admittance port F_ta → ẋ_m (Theorem 1) and its storage V_s (eq. 15).
+            let mut power_w = 0.0;
+            let mut storage_j = 0.0;
+            for axis in 0..3 {
+                let z = TargetImpedance {
+                    inertia_kg: p.outer.inertia_kg[axis],
+                    damping_ns_per_m: d.damping_ns_per_m[axis],
+                    stiffness_n_per_m: p.outer.stiffness_n_per_m[axis],
+                };
+                storage_j += outer::storage_function(&z, d.phi, &s.motion[axis], d.desired_position_m[axis]);
+                let mean_speed = 0.5 * (command_velocity_before[axis] + s.motion[axis].velocity_m_per_s);
+                power_w += d.target_force_n[axis] * mean_speed;
             }
-            s.port_energy_j += dt * d.target_force_n.dot(&d.command_velocity_m_per_s);
+            s.port_energy_j = s.passivity.update(power_w, storage_j, dt);
         }
         d.port_energy_j = s.port_energy_j;
         s.sent_torque_nm.copy_within(0..MAX_ACTUATION_DELAY_SAMPLES, 1);

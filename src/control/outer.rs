@@ -117,7 +117,10 @@ pub fn integrate_motion_command(
 }
 
 /// Eq. (15): the storage function of the unified admittance/impedance, V_s = ½ M_d ẋ_m² +
-/// ½ K_d e² with e = x_d − x_m (the spring term only as far as Φ has switched it in).
+/// ½ Φ K_d e² with e = x_d − x_m. The spring term is weighted by Φ, as far as eq. (7) has switched
+/// the spring in, so V_s is the energy the admittance actually holds: eq. (15) as printed counts
+/// the full K_d and moves the difference into eq. (17)'s W as (1 − Φ) K_d e ẋ_m; here it shows
+/// instead as the ½ Φ̇ K_d e² that a spring switched in while stretched stores from nowhere.
 pub fn storage_function(z: &TargetImpedance, phi: f64, command: &MotionCommand, desired_position_m: f64) -> f64 {
     let e = desired_position_m - command.position_m;
     0.5 * z.inertia_kg * command.velocity_m_per_s.powi(2) + 0.5 * phi * z.stiffness_n_per_m * e * e
