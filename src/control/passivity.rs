@@ -20,8 +20,9 @@ pub struct PassivityObserver {
     next: usize,
     /// Σ of `dissipated_j`, J.
     window_sum_j: f64,
-    /// V_s at the end of the previous sample, J (None before the first sample).
-    previous_storage_j: Option<f64>,
+    /// V_s at the end of the previous sample, J (0 before the first: the motion command starts
+    /// at rest with x_d on it).
+    previous_storage_j: f64,
 }
 
 impl Default for PassivityObserver {
@@ -30,7 +31,7 @@ impl Default for PassivityObserver {
             dissipated_j: [0.0; WINDOW_SAMPLES],
             next: 0,
             window_sum_j: 0.0,
-            previous_storage_j: None,
+            previous_storage_j: 0.0,
         }
     }
 }
@@ -41,8 +42,8 @@ impl PassivityObserver {
     /// `storage_j` the port's V_s at its end. Returns the energy dissipated over the window, J
     /// (negative: generated).
     pub fn update(&mut self, power_in_w: f64, storage_j: f64, dt_s: f64) -> f64 {
-        let stored_j = self.previous_storage_j.map_or(0.0, |before| storage_j - before);
-        self.previous_storage_j = Some(storage_j);
+        let stored_j = storage_j - self.previous_storage_j;
+        self.previous_storage_j = storage_j;
         let dissipated = power_in_w * dt_s - stored_j;
         self.window_sum_j += dissipated - self.dissipated_j[self.next];
         self.dissipated_j[self.next] = dissipated;
