@@ -19,7 +19,7 @@ pub struct Variant {
 }
 
 /// All on, each off in turn, all off.
-pub const VARIANTS: [Variant; 6] = [
+pub const VARIANTS: [Variant; 7] = [
     Variant {
         name: "extended (all on)",
         apply: |_| {},
@@ -41,12 +41,17 @@ pub const VARIANTS: [Variant; 6] = [
         apply: |c| c.observer.lag_human_force = false,
     },
     Variant {
+        name: "without x_d latched at x_m",
+        apply: |c| c.transition.latch_command_position = false,
+    },
+    Variant {
         name: "paper (all off)",
         apply: |c| {
             c.transition.stopping_deceleration_m_per_s2 = 0.0;
             c.inner.bumpless_transfer = 0.0;
             c.transition.release_feedforward = 0.0;
             c.observer.lag_human_force = false;
+            c.transition.latch_command_position = false;
         },
     },
 ];

@@ -63,6 +63,14 @@ pub struct TransitionParams {
     /// feed-forward force, so it takes over the operator's share as the operator lets go.
     #[serde(default)]
     pub release_feedforward: f64,
+    /// Extension beyond the paper, off = the paper's eq. (13) (x_d = x(t_s)): on contacting axes
+    /// latch x_d at the motion command x_m(t_s) instead of the measured position. In contact x_m
+    /// sits inside the surface (by what the contact force needs); latched at x, Φ's ramp switches
+    /// the spring K_d in stretched by that much, storing ½ K_d e² from nowhere and leaving a
+    /// steady pull of K_d e on the contact force. On contacting axes the latched position is no
+    /// goal of its own (the force is), so nothing is lost.
+    #[serde(default)]
+    pub latch_command_position: bool,
 }
 
 /// How the inner loop's sliding vector is formed.

@@ -82,6 +82,7 @@ fn the_extensions_are_off_in_the_papers_preset_and_never_reach_the_baselines() {
         c.transition.release_feedforward = 0.0;
         c.inner.bumpless_transfer = 0.0;
         c.observer.lag_human_force = false;
+        c.transition.latch_command_position = false;
         let (_, b) = exp1_switched_at(same, 4.5, kind);
         assert_eq!(a, b, "{kind}");
     }
@@ -109,11 +110,12 @@ fn the_passivity_observer_finds_no_generated_energy_in_the_exp1_switch_sweep() {
     }
 }
 
-/// Where the observer does see energy generated: in Exp2 the switch latches x_d at the measured
-/// position while the admittance's x_m sits inside the platform, and Φ's ramp switches the
-/// spring K_d in stretched by e = x_d − x_m, storing ½ K_d e² that nothing put in. The observer
-/// reads that energy (with both presets), in joules, no more than ½ K_d e² and at least a part of
-/// it; and the run warns without being unstable.
+/// Where the observer does see energy generated: in Exp2 the paper's switch latches x_d at the
+/// measured position while the admittance's x_m sits inside the platform, and Φ's ramp switches
+/// the spring K_d in stretched by e = x_d − x_m, storing ½ K_d e² that nothing put in. The
+/// observer reads that energy in joules (no more than ½ K_d e²: the bump's motion dissipates part
+/// of it in the same window) and the run warns without being unstable. The extended scheme
+/// latches x_d at x_m on the contacting axis and generates nothing.
 #[test]
 fn the_passivity_observer_reads_the_energy_of_a_spring_switched_in_stretched() {
     for name in ["paper.json", "extended.json"] {
@@ -130,10 +132,16 @@ fn the_passivity_observer_reads_the_energy_of_a_spring_switched_in_stretched() {
             "{name}: e = {:.2} mm, ½ K_d e² = {stored:.5} J, generated {generated:.5} J",
             e * 1e3
         );
-        assert!(generated <= 1.05 * stored, "{name}");
-        assert!(generated > 0.0, "{name}");
         assert!(outcome.summary.verdict.stable);
-        assert!(!outcome.summary.warnings.is_empty(), "{name}: the run warns");
+        if name == "paper.json" {
+            assert!(e.abs() > 0.01, "x_m 10 mm or more inside the platform: {e} m");
+            assert!(generated > 0.0 && generated <= 1.05 * stored, "{name}");
+            assert!(!outcome.summary.warnings.is_empty(), "{name}: the run warns");
+        } else {
+            assert!(e.abs() < 1e-5, "latched at x_m (one sample of ẋ_m from it): {e} m");
+            assert_eq!(generated, 0.0);
+            assert!(outcome.summary.warnings.is_empty(), "{:?}", outcome.summary.warnings);
+        }
     }
 }
 
@@ -168,9 +176,9 @@ fn exp2_grid_point(
 /// stiffness 1e4-2e5 N/m) on the shipped and on a nearly friction-free gantry, the extended scheme
 /// (bumpless transfer, release feed-forward, the raw F_h lagged like the observer in eq. 4) stays
 /// stable, and the contact force neither drops nor overshoots by more than 1 N on either measure
-/// at any point. Its steady-state error on the estimate (what the controller regulates) is no
-/// worse than the paper's scheme's by more than the F/T sensor's noise (0.05 N); the true figures
-/// are printed beside it (on the shipped gantry they vary with where static friction holds the
+/// at any point. Its steady-state error is no worse than the paper's scheme's on the estimate
+/// (what the controller regulates) everywhere and on the truth on the friction-free gantry; on the
+/// shipped gantry the true figure is printed (it varies with where static friction catches the
 /// carriage).
 #[test]
 fn the_extended_handover_neither_drops_nor_overshoots_by_more_than_1_n_over_the_exp2_grid() {
@@ -207,11 +215,19 @@ fn the_extended_handover_neither_drops_nor_overshoots_by_more_than_1_n_over_the_
                     worst_overshoot = worst_overshoot.max(overshoot);
                 }
                 assert!(
-                    est.steady_state_error_n.unwrap() <= paper_est.steady_state_error_n.unwrap() + 0.05,
+                    est.steady_state_error_n.unwrap() <= paper_est.steady_state_error_n.unwrap(),
                     "{point}: estimated ss error {:?} against the paper's {:?}",
                     est.steady_state_error_n,
                     paper_est.steady_state_error_n
                 );
+                if coulomb_z_n < 1.0 {
+                    assert!(
+                        truth.steady_state_error_n.unwrap() <= paper_truth.steady_state_error_n.unwrap(),
+                        "{point}: true ss error {:?} against the paper's {:?}",
+                        truth.steady_state_error_n,
+                        paper_truth.steady_state_error_n
+                    );
+                }
             }
         }
     }

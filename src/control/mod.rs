@@ -60,6 +60,7 @@ impl ControllerKind {
             // The baselines are the paper's: no extension of this project's.
             p.transition.stopping_deceleration_m_per_s2 = 0.0;
             p.transition.release_feedforward = 0.0;
+            p.transition.latch_command_position = false;
             p.inner.bumpless_transfer = 0.0;
         }
         if self == ControllerKind::Vac {
@@ -354,9 +355,19 @@ impl Controller {
         let human_force = self.condition_human_force(&p, &measurement.human_force_n);
         let s = &mut self.state;
         let amplified_human_force = human_force.component_mul(&p.outer.human_force_gain);
+        // Where a switch latches x_d (eq. 13): x(t_s), or x_m(t_s) on contacting axes with the
+        // latch extension.
+        let latch_position = Axes::from_fn(|axis, _| {
+            if p.transition.latch_command_position && p.transition.axis_roles[axis] == crate::axes::AxisRole::Contacting
+            {
+                s.motion[axis].position_m
+            } else {
+                position[axis]
+            }
+        });
         s.transition.advance(
             requested,
-            &position,
+            &latch_position,
             &amplified_human_force,
             &p.transition.axis_roles,
             p.transition.duration_s,
@@ -365,7 +376,7 @@ impl Controller {
         let command_speed = s.motion.iter().fold(0.0_f64, |m, c| m.max(c.velocity_m_per_s.abs()));
         s.transition.stop_before_latch(
             command_speed,
-            &position,
+            &latch_position,
             p.transition.stationary_speed_m_per_s,
             p.transition.stopping_deceleration_m_per_s2,
             dt,

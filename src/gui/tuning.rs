@@ -480,6 +480,14 @@ fn inner_mode_picker(ui: &mut Ui, params: &mut ControllerParams, reference: &Con
         .checkbox(&mut params.observer.lag_human_force, lag)
         .on_hover_text("On contacting axes F̂_en = F̂_ext − F_h subtracts F_h through the observer's own first-order lag (bandwidth K_r), so both terms lag alike as the operator lets go. Off: the paper's eq. (4).")
         .changed();
+    let mut latch = RichText::new("x_d latched at x_m on contacting axes (extension)");
+    if params.transition.latch_command_position != reference.transition.latch_command_position {
+        latch = latch.color(MODIFIED_COLOR);
+    }
+    changed |= ui
+        .checkbox(&mut params.transition.latch_command_position, latch)
+        .on_hover_text("At a switch, x_d on the contacting axis is the motion command x_m, not the measured x: the spring K_d that Φ switches in starts unstretched (no energy from nowhere, no steady pull on the force). Off: the paper's eq. (13).")
+        .changed();
     changed
 }
 
