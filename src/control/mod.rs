@@ -130,6 +130,8 @@ pub struct Diagnostics {
     pub adaptive_parameters: [[f64; 2]; 3],
     /// The payload the latest tare found (its weight is removed from F̂_en), kg.
     pub payload_estimate_kg: f64,
+    /// A tare is under way: it waits for the tool to move up and down in free space in AgM.
+    pub payload_tare_under_way: bool,
     /// The stopping extension's cap on |ẋ_m| this sample (infinite when it does not act).
     pub command_speed_cap_m_per_s: f64,
     /// Passivity observer (Hannaford and Ryu, 2002, see [`passivity`]) on the port Theorem 1 is
@@ -459,6 +461,7 @@ impl Controller {
             d.adaptive_parameters[axis] = s.inner[axis].parameters;
         }
         d.payload_estimate_kg = s.tare.payload_kg();
+        d.payload_tare_under_way = s.tare.under_way();
         if self.kind != ControllerKind::ForcePosition {
             // The admittance port F_ta → ẋ_m (Theorem 1) and its storage V_s (eq. 15).
             let mut power_w = 0.0;

@@ -772,5 +772,7 @@ fn the_tare_button_beside_phi_reaches_the_controller_and_the_passivity_indicator
     let kinds: Vec<_> = harness.state().events.iter().map(|e| e.kind).collect();
     assert!(kinds.contains(&LoopEventKind::PayloadTare), "{kinds:?}");
     harness.get_by_label_contains("payload (tared): ");
+    // At rest the tare waits for the tool to move up and down, and says so.
+    harness.get_by_label_contains("taring: move the tool up and down");
     harness.get_by_label_contains("passive: port energy");
 }

@@ -120,6 +120,9 @@ fn passivity_and_payload(ui: &mut Ui, latest: Option<&Tick>, actions: &mut Vec<A
         // + 0.0 turns a −0.0 into 0.0 for the display.
         let payload = c.map_or(0.0, |c| c.payload_estimate_kg) + 0.0;
         ui.label(format!("payload (tared): {payload:.2} kg"));
+        if c.is_some_and(|c| c.payload_tare_under_way) {
+            ui.label(RichText::new("taring: move the tool up and down in free space").color(ui.visuals().warn_fg_color));
+        }
         if ui
             .button("Tare payload")
             .on_hover_text("Then move the tool up and down in free space, touching nothing: the vertical F̂_en is averaged over the tare time (half each way, so the friction cancels) and its weight removed.")
