@@ -635,3 +635,52 @@ fn force_position_axis(p: &ControllerParams, axis: usize, motion: &mut MotionCom
     d.damping_ns_per_m[axis] = damping;
     j * baselines::blended_command(d.phi, force, hold) + p.model.gravity_torque_nm[axis]
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(force_n: f64, velocity_m_per_s: f64) -> TareSample {
+        TareSample {
+            untared_environment_force_n: force_n,
+            velocity_m_per_s,
+            command_acceleration_m_per_s2: 0.0,
+            augmentation: true,
+        }
+    }
+
+    #[test]
+    fn a_tare_up_and_down_cancels_a_friction_that_is_the_same_both_ways() {
+        // 2 kg of payload (−19.6 N) and 4 N of friction the model does not know, against the motion.
+        let (weight, friction) = (-2.0 * STANDARD_GRAVITY_M_PER_S2, 4.0);
+        let mut tare = PayloadTare::default();
+        tare.start(0.2, 0.002);
+        // Three times as long down as up: the averages are per direction, so that does not matter.
+        for _ in 0..150 {
+            tare.observe(&sample(weight + friction, -0.03));
+        }
+        assert!(tare.under_way(), "not yet seen moving up");
+        for _ in 0..50 {
+            tare.observe(&sample(weight - friction, 0.05));
+        }
+        assert!(!tare.under_way());
+        assert!((tare.payload_kg() - 2.0).abs() < 1e-12, "{}", tare.payload_kg());
+    }
+
+    #[test]
+    fn samples_at_rest_accelerating_or_outside_agm_do_not_count() {
+        let mut tare = PayloadTare::default();
+        tare.start(0.2, 0.002);
+        let mut accelerating = sample(-100.0, 0.05);
+        accelerating.command_acceleration_m_per_s2 = 1.0;
+        let mut autonomous = sample(-100.0, -0.05);
+        autonomous.augmentation = false;
+        for s in [sample(-100.0, 0.001), accelerating, autonomous] {
+            for _ in 0..1000 {
+                tare.observe(&s);
+            }
+        }
+        assert_eq!(tare.remaining_samples, [50, 50]);
+        assert_eq!(tare.force_n, 0.0);
+    }
+}
