@@ -670,7 +670,13 @@ fn sweep(args: SweepArgs) -> anyhow::Result<()> {
             pair(3, |m| m.settling_time_s),
             pair(2, |m| m.steady_state_error_pct),
             pair(2, |m| Some(m.position_reversal_mm)),
-            fmt_opt(row.metrics_estimated.as_ref().and_then(|m| m.energy_generated_j).map(|j| j * 1e3), 3),
+            fmt_opt(
+                row.metrics_estimated
+                    .as_ref()
+                    .and_then(|m| m.energy_generated_j)
+                    .map(|j| j * 1e3),
+                3
+            ),
         );
     }
     Ok(())
