@@ -82,16 +82,19 @@ fn the_extensions_are_off_in_the_papers_preset_and_never_reach_the_baselines() {
         c.transition.release_feedforward = 0.0;
         c.inner.bumpless_transfer = 0.0;
         c.observer.lag_human_force = false;
+        c.transition.latch_command_position = false;
         let (_, b) = exp1_switched_at(same, 4.5, kind);
         assert_eq!(a, b, "{kind}");
     }
 }
 
-/// The passivity observer on the F_ta → ẋ_m port: over every Exp1 switch time and Exp2, with the
-/// paper's preset and the extended one, the admittance gives back no more energy than it stored
-/// (V_s at the switch): what a switch while moving costs is position (coasting), not passivity.
+/// The passivity observer on the F_ta → ẋ_m port (a one-second sliding window of eq. 17's
+/// dissipation, storage V_s with the spring weighted by Φ): over every Exp1 switch time, with the
+/// paper's preset and the extended one, the admittance never gives back more energy than it
+/// stored: what a switch while moving costs on this gantry is position (coasting against B̂_d),
+/// not passivity.
 #[test]
-fn the_passivity_observer_finds_no_generated_energy_in_the_shipped_transitions() {
+fn the_passivity_observer_finds_no_generated_energy_in_the_exp1_switch_sweep() {
     for name in ["paper.json", "extended.json"] {
         for at_s in [1.0, 1.5, 2.0, 2.5, 4.5] {
             let (_, m) = exp1_switched_at(preset(name), at_s, ControllerKind::Proposed);
@@ -104,6 +107,41 @@ fn the_passivity_observer_finds_no_generated_energy_in_the_shipped_transitions()
             None,
             "the force-position baseline has no F_ta port"
         );
+    }
+}
+
+/// Where the observer does see energy generated: in Exp2 the paper's switch latches x_d at the
+/// measured position while the admittance's x_m sits inside the platform, and Φ's ramp switches
+/// the spring K_d in stretched by e = x_d − x_m, storing ½ K_d e² that nothing put in. The
+/// observer reads that energy in joules (no more than ½ K_d e²: the bump's motion dissipates part
+/// of it in the same window) and the run warns without being unstable. The extended scheme
+/// latches x_d at x_m on the contacting axis and generates nothing.
+#[test]
+fn the_passivity_observer_reads_the_energy_of_a_spring_switched_in_stretched() {
+    for name in ["paper.json", "extended.json"] {
+        let setup = RunSetup {
+            preset: preset(name),
+            scenario: Scenario::shipped("exp2.json").unwrap(),
+        };
+        let outcome = experiments::run(&setup, ControllerKind::Proposed).unwrap();
+        let switch = outcome.record.samples.iter().find(|s| s.controller.switched).unwrap();
+        let e = switch.controller.desired_position_m.z - switch.controller.command_position_m.z;
+        let stored = 0.5 * setup.preset.controller.outer.stiffness_n_per_m.z * e * e;
+        let generated = outcome.summary.transitions_estimated[0].energy_generated_j.unwrap();
+        println!(
+            "{name}: e = {:.2} mm, ½ K_d e² = {stored:.5} J, generated {generated:.5} J",
+            e * 1e3
+        );
+        assert!(outcome.summary.verdict.stable);
+        if name == "paper.json" {
+            assert!(e.abs() > 0.01, "x_m 10 mm or more inside the platform: {e} m");
+            assert!(generated > 0.0 && generated <= 1.05 * stored, "{name}");
+            assert!(!outcome.summary.warnings.is_empty(), "{name}: the run warns");
+        } else {
+            assert!(e.abs() < 1e-5, "latched at x_m (one sample of ẋ_m from it): {e} m");
+            assert_eq!(generated, 0.0);
+            assert!(outcome.summary.warnings.is_empty(), "{:?}", outcome.summary.warnings);
+        }
     }
 }
 
@@ -134,15 +172,16 @@ fn exp2_grid_point(
     )
 }
 
-/// The handover without a bump: over the Exp2 robustness grid on the shipped and on a nearly
-/// friction-free gantry, the extended scheme (bumpless transfer, release feed-forward, lagged F_h
-/// in eq. 4) stays stable and overshoots less than the paper's scheme on both measures at every
-/// point, and it loses at most 1 N at every point but the fastest release (0.1 s) on the
-/// friction-free gantry, where the feed-forward comes a few samples after the hand lets go and
-/// the loss is reported against VAC's (it must stay under a fifth of it). The printed table gives
-/// every figure against the issue's 1 N targets.
+/// The handover without a bump: over the Exp2 robustness grid (release 0.1-0.5 s × contact
+/// stiffness 1e4-2e5 N/m) on the shipped and on a nearly friction-free gantry, the extended scheme
+/// (bumpless transfer, release feed-forward, the raw F_h lagged like the observer in eq. 4) stays
+/// stable, and the contact force neither drops nor overshoots by more than 1 N on either measure
+/// at any point. Its steady-state error is no worse than the paper's scheme's on the estimate
+/// (what the controller regulates) everywhere and on the truth on the friction-free gantry; on the
+/// shipped gantry the true figure is printed (it varies with where static friction catches the
+/// carriage).
 #[test]
-fn the_extended_handover_neither_drops_nor_bumps_over_the_exp2_grid() {
+fn the_extended_handover_neither_drops_nor_overshoots_by_more_than_1_n_over_the_exp2_grid() {
     let (mut worst_drop, mut worst_overshoot) = (0.0_f64, 0.0_f64);
     for coulomb_z_n in [4.0, 0.5] {
         for release_s in [0.1, 0.3, 0.5] {
@@ -152,41 +191,86 @@ fn the_extended_handover_neither_drops_nor_bumps_over_the_exp2_grid() {
                     exp2_grid_point(preset("paper.json"), release_s, stiffness, coulomb_z_n);
                 let point = format!("F_c,z {coulomb_z_n} N, release {release_s} s, k {stiffness:e} N/m");
                 println!(
-                    "{point}: drop {:.2} | {:.2} N, overshoot {:.2} | {:.2} N (est. | true); paper overshoot {:.2} | {:.2} N",
+                    "{point}: drop {:.2} | {:.2} N, overshoot {:.2} | {:.2} N, ss error {:.3} | {:.3} N (est. | true); \
+                     paper: drop {:.2} | {:.2} N, overshoot {:.2} | {:.2} N, ss error {:.3} | {:.3} N",
                     est.force_drop_n.unwrap(),
                     truth.force_drop_n.unwrap(),
                     est.force_overshoot_n.unwrap(),
                     truth.force_overshoot_n.unwrap(),
+                    est.steady_state_error_n.unwrap(),
+                    truth.steady_state_error_n.unwrap(),
+                    paper_est.force_drop_n.unwrap(),
+                    paper_truth.force_drop_n.unwrap(),
                     paper_est.force_overshoot_n.unwrap(),
-                    paper_truth.force_overshoot_n.unwrap()
+                    paper_truth.force_overshoot_n.unwrap(),
+                    paper_est.steady_state_error_n.unwrap(),
+                    paper_truth.steady_state_error_n.unwrap(),
                 );
                 assert!(stable, "{point}");
-                let fastest_release_without_friction = coulomb_z_n < 1.0 && release_s < 0.2;
-                let drop_limit = if fastest_release_without_friction {
-                    let mut vac = preset("paper.json");
-                    vac.controller = ControllerKind::Vac.effective_params(&vac.controller);
-                    let (_, _, vac_truth) = exp2_grid_point(vac, release_s, stiffness, coulomb_z_n);
-                    0.2 * vac_truth.force_drop_n.unwrap()
-                } else {
-                    1.0
-                };
-                for (m, paper) in [(&est, &paper_est), (&truth, &paper_truth)] {
+                for m in [&est, &truth] {
+                    let (drop, overshoot) = (m.force_drop_n.unwrap(), m.force_overshoot_n.unwrap());
+                    assert!(drop <= 1.0, "{point} ({:?}): drop {drop:.2} N", m.source);
+                    assert!(overshoot <= 1.0, "{point} ({:?}): overshoot {overshoot:.2} N", m.source);
+                    worst_drop = worst_drop.max(drop);
+                    worst_overshoot = worst_overshoot.max(overshoot);
+                }
+                assert!(
+                    est.steady_state_error_n.unwrap() <= paper_est.steady_state_error_n.unwrap(),
+                    "{point}: estimated ss error {:?} against the paper's {:?}",
+                    est.steady_state_error_n,
+                    paper_est.steady_state_error_n
+                );
+                if coulomb_z_n < 1.0 {
                     assert!(
-                        m.force_drop_n.unwrap() <= drop_limit,
-                        "{point}: drop {:?}",
-                        m.force_drop_n
+                        truth.steady_state_error_n.unwrap() <= paper_truth.steady_state_error_n.unwrap(),
+                        "{point}: true ss error {:?} against the paper's {:?}",
+                        truth.steady_state_error_n,
+                        paper_truth.steady_state_error_n
                     );
-                    assert!(
-                        m.force_overshoot_n.unwrap() < paper.force_overshoot_n.unwrap().max(0.05),
-                        "{point}: overshoot {:?} against the paper's {:?}",
-                        m.force_overshoot_n,
-                        paper.force_overshoot_n
-                    );
-                    worst_drop = worst_drop.max(m.force_drop_n.unwrap());
-                    worst_overshoot = worst_overshoot.max(m.force_overshoot_n.unwrap());
                 }
             }
         }
     }
     println!("worst over the grid, both measures: drop {worst_drop:.2} N, overshoot {worst_overshoot:.2} N");
+}
+
+/// The ablation: each extension is what fixes its own case. Turned off alone, the stopping
+/// extension lets Exp1 coast again, the bumpless transfer brings back the handover's overshoot
+/// and the release feed-forward its drop; and Table I's extended row is the extended preset's run.
+#[test]
+fn each_extension_turned_off_alone_brings_back_the_problem_it_fixes() {
+    use handoff::ablation::{self, CASES, VARIANTS};
+    let runs = ablation::run(&preset("extended.json")).unwrap();
+    let cell = |variant: usize, case: usize| {
+        let run = runs
+            .iter()
+            .find(|r| r.variant == VARIANTS[variant].name && r.case == CASES[case].name)
+            .unwrap();
+        (
+            run.summary.first().unwrap().clone(),
+            run.summary.first_estimated().unwrap().clone(),
+        )
+    };
+    let (all_on_exp1, _) = cell(0, 0);
+    let (no_stop_exp1, _) = cell(1, 0);
+    assert!(no_stop_exp1.position_overshoot_mm > 3.0 * all_on_exp1.position_overshoot_mm);
+    let (no_bumpless, no_bumpless_est) = cell(2, 2);
+    assert!(no_bumpless.force_overshoot_n.unwrap() > 1.0 && no_bumpless_est.force_overshoot_n.unwrap() > 1.0);
+    let (no_feedforward, no_feedforward_est) = cell(3, 2);
+    assert!(no_feedforward.force_drop_n.unwrap() > 1.0 && no_feedforward_est.force_drop_n.unwrap() > 1.0);
+    for case in 0..CASES.len() {
+        let (truth, est) = cell(0, case);
+        for m in [truth, est] {
+            assert!(m.force_drop_n.unwrap_or(0.0) <= 1.0 && m.force_overshoot_n.unwrap_or(0.0) <= 1.0);
+        }
+    }
+    let rows = experiments::table1(&preset("paper.json"), Some(&preset("extended.json"))).unwrap();
+    let exp2 = &rows[1];
+    let extended = exp2.extended.as_ref().expect("the extended row");
+    let (_, _, direct) = exp2_grid_point(preset("extended.json"), 0.3, 5e4, 4.0);
+    assert_eq!(
+        extended.first().unwrap(),
+        &direct,
+        "exp2's extended row is the extended preset's run"
+    );
 }

@@ -7,6 +7,7 @@ pub mod baselines;
 pub mod inner;
 pub mod observer;
 pub mod outer;
+pub mod passivity;
 pub mod transition;
 
 use serde::{Deserialize, Serialize};
@@ -59,6 +60,7 @@ impl ControllerKind {
             // The baselines are the paper's: no extension of this project's.
             p.transition.stopping_deceleration_m_per_s2 = 0.0;
             p.transition.release_feedforward = 0.0;
+            p.transition.latch_command_position = false;
             p.inner.bumpless_transfer = 0.0;
         }
         if self == ControllerKind::Vac {
@@ -128,13 +130,16 @@ pub struct Diagnostics {
     pub adaptive_parameters: [[f64; 2]; 3],
     /// The payload the latest tare found (its weight is removed from F̂_en), kg.
     pub payload_estimate_kg: f64,
+    /// A tare is under way: it waits for the tool to move up and down in free space in AgM.
+    pub payload_tare_under_way: bool,
     /// The stopping extension's cap on |ẋ_m| this sample (infinite when it does not act).
     pub command_speed_cap_m_per_s: f64,
-    /// Passivity observer (Hannaford and Ryu, 2002) on the port Theorem 1 is about, F_ta → ẋ_m,
-    /// summed over the axes: the storage V_s (eq. 15) at the latest switch plus the energy put in
-    /// since, Σ T F_ta ẋ_m (eq. 17's left side). A passive admittance keeps it ≥ 0; below zero
-    /// the controller has generated that much energy. Zero for the force-position baseline,
-    /// which has no such port.
+    /// Passivity observer (Hannaford and Ryu, 2002, see [`passivity`]) on the port Theorem 1 is
+    /// about, F_ta → ẋ_m, summed over the axes: the energy the port dissipated over the last
+    /// second, T Σ F_ta ẋ_m less the gain of its storage V_s (eq. 17's ∫W over the window). A
+    /// passive admittance keeps it ≥ 0; below zero the controller has generated that much energy
+    /// into the human and the environment. Zero for the force-position baseline, which has no such
+    /// port.
     pub port_energy_j: f64,
 }
 
@@ -153,12 +158,14 @@ pub struct ControllerState {
     pub transition: TransitionState,
     /// State of the F_h low-pass.
     pub human_force_filtered_n: Axes,
-    /// F_h through the observer's lag (the eq. 4 option).
+    /// The saturated F/T reading through the observer's lag (the eq. 4 option).
     pub human_force_lagged_n: Axes,
     /// The torque commands sent, newest first: `[0]` is the previous sample's.
     pub sent_torque_nm: [Axes; MAX_ACTUATION_DELAY_SAMPLES + 1],
     pub tare: PayloadTare,
     /// The passivity observer of the F_ta → ẋ_m port (see [`Diagnostics::port_energy_j`]).
+    pub passivity: passivity::PassivityObserver,
+    /// Its latest reading, J.
     pub port_energy_j: f64,
     /// F_h at the latest switch to AutM (the release feed-forward's reference).
     pub human_force_at_switch_n: Axes,
@@ -209,38 +216,92 @@ pub fn initial_parameters(params: &ControllerParams, axis: usize) -> [f64; 2] {
 /// Smallest inertia estimate adaptation may reach, as a fraction of the datasheet value.
 const MIN_INERTIA_FRACTION: f64 = 0.1;
 
-/// The payload tare: the vertical F̂_en averaged over the tare time while the tool is in free
-/// space, then subtracted from F̂_en (eq. 4) so the payload's weight is not read as contact force.
+/// Slowest vertical speed at which a tare sample counts: below it the carriage may be stuck, and
+/// static friction then carries part of the payload's weight where the observer cannot see it.
+pub const TARE_MIN_SPEED_M_PER_S: f64 = 0.005;
+/// Largest commanded vertical acceleration at which a tare sample counts: the observer knows the
+/// carriage's inertia but not the payload's, so an accelerating payload reads as m ẍ on top of
+/// its weight (0.3 m/s² is 3 % of g).
+pub const TARE_MAX_ACCELERATION_M_PER_S2: f64 = 0.3;
+
+/// The payload tare: the untared vertical F̂_en averaged while the tool moves in free space in
+/// AgM (the observer's residual with the measured operator force removed, eq. 4), then
+/// subtracted from F̂_en so that the payload's weight is not read as contact force.
+///
+/// While the tool slides, F̂_en is the payload's weight −m g plus the friction the observer's
+/// model does not know, which points against the motion: one direction alone cannot tell the
+/// two apart (on the shipped gantry the unknown friction is 3-6 N, the weight of half a kilogram
+/// or more). So the tare averages the samples moving up and those moving down separately, half
+/// the tare time each, and takes the mean of the two averages: a friction that is the same both
+/// ways cancels, the weight stays. Samples at rest (the carriage may be stuck on static friction,
+/// which hides the weight), at more than [`TARE_MAX_ACCELERATION_M_PER_S2`] or outside AgM do not
+/// count: a tare asked for at rest waits until the operator has moved the tool up and down.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PayloadTare {
     /// The payload's force on the tool that is removed from F̂_en, N (−m g on the vertical axis).
     pub force_n: f64,
-    /// Samples still to average in a tare under way.
-    pub remaining_samples: u32,
-    sum_n: f64,
-    count: u32,
+    /// Samples still to average in a tare under way, per direction (up, down).
+    pub remaining_samples: [u32; 2],
+    sum_n: [f64; 2],
+    count: [u32; 2],
 }
 
 /// Standard gravity, for reading a tared force as a mass.
 const STANDARD_GRAVITY_M_PER_S2: f64 = 9.80665;
 
+/// What one sample offers a tare on the vertical axis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TareSample {
+    /// F̂_en before any tare, N.
+    pub untared_environment_force_n: f64,
+    /// Measured speed ẋ, m/s.
+    pub velocity_m_per_s: f64,
+    /// Commanded acceleration ẍ_m, m/s².
+    pub command_acceleration_m_per_s2: f64,
+    /// True in AgM with Φ = 0 (the operator drives; no latched contact force).
+    pub augmentation: bool,
+}
+
+impl TareSample {
+    /// Whether the sample shows the payload's weight: moving, not accelerating, in AgM.
+    pub fn shows_the_weight(&self) -> bool {
+        self.augmentation
+            && self.velocity_m_per_s.abs() >= TARE_MIN_SPEED_M_PER_S
+            && self.command_acceleration_m_per_s2.abs() <= TARE_MAX_ACCELERATION_M_PER_S2
+    }
+}
+
 impl PayloadTare {
+    /// A tare requested by the operator, to start at the next sample.
+    const REQUESTED: [u32; 2] = [u32::MAX; 2];
+
     fn start(&mut self, duration_s: f64, dt_s: f64) {
-        self.remaining_samples = ((duration_s / dt_s).round() as u32).max(1);
-        self.sum_n = 0.0;
-        self.count = 0;
+        let per_direction = ((0.5 * duration_s / dt_s).round() as u32).max(1);
+        self.remaining_samples = [per_direction; 2];
+        self.sum_n = [0.0; 2];
+        self.count = [0; 2];
     }
 
-    /// Adds the untared vertical F̂_en of one sample to a tare under way.
-    fn observe(&mut self, untared_environment_force_n: f64) {
-        if self.remaining_samples == 0 {
+    /// True while a tare is collecting samples.
+    pub fn under_way(&self) -> bool {
+        self.remaining_samples != [0, 0]
+    }
+
+    /// Adds one sample to a tare under way, if it shows the weight.
+    fn observe(&mut self, sample: &TareSample) {
+        if !self.under_way() || !sample.shows_the_weight() {
             return;
         }
-        self.sum_n += untared_environment_force_n;
-        self.count += 1;
-        self.remaining_samples -= 1;
-        if self.remaining_samples == 0 {
-            self.force_n = self.sum_n / f64::from(self.count);
+        let direction = usize::from(sample.velocity_m_per_s < 0.0);
+        if self.remaining_samples[direction] == 0 {
+            return;
+        }
+        self.sum_n[direction] += sample.untared_environment_force_n;
+        self.count[direction] += 1;
+        self.remaining_samples[direction] -= 1;
+        if !self.under_way() {
+            let mean = |d: usize| self.sum_n[d] / f64::from(self.count[d]);
+            self.force_n = 0.5 * (mean(0) + mean(1));
         }
     }
 
@@ -259,9 +320,10 @@ impl PayloadTare {
 }
 
 impl Controller {
-    /// Starts a payload tare over the next `observer.tare_duration_s` (see [`PayloadTare`]).
+    /// Starts a payload tare over the next `observer.tare_duration_s` of free-space motion, half
+    /// of it up and half down (see [`PayloadTare`]).
     pub fn request_tare(&mut self) {
-        self.state.tare.remaining_samples = u32::MAX;
+        self.state.tare.remaining_samples = PayloadTare::REQUESTED;
     }
 
     pub fn new(kind: ControllerKind) -> Self {
@@ -292,9 +354,19 @@ impl Controller {
         let human_force = self.condition_human_force(&p, &measurement.human_force_n);
         let s = &mut self.state;
         let amplified_human_force = human_force.component_mul(&p.outer.human_force_gain);
+        // Where a switch latches x_d (eq. 13): x(t_s), or x_m(t_s) on contacting axes with the
+        // latch extension.
+        let latch_position = Axes::from_fn(|axis, _| {
+            if p.transition.latch_command_position && p.transition.axis_roles[axis] == crate::axes::AxisRole::Contacting
+            {
+                s.motion[axis].position_m
+            } else {
+                position[axis]
+            }
+        });
         s.transition.advance(
             requested,
-            &position,
+            &latch_position,
             &amplified_human_force,
             &p.transition.axis_roles,
             p.transition.duration_s,
@@ -303,7 +375,7 @@ impl Controller {
         let command_speed = s.motion.iter().fold(0.0_f64, |m, c| m.max(c.velocity_m_per_s.abs()));
         s.transition.stop_before_latch(
             command_speed,
-            &position,
+            &latch_position,
             p.transition.stationary_speed_m_per_s,
             p.transition.stopping_deceleration_m_per_s2,
             dt,
@@ -331,6 +403,7 @@ impl Controller {
         if d.switched && d.target_mode == Mode::Autonomous {
             s.human_force_at_switch_n = measurement.human_force_n;
         }
+        let command_velocity_before = Axes::from_fn(|axis, _| s.motion[axis].velocity_m_per_s);
         for axis in 0..3 {
             let model = joint_model(&p, axis);
             let bandwidth = p.observer.bandwidth_per_s[axis];
@@ -341,8 +414,16 @@ impl Controller {
                 commanded[axis],
                 dt,
             );
-            s.human_force_lagged_n[axis] =
-                observer::lag_like_the_observer(s.human_force_lagged_n[axis], human_force[axis], bandwidth, dt);
+            // The observer sees the hand's force as it acts, not through the 10 Hz conditioning
+            // filter: the lag option lags the raw reading (saturated alike), so that F̂_ext and
+            // the subtracted F_h carry the same lag and nothing else.
+            let limit = p.human_force.saturation_n[axis];
+            s.human_force_lagged_n[axis] = observer::lag_like_the_observer(
+                s.human_force_lagged_n[axis],
+                measurement.human_force_n[axis].clamp(-limit, limit),
+                bandwidth,
+                dt,
+            );
             let contacting = p.transition.axis_roles[axis] == crate::axes::AxisRole::Contacting;
             let subtracted_human_force = if p.observer.lag_human_force && contacting {
                 s.human_force_lagged_n[axis]
@@ -353,10 +434,16 @@ impl Controller {
             d.environment_force_n[axis] =
                 observer::environment_force_estimate(d.external_force_n[axis], subtracted_human_force);
             if axis == VERTICAL_AXIS {
-                if s.tare.remaining_samples == u32::MAX {
+                if s.tare.remaining_samples == PayloadTare::REQUESTED {
                     s.tare.start(p.observer.tare_duration_s, dt);
                 }
-                s.tare.observe(d.environment_force_n[axis]);
+                // The command of the previous sample: this sample's is integrated below.
+                s.tare.observe(&TareSample {
+                    untared_environment_force_n: d.environment_force_n[axis],
+                    velocity_m_per_s: velocity[axis],
+                    command_acceleration_m_per_s2: s.motion[axis].acceleration_m_per_s2,
+                    augmentation: d.target_mode == Mode::Augmentation && d.phi == 0.0,
+                });
                 d.environment_force_n[axis] -= s.tare.force_n;
             }
             d.torque_nm[axis] = match self.kind {
@@ -371,21 +458,22 @@ impl Controller {
             d.adaptive_parameters[axis] = s.inner[axis].parameters;
         }
         d.payload_estimate_kg = s.tare.payload_kg();
+        d.payload_tare_under_way = s.tare.under_way();
         if self.kind != ControllerKind::ForcePosition {
-            if d.switched {
-                // V_s(t_s): what the admittance may give back without generating energy.
-                s.port_energy_j = (0..3)
-                    .map(|axis| {
-                        let z = TargetImpedance {
-                            inertia_kg: p.outer.inertia_kg[axis],
-                            damping_ns_per_m: d.damping_ns_per_m[axis],
-                            stiffness_n_per_m: p.outer.stiffness_n_per_m[axis],
-                        };
-                        outer::storage_function(&z, d.phi, &s.motion[axis], d.desired_position_m[axis])
-                    })
-                    .sum();
+            // The admittance port F_ta → ẋ_m (Theorem 1) and its storage V_s (eq. 15).
+            let mut power_w = 0.0;
+            let mut storage_j = 0.0;
+            for axis in 0..3 {
+                let z = TargetImpedance {
+                    inertia_kg: p.outer.inertia_kg[axis],
+                    damping_ns_per_m: d.damping_ns_per_m[axis],
+                    stiffness_n_per_m: p.outer.stiffness_n_per_m[axis],
+                };
+                storage_j += outer::storage_function(&z, d.phi, &s.motion[axis], d.desired_position_m[axis]);
+                let mean_speed = 0.5 * (command_velocity_before[axis] + s.motion[axis].velocity_m_per_s);
+                power_w += d.target_force_n[axis] * mean_speed;
             }
-            s.port_energy_j += dt * d.target_force_n.dot(&d.command_velocity_m_per_s);
+            s.port_energy_j = s.passivity.update(power_w, storage_j, dt);
         }
         d.port_energy_j = s.port_energy_j;
         s.sent_torque_nm.copy_within(0..MAX_ACTUATION_DELAY_SAMPLES, 1);
@@ -543,4 +631,53 @@ fn force_position_axis(p: &ControllerParams, axis: usize, motion: &mut MotionCom
     };
     d.damping_ns_per_m[axis] = damping;
     j * baselines::blended_command(d.phi, force, hold) + p.model.gravity_torque_nm[axis]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(force_n: f64, velocity_m_per_s: f64) -> TareSample {
+        TareSample {
+            untared_environment_force_n: force_n,
+            velocity_m_per_s,
+            command_acceleration_m_per_s2: 0.0,
+            augmentation: true,
+        }
+    }
+
+    #[test]
+    fn a_tare_up_and_down_cancels_a_friction_that_is_the_same_both_ways() {
+        // 2 kg of payload (−19.6 N) and 4 N of friction the model does not know, against the motion.
+        let (weight, friction) = (-2.0 * STANDARD_GRAVITY_M_PER_S2, 4.0);
+        let mut tare = PayloadTare::default();
+        tare.start(0.2, 0.002);
+        // Three times as long down as up: the averages are per direction, so that does not matter.
+        for _ in 0..150 {
+            tare.observe(&sample(weight + friction, -0.03));
+        }
+        assert!(tare.under_way(), "not yet seen moving up");
+        for _ in 0..50 {
+            tare.observe(&sample(weight - friction, 0.05));
+        }
+        assert!(!tare.under_way());
+        assert!((tare.payload_kg() - 2.0).abs() < 1e-12, "{}", tare.payload_kg());
+    }
+
+    #[test]
+    fn samples_at_rest_accelerating_or_outside_agm_do_not_count() {
+        let mut tare = PayloadTare::default();
+        tare.start(0.2, 0.002);
+        let mut accelerating = sample(-100.0, 0.05);
+        accelerating.command_acceleration_m_per_s2 = 1.0;
+        let mut autonomous = sample(-100.0, -0.05);
+        autonomous.augmentation = false;
+        for s in [sample(-100.0, 0.001), accelerating, autonomous] {
+            for _ in 0..1000 {
+                tare.observe(&s);
+            }
+        }
+        assert_eq!(tare.remaining_samples, [50, 50]);
+        assert_eq!(tare.force_n, 0.0);
+    }
 }

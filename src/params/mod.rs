@@ -23,6 +23,8 @@ pub const MAX_ACTUATION_DELAY_SAMPLES: usize = 8;
 
 /// The paper's preset, shipped in `presets/paper.json` and compiled into the binary.
 pub const PAPER_PRESET_JSON: &str = include_str!("../../presets/paper.json");
+/// The paper's preset with this project's extensions on.
+pub const EXTENDED_PRESET_JSON: &str = include_str!("../../presets/extended.json");
 
 /// Outer loop: unified variable admittance/impedance, eqs. (7)-(12).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -68,6 +70,14 @@ pub struct TransitionParams {
     /// feed-forward force, so it takes over the operator's share as the operator lets go.
     #[serde(default)]
     pub release_feedforward: f64,
+    /// Extension beyond the paper, off = the paper's eq. (13) (x_d = x(t_s)): on contacting axes
+    /// latch x_d at the motion command x_m(t_s) instead of the measured position. In contact x_m
+    /// sits inside the surface (by what the contact force needs); latched at x, Φ's ramp switches
+    /// the spring K_d in stretched by that much, storing ½ K_d e² from nowhere and leaving a
+    /// steady pull of K_d e on the contact force. On contacting axes the latched position is no
+    /// goal of its own (the force is), so nothing is lost.
+    #[serde(default)]
+    pub latch_command_position: bool,
 }
 
 /// How the inner loop's sliding vector is formed.
@@ -119,8 +129,10 @@ pub struct ObserverParams {
     /// torque the motors applied.
     #[serde(default = "default_actuation_delay_samples")]
     pub actuation_delay_samples: f64,
-    /// On contacting axes, subtract F_h passed through the observer's own first-order lag
-    /// (bandwidth K_r) in eq. (4), so both terms of F̂_en = F̂_ext − F_h lag alike as the operator
+    /// On contacting axes, subtract the F/T reading (saturated, not through the 10 Hz
+    /// conditioning filter, which the observer does not see) passed through the observer's own
+    /// first-order lag (bandwidth K_r) in eq. (4), so both terms of F̂_en = F̂_ext − F_h lag alike
+    /// as the operator
     /// lets go of the contact; off is the paper's eq. (4). (On position-maintaining axes the
     /// lagged F_h would leave the hand's release in F̂_en for 1/K_r and push the held position.)
     #[serde(default)]
@@ -256,6 +268,11 @@ impl Preset {
     /// The paper's preset (compiled in from `presets/paper.json`).
     pub fn paper() -> Self {
         Self::from_json(PAPER_PRESET_JSON, "presets/paper.json").expect("the shipped paper preset is valid")
+    }
+
+    /// The extended preset (compiled in from `presets/extended.json`).
+    pub fn extended() -> Self {
+        Self::from_json(EXTENDED_PRESET_JSON, "presets/extended.json").expect("the shipped extended preset is valid")
     }
 
     /// Parses and validates a preset.
