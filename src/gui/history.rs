@@ -34,6 +34,11 @@ pub enum Channel {
     Adaptive2,
     /// Φ: one column for all axes (the `axis` argument is ignored).
     Phi,
+    /// The unified law's force target in the sign of F̂_en (on Z, the platform below the tool:
+    /// the pressing force, positive): `F̂_en − F_ta = −[(1 − Φ) K_h F_h + Φ F_d]` (eq. 9), i.e.
+    /// −K_h F_h in AgM and −F_d in AutM. Derived from the sample's own F_ta and F̂_en, so it is
+    /// what the controller used (the K_h of that instant); not a CSV column.
+    PressingTarget,
 }
 
 const CHANNELS: usize = handoff::record::AXIS_COLUMNS.len();
@@ -196,6 +201,8 @@ pub struct History {
     phi: Column,
     autonomous: Vec<bool>,
     axes: Vec<[Column; CHANNELS]>,
+    /// [`Channel::PressingTarget`] per axis.
+    pressing_target: [Column; 3],
     /// Sample index and target mode of every switch.
     pub switches: Vec<(usize, Mode)>,
     /// Whether the samples carry ground truth (a simulation).
@@ -249,6 +256,9 @@ impl History {
             for (column, value) in columns.iter_mut().zip(values) {
                 column.push(value);
             }
+            // NaN in a fault stop (both terms have no data).
+            let target = c.environment_force_n[axis] - c.target_force_n[axis];
+            self.pressing_target[axis].push(target as f32);
         }
     }
 
@@ -372,6 +382,7 @@ impl History {
     fn column(&self, channel: Channel, axis: usize) -> &Column {
         match channel {
             Channel::Phi => &self.phi,
+            Channel::PressingTarget => &self.pressing_target[axis],
             _ => &self.axes[axis][channel as usize],
         }
     }
@@ -403,6 +414,18 @@ impl History {
         scale: f64,
     ) -> Series {
         self.series_of(self.column(channel, axis), from_s, to_s, max_points, scale)
+    }
+
+    /// The smallest and largest value of a channel over `from_s..=to_s` (scaled), if it has
+    /// data there: for fitting a plot's y range to part of what it shows.
+    pub fn value_range(&self, channel: Channel, axis: usize, from_s: f64, to_s: f64, scale: f64) -> Option<(f64, f64)> {
+        let range = self.index_range(from_s, to_s);
+        let e = self.column(channel, axis).extremes(range.start, range.end);
+        if e.is_empty() {
+            return None;
+        }
+        let (a, b) = (e.lo as f64 * scale, e.hi as f64 * scale);
+        Some((a.min(b), a.max(b)))
     }
 
     pub fn phi_series(&self, from_s: f64, to_s: f64, max_points: usize) -> Series {

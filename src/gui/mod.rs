@@ -29,6 +29,7 @@ mod tests;
 
 use std::path::PathBuf;
 
+use handoff::control::ControllerKind;
 use handoff::params::Preset;
 
 pub use app::{HandoffApp, Settings};
@@ -71,10 +72,35 @@ fn renderer_from_env() -> anyhow::Result<eframe::Renderer> {
     }
 }
 
+/// A demo to start with, from `HANDOFF_DEMO=exp1|exp2|exp3[+vac|+force-position]` (for the
+/// screenshots: the window opens on default settings and plays it, compared with the baseline).
+fn demo_from_env() -> anyhow::Result<Option<(&'static str, Option<ControllerKind>)>> {
+    let Ok(text) = std::env::var("HANDOFF_DEMO") else {
+        return Ok(None);
+    };
+    let (name, baseline) = text
+        .split_once('+')
+        .map_or((text.as_str(), None), |(n, b)| (n, Some(b)));
+    let scenario = match name {
+        "exp1" => "exp1.json",
+        "exp2" => "exp2.json",
+        "exp3" => "exp3.json",
+        other => anyhow::bail!("HANDOFF_DEMO: `{other}` is none of exp1, exp2, exp3"),
+    };
+    let baseline = match baseline {
+        None => None,
+        Some("vac") => Some(ControllerKind::Vac),
+        Some("force-position") => Some(ControllerKind::ForcePosition),
+        Some(other) => anyhow::bail!("HANDOFF_DEMO: baseline `{other}` is neither vac nor force-position"),
+    };
+    Ok(Some((scenario, baseline)))
+}
+
 /// Opens the window and runs until it is closed.
 pub fn run(options: LaunchOptions) -> anyhow::Result<()> {
     let measure = std::env::var("HANDOFF_MEASURE").ok();
     let measurement = measure.as_deref().map(measure::Measurement::parse).transpose()?;
+    let demo = demo_from_env()?;
     let renderer = renderer_from_env()?;
     let native_options = eframe::NativeOptions {
         renderer,
@@ -89,7 +115,7 @@ pub fn run(options: LaunchOptions) -> anyhow::Result<()> {
         "Handoff",
         native_options,
         Box::new(move |cc| {
-            let settings: Settings = if measurement.is_some() {
+            let settings: Settings = if measurement.is_some() || demo.is_some() {
                 Settings::default()
             } else {
                 cc.storage
@@ -100,6 +126,10 @@ pub fn run(options: LaunchOptions) -> anyhow::Result<()> {
             let mut app = HandoffApp::new(settings, preset, source, true)?;
             if let Some(warning) = warning {
                 app.message = Some(app::Message::new(warning, true));
+            }
+            if let Some((scenario, baseline)) = demo {
+                app.settings.compare_with = baseline;
+                app.apply(app::Action::StartDemo(scenario));
             }
             Ok(Box::new(measure::Measured::new(app, measurement)))
         }),

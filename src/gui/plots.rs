@@ -22,6 +22,8 @@ pub struct PlotSettings {
     pub axis: usize,
     /// Keep the newest sample in view.
     pub follow: bool,
+    /// X, Y and Z side by side, each in its own column of plots.
+    pub together: bool,
 }
 
 impl Default for PlotSettings {
@@ -30,6 +32,7 @@ impl Default for PlotSettings {
             window_s: Some(10.0),
             axis: 2,
             follow: true,
+            together: false,
         }
     }
 }
@@ -76,22 +79,38 @@ fn ghost_line(plot_ui: &mut egui_plot::PlotUi, name: &str, series: Series, color
     }
 }
 
-/// The plot controls (axis, window, follow).
-pub fn controls(ui: &mut Ui, settings: &mut PlotSettings) {
+/// The plot controls (axis, window, follow) and the toggle of the export rows under them
+/// (`show_export`): one row at 1280×720, so the plots keep the height.
+pub fn controls(ui: &mut Ui, settings: &mut PlotSettings, show_export: &mut bool) {
     ui.horizontal_wrapped(|ui| {
         ui.label("Axis");
         for (i, name) in ["X", "Y", "Z"].iter().enumerate() {
-            ui.selectable_value(&mut settings.axis, i, *name);
+            if ui
+                .selectable_label(!settings.together && settings.axis == i, *name)
+                .clicked()
+            {
+                settings.axis = i;
+                settings.together = false;
+            }
         }
+        ui.selectable_value(&mut settings.together, true, "X Y Z")
+            .on_hover_text("X, Y and Z side by side, one column of plots each, on one time axis");
         ui.separator();
         ui.label("Window");
-        for w in WINDOWS_S {
-            ui.selectable_value(&mut settings.window_s, Some(w), format!("{w:.0} s"));
-        }
-        ui.selectable_value(&mut settings.window_s, None, "whole run");
-        ui.separator();
+        let name = |w: Option<f64>| w.map_or("whole run".to_string(), |w| format!("{w:.0} s"));
+        egui::ComboBox::from_id_salt("plot window")
+            .selected_text(name(settings.window_s))
+            .width(80.0)
+            .show_ui(ui, |ui| {
+                for w in WINDOWS_S.map(Some).into_iter().chain([None]) {
+                    ui.selectable_value(&mut settings.window_s, w, name(w));
+                }
+            });
         ui.checkbox(&mut settings.follow, "follow")
             .on_hover_text("Keep the newest sample in view; untick to zoom and pan freely");
+        ui.separator();
+        ui.toggle_value(show_export, "Export…")
+            .on_hover_text("The run as CSV, the plots or the window as PNG");
     });
 }
 
@@ -121,7 +140,7 @@ const FORCES: [Trace; 4] = [
     ),
     (
         // The hat of F̂_en: the window's fonts drop the combining circumflex (U+0302).
-        "F_en (estimate)",
+        ESTIMATE_SYMBOL,
         Channel::EnvironmentForceEstimate,
         Color32::from_rgb(255, 170, 40),
         1.0,
@@ -134,6 +153,45 @@ const FORCES: [Trace; 4] = [
     ),
     ("F_d", Channel::DesiredForce, Color32::from_rgb(150, 220, 120), 1.0),
 ];
+
+/// F̂_en: the window's fonts (egui's Ubuntu-Light and Hack) have no combining circumflex (U+0302)
+/// and Unicode has no precomposed F̂, so the estimate says so in its name.
+const ESTIMATE_SYMBOL: &str = "F_en (est.)";
+
+const TARGET_COLOR: Color32 = Color32::from_rgb(150, 220, 120);
+
+/// The force view of a contacting axis, in one sign convention: the force on the robot along
+/// the axis, in which on Z (the platform below the tool) the pressing force is positive. The
+/// law's target in that sign is [`Channel::PressingTarget`]: −K_h F_h in AgM, −F_d in AutM.
+const PRESSING: [Trace; 3] = [
+    (
+        "target −F_d (AgM: −K_h F_h)",
+        Channel::PressingTarget,
+        TARGET_COLOR,
+        1.0,
+    ),
+    (
+        "contact force",
+        Channel::TrueContactForce,
+        Color32::from_rgb(240, 90, 80),
+        1.0,
+    ),
+    (
+        ESTIMATE_SYMBOL,
+        Channel::EnvironmentForceEstimate,
+        Color32::from_rgb(255, 170, 40),
+        1.0,
+    ),
+];
+
+/// The hand's force on a contacting axis, in the same sign as [`PRESSING`] (pressing down on Z
+/// is positive): its own plot, so the contact view's fit is not stretched down to 0 N.
+const HAND: [Trace; 1] = [(
+    "−F_h (hand, filtered)",
+    Channel::HumanForce,
+    Color32::from_rgb(90, 170, 255),
+    -1.0,
+)];
 
 const POSITIONS: [Trace; 3] = [
     ("x", Channel::Position, Color32::from_rgb(220, 220, 220), 1000.0),
@@ -239,6 +297,9 @@ fn stacked_plot<'a>(id: &str, height: f32, link: egui::Id, y_label: String, foll
         .y_axis_label(y_label)
         .y_axis_min_width(48.0)
         .allow_scroll([true, false])
+        // Ctrl+wheel zooms this plot's y only (the time axis is shared: the window buttons and a
+        // drag on the time axis set it); so does a drag on its y axis. Double-click fits.
+        .allow_zoom([false, true])
         .auto_bounds([!follow, true])
 }
 
@@ -262,6 +323,8 @@ struct Stack<'t> {
     traces: &'t [Trace],
     decimals: usize,
     include_y: Option<[f64; 2]>,
+    /// Share of the height.
+    weight: f32,
 }
 
 /// Where a readout reads: one instant, or cursors A and B with their differences.
@@ -376,7 +439,8 @@ fn cursor_row(ui: &mut Ui, paused: bool, history: &History, cursors: &mut Cursor
             ui.weak("Pause (P) to scrub with a time cursor.");
         }
         ui.separator();
-        ui.weak("Ctrl+click: cursor A, Shift+click: cursor B");
+        ui.weak("Ctrl+click: A, Shift+click: B")
+            .on_hover_text("Ctrl+click in a plot sets measuring cursor A, Shift+click cursor B: the readouts give both values and their difference");
         if (cursors.a_s.is_some() || cursors.b_s.is_some()) && ui.small_button("clear A/B").clicked() {
             cursors.a_s = None;
             cursors.b_s = None;
@@ -384,22 +448,96 @@ fn cursor_row(ui: &mut Ui, paused: bool, history: &History, cursors: &mut Cursor
     });
 }
 
-/// Draws the stacked plots; returns the plot area (for a PNG export of it).
-#[allow(clippy::too_many_arguments)]
-pub fn show(
-    ui: &mut Ui,
-    settings: &PlotSettings,
-    history: &History,
-    ghost: Option<(&History, ControllerKind)>,
-    events: &[LoopEvent],
-    paused: bool,
-    cursors: &mut Cursors,
-) -> egui::Rect {
-    cursor_row(ui, paused, history, cursors);
-    let marks = *cursors;
-    let axis = settings.axis;
-    let axis_name = ["X", "Y", "Z"][axis];
-    let end = history.last_time_s().unwrap_or(0.0);
+/// What the plots draw from: the session, its baseline, the loop's events, and which axes make
+/// contact (their force plot is the pressing-force view).
+pub struct PlotData<'a> {
+    pub history: &'a History,
+    pub ghost: Option<(&'a History, ControllerKind)>,
+    pub events: &'a [LoopEvent],
+    pub paused: bool,
+    pub contacting: [bool; 3],
+}
+
+/// A plot's y range: fitted (the default, and after a double-click) or where the user zoomed
+/// or panned it (a drag on its y axis, Ctrl+wheel, a drag in the plot).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct YFit {
+    fitted: bool,
+    /// The range set in the previous frame while fitted: a different range now means the user
+    /// moved it.
+    set: Option<[f64; 2]>,
+}
+
+impl Default for YFit {
+    fn default() -> Self {
+        Self {
+            fitted: true,
+            set: None,
+        }
+    }
+}
+
+/// Seconds before the latest switch to AutM that the pressing-force view's fit includes: the
+/// contact force as the switch finds it, not the approach from free space.
+const FIT_BEFORE_SWITCH_S: f64 = 0.5;
+
+/// The pressing-force view's fitted y range over `lo..=hi`: from just before the latest switch
+/// to AutM in view (else the whole view), every pressing trace of both controllers, padded by a
+/// tenth and at least 2 N tall. Also returns that switch's time.
+pub(super) fn pressing_fit(data: &PlotData, axis: usize, lo: f64, hi: f64) -> Option<([f64; 2], Option<f64>)> {
+    let switch = data
+        .history
+        .switch_times()
+        .filter(|&(t, mode)| mode == Mode::Autonomous && (lo..=hi).contains(&t))
+        .last()
+        .map(|(t, _)| t);
+    let from = switch.map_or(lo, |t| (t - FIT_BEFORE_SWITCH_S).max(lo));
+    let mut range: Option<(f64, f64)> = None;
+    let mut add = |r: Option<(f64, f64)>| {
+        if let Some((a, b)) = r {
+            range = Some(range.map_or((a, b), |(lo, hi)| (lo.min(a), hi.max(b))));
+        }
+    };
+    for &(_, channel, _, scale) in &PRESSING {
+        if channel == Channel::TrueContactForce && !data.history.has_truth {
+            continue;
+        }
+        add(data.history.value_range(channel, axis, from, hi, scale));
+        if let Some((ghost, _)) = data.ghost.filter(|_| ghosted(channel)) {
+            add(ghost.value_range(channel, axis, from, hi, scale));
+        }
+    }
+    let (a, b) = range?;
+    let pad = ((b - a) * 0.1).max((2.0 - (b - a)).max(0.0) / 2.0);
+    Some(([a - pad, b + pad], switch))
+}
+
+/// The legend name of a proposed trace: with a baseline drawn, prefixed with its controller
+/// ("proposed: contact force" beside "vac: contact force").
+fn main_name(name: &str, channel: Channel, ghost: Option<(&History, ControllerKind)>) -> String {
+    if ghost.is_some() && ghosted(channel) {
+        format!("{}: {name}", ControllerKind::Proposed.name())
+    } else {
+        name.to_string()
+    }
+}
+
+/// What the plots share within a frame: the time axis, the hovered time, and the cursors.
+struct Shared<'c> {
+    link: egui::Id,
+    hovered_t: Option<f64>,
+    hovered_now: Option<f64>,
+    cursors: &'c mut Cursors,
+    from: f64,
+    to: f64,
+    end: f64,
+}
+
+/// Draws the stacked plots (one column, or X, Y and Z side by side); returns the plot area
+/// (for a PNG export of it).
+pub fn show(ui: &mut Ui, settings: &PlotSettings, data: &PlotData, cursors: &mut Cursors) -> egui::Rect {
+    cursor_row(ui, data.paused, data.history, cursors);
+    let end = data.history.last_time_s().unwrap_or(0.0);
     let start = settings.window_s.map_or(0.0, |w| (end - w).max(0.0));
     let span = (end - start).max(1.0);
     let (from, to) = if settings.follow {
@@ -412,10 +550,45 @@ pub fn show(
     // before the hovered one read it there): every plot shows its readout at that time.
     let hover_id = link.with("hover time");
     let hovered_t: Option<f64> = ui.data(|d| d.get_temp(hover_id));
-    let mut hovered_now: Option<f64> = None;
-    let plot_count = 4.0;
-    let height = ((ui.available_height() - 8.0 * plot_count) / plot_count).max(80.0);
     let top = ui.cursor().min;
+    let mut shared = Shared {
+        link,
+        hovered_t,
+        hovered_now: None,
+        cursors,
+        from,
+        to,
+        end,
+    };
+    if settings.together {
+        ui.columns(3, |columns| {
+            for (axis, column) in columns.iter_mut().enumerate() {
+                show_axis(column, settings, data, axis, &mut shared);
+            }
+        });
+    } else {
+        show_axis(ui, settings, data, settings.axis, &mut shared);
+    }
+    let hovered_now = shared.hovered_now;
+    ui.data_mut(|d| match hovered_now {
+        Some(t) => {
+            d.insert_temp(hover_id, t);
+        }
+        None => d.remove::<f64>(hover_id),
+    });
+    // The y-axis labels reach to the panel's edge: a few points of its margin keep their first
+    // letter in a PNG export.
+    egui::Rect::from_min_max(top, ui.cursor().min.max(top) + egui::vec2(ui.available_width(), 0.0))
+        .expand2(egui::vec2(4.0, 0.0))
+}
+
+/// The stacked plots of one axis.
+fn show_axis(ui: &mut Ui, settings: &PlotSettings, data: &PlotData, axis: usize, shared: &mut Shared) {
+    let history = data.history;
+    let ghost = data.ghost;
+    let marks = *shared.cursors;
+    let axis_name = ["X", "Y", "Z"][axis];
+    let pressing_view = data.contacting[axis];
     let markers = |plot_ui: &mut egui_plot::PlotUi| {
         // Unnamed: the lines explain themselves (the event log names them) and stay out of the
         // legend, which would otherwise grow with every fault over the data.
@@ -430,7 +603,7 @@ pub fn show(
                     .style(LineStyle::dashed_dense()),
             );
         }
-        for event in events {
+        for event in data.events {
             let color = match event.kind {
                 LoopEventKind::FaultLatched(_) => Color32::from_rgb(240, 60, 50),
                 LoopEventKind::FaultReset => Color32::from_gray(170),
@@ -444,39 +617,76 @@ pub fn show(
             }
         }
     };
-    let stacks = [
-        Stack {
+    let mut stacks = Vec::with_capacity(5);
+    if pressing_view {
+        stacks.push(Stack {
+            id: "pressing",
+            y_label: format!("pressing {axis_name} [N]"),
+            traces: &PRESSING,
+            decimals: 2,
+            include_y: None,
+            weight: 1.6,
+        });
+        stacks.push(Stack {
+            id: "hand",
+            y_label: format!("−F_h {axis_name} [N]"),
+            traces: &HAND,
+            decimals: 2,
+            include_y: None,
+            weight: 0.8,
+        });
+    } else {
+        stacks.push(Stack {
             id: "forces",
             y_label: format!("force {axis_name} [N]"),
             traces: &FORCES,
             decimals: 2,
             include_y: None,
-        },
-        Stack {
-            id: "positions",
-            y_label: format!("position {axis_name} [mm]"),
-            traces: &POSITIONS,
-            decimals: 2,
-            include_y: None,
-        },
-        Stack {
-            id: "damping",
-            y_label: format!("B_d {axis_name} [N·s/m]"),
-            traces: &DAMPING,
-            decimals: 1,
-            include_y: None,
-        },
-        Stack {
-            id: "phi",
-            y_label: "Φ [-]".into(),
-            traces: &[],
-            decimals: 3,
-            include_y: Some([0.0, 1.0]),
-        },
-    ];
+            weight: 1.0,
+        });
+    }
+    stacks.push(Stack {
+        id: "positions",
+        y_label: format!("pos. {axis_name} [mm]"),
+        traces: &POSITIONS,
+        decimals: 2,
+        include_y: None,
+        weight: 1.0,
+    });
+    stacks.push(Stack {
+        id: "damping",
+        y_label: format!("B_d {axis_name} [N·s/m]"),
+        traces: &DAMPING,
+        decimals: 1,
+        include_y: None,
+        weight: 1.0,
+    });
+    stacks.push(Stack {
+        id: "phi",
+        y_label: "Φ [-]".into(),
+        traces: &[],
+        decimals: 3,
+        include_y: Some([0.0, 1.0]),
+        weight: if pressing_view { 0.6 } else { 1.0 },
+    });
+    let weights: f32 = stacks.iter().map(|s| s.weight).sum();
+    // The note under the first plot and the gaps between plots.
+    let note_height = 18.0;
+    let unit = ((ui.available_height() - 8.0 * stacks.len() as f32 - note_height) / weights).max(40.0);
     for stack in stacks {
         let is_phi = stack.traces.is_empty();
-        let mut plot = stacked_plot(stack.id, height, link, stack.y_label, settings.follow);
+        let height = (stack.weight * unit).max(56.0);
+        let plot_id = format!("{}-{axis}", stack.id);
+        let mut plot = stacked_plot(&plot_id, height, shared.link, stack.y_label, settings.follow);
+        if height < 150.0 {
+            // A short plot: a smaller, paler legend covers less of the data.
+            plot = plot.legend(
+                Legend::default()
+                    .position(egui_plot::Corner::LeftTop)
+                    .text_style(egui::TextStyle::Small)
+                    .background_alpha(0.5),
+            );
+        }
         if is_phi {
             plot = plot.x_axis_label("time [s]");
         } else {
@@ -485,19 +695,46 @@ pub fn show(
         if let Some([lo, hi]) = stack.include_y {
             plot = plot.include_y(lo).include_y(hi);
         }
-        if paused {
+        if data.paused {
             // A drag moves the time cursor, not the view.
             plot = plot.allow_drag(false);
         }
+        let fit_id = shared.link.with(&plot_id).with("y fit");
+        let mut fit: YFit = ui.data(|d| d.get_temp(fit_id)).unwrap_or_default();
+        let is_pressing = stack.id == "pressing";
+        if is_pressing {
+            // Fitted around the switch, the bottom is where the settled forces leave room (the
+            // top holds the switch's transient and the readout): the bottom corner away from
+            // the latest switch.
+            let latest_switch = history.switch_times().last().map(|(t, _)| t);
+            let corner = match latest_switch {
+                Some(t) if t > (shared.from + shared.to) / 2.0 => egui_plot::Corner::LeftBottom,
+                _ => egui_plot::Corner::RightBottom,
+            };
+            plot = plot.legend(
+                Legend::default()
+                    .position(corner)
+                    .text_style(if height < 220.0 {
+                        egui::TextStyle::Small
+                    } else {
+                        egui::TextStyle::Body
+                    })
+                    .background_alpha(0.5),
+            );
+        }
+        let (from, to) = (shared.from, shared.to);
         let response = plot.show(ui, |plot_ui| {
             let (lo, hi) = visible_time(plot_ui, settings.follow, from, to);
+            if is_pressing {
+                fit = pressing_y(plot_ui, fit, data, axis, lo, hi);
+            }
             for &(name, channel, color, scale) in stack.traces {
                 if channel == Channel::TrueContactForce && !history.has_truth {
                     continue;
                 }
                 line(
                     plot_ui,
-                    name,
+                    &main_name(name, channel, ghost),
                     history.series(channel, axis, lo, hi, MAX_POINTS, scale),
                     color,
                 );
@@ -524,40 +761,85 @@ pub fn show(
             markers(plot_ui);
             plot_ui.pointer_coordinate().filter(|_| plot_ui.response().hovered())
         });
+        ui.data_mut(|d| d.insert_temp(fit_id, fit));
         if let Some(p) = response.inner {
-            hovered_now = Some(p.x);
+            shared.hovered_now = Some(p.x);
             let r = &response.response;
             let modifiers = ui.input(|i| i.modifiers);
+            let cursors = &mut *shared.cursors;
             if r.clicked() && modifiers.command {
                 cursors.a_s = Some(p.x);
             } else if r.clicked() && modifiers.shift {
                 cursors.b_s = Some(p.x);
-            } else if paused && (r.clicked() || r.dragged()) && modifiers.is_none() {
-                cursors.scrub_s = Some(p.x.clamp(history.first_time_s().unwrap_or(0.0), end));
+            } else if data.paused && (r.clicked() || r.dragged()) && modifiers.is_none() {
+                cursors.scrub_s = Some(p.x.clamp(history.first_time_s().unwrap_or(0.0), shared.end));
             }
         }
-        let at = match (hovered_now.or(hovered_t), cursors.a_s.zip(cursors.b_s), cursors.scrub_s) {
+        let cursors = &*shared.cursors;
+        let at = match (
+            shared.hovered_now.or(shared.hovered_t),
+            cursors.a_s.zip(cursors.b_s),
+            cursors.scrub_s,
+        ) {
             (Some(t), _, _) => Some(At::One(t)),
             (None, Some((a, b)), _) => Some(At::Two(a, b)),
             (None, None, Some(t)) => Some(At::One(t)),
             (None, None, None) => None,
         };
-        if let Some(at) = at {
+        // Side by side, a readout covers most of its narrow plot: only the hovered one shows it.
+        if let Some(at) = at.filter(|_| !settings.together || response.inner.is_some()) {
             let traces: &[Trace] = if is_phi { &PHI } else { stack.traces };
             let lines = readout_lines(at, traces, stack.decimals, history, ghost, axis);
             readout(ui, response.response.rect, lines);
         }
-        if stack.id == "forces" && axis == 2 {
-            ui.weak("Forces act on the robot: pressing down gives F_h,z < 0 and a positive contact force F_en,z > 0 (the pressing force).");
+        if stack.id == "pressing" || (stack.id == "forces" && axis == 2) {
+            let (note, hover) = if is_pressing {
+                let fitted = if fit.fitted {
+                    "y fitted around the switch"
+                } else {
+                    "y zoomed: double-click fits"
+                };
+                (
+                    format!(
+                        "pressing force positive · target −[(1−Φ)K_h F_h + Φ F_d] · contact force: true · {fitted}"
+                    ),
+                    format!(
+                        "One sign for every trace of this view: the force on the robot along {axis_name}; on Z the platform pushes the tool up, so the pressing force is positive. The target is the unified law's, eq. (9): F̂_en − F_ta = −[(1−Φ) K_h F_h + Φ F_d], −K_h F_h in AgM and −F_d (latched at the switch) in AutM. The contact force is the plant's true force, F_en (est.) the observer's estimate F̂_en. The hand's force is below, in the same sign. The y range fits every trace of both controllers from {FIT_BEFORE_SWITCH_S} s before the latest switch to AutM in view; Ctrl+wheel or a drag on the y axis zooms it, a double-click fits again."
+                    ),
+                )
+            } else {
+                (
+                    "Forces act on the robot: pressing down gives F_h,z < 0 and a contact force F_en,z > 0.".to_string(),
+                    "Every force is the force acting on the robot's end effector, in the base frame; Z points up. Make Z a contacting axis (Transition, axis roles) for the pressing-force view.".to_string(),
+                )
+            };
+            ui.add(egui::Label::new(egui::RichText::new(note).weak().small()).truncate())
+                .on_hover_text(hover);
         }
     }
-    ui.data_mut(|d| match hovered_now {
-        Some(t) => {
-            d.insert_temp(hover_id, t);
+}
+
+/// The pressing-force view's y range for this frame: fitted while [`YFit::fitted`] (a
+/// double-click fits again), else left where the user put it.
+fn pressing_y(plot_ui: &mut egui_plot::PlotUi, mut fit: YFit, data: &PlotData, axis: usize, lo: f64, hi: f64) -> YFit {
+    if plot_ui.response().double_clicked() {
+        fit.fitted = true;
+    } else if let (true, Some([a, b])) = (fit.fitted, fit.set) {
+        let shown = plot_ui.plot_bounds();
+        let (sa, sb) = (shown.min()[1], shown.max()[1]);
+        let tolerance = 1e-6 * (b - a).abs().max(1.0);
+        if (sa - a).abs() > tolerance || (sb - b).abs() > tolerance {
+            fit.fitted = false;
         }
-        None => d.remove::<f64>(hover_id),
-    });
-    egui::Rect::from_min_max(top, ui.cursor().min.max(top) + egui::vec2(ui.available_width(), 0.0))
+    }
+    fit.set = None;
+    if fit.fitted
+        && let Some((range, _)) = pressing_fit(data, axis, lo, hi)
+    {
+        plot_ui.set_plot_bounds_y(range[0]..=range[1]);
+        fit.set = Some(range);
+    }
+    fit
 }
 
 #[cfg(test)]

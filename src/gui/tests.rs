@@ -174,6 +174,8 @@ fn export_writes_a_csv_with_the_header_and_every_recorded_row() {
     let mut harness = harness();
     settle(&mut harness, 20);
     harness.state_mut().settings.export_path = path.display().to_string();
+    harness.get_by_label("Export…").click();
+    settle(&mut harness, 2);
     harness.get_by_label("Export CSV (whole run)").click();
     harness.step();
     let recorded = harness.state().history.len();
@@ -239,6 +241,8 @@ fn escape_is_the_emergency_stop_and_reset_fault_clears_it() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("run.csv");
     harness.state_mut().settings.export_path = path.display().to_string();
+    harness.get_by_label("Export…").click();
+    settle(&mut harness, 2);
     harness.get_by_label("Export CSV (whole run)").click();
     harness.step();
     let text = std::fs::read_to_string(&path).unwrap();
@@ -451,6 +455,8 @@ fn save_plots_as_png_asks_for_a_screenshot_and_writes_the_plot_area() {
     let mut harness = harness();
     settle(&mut harness, 5);
     harness.state_mut().settings.png_path = path.display().to_string();
+    harness.get_by_label("Export…").click();
+    settle(&mut harness, 2);
     harness.get_by_label("Save plots as PNG").click();
     harness.step();
     let job = harness.state().png_job.as_ref().expect("a screenshot was requested");
@@ -773,4 +779,172 @@ fn the_tare_button_beside_phi_reaches_the_controller_and_the_passivity_indicator
     assert!(kinds.contains(&LoopEventKind::PayloadTare), "{kinds:?}");
     harness.get_by_label_contains("payload (tared): ");
     harness.get_by_label_contains("passive: port energy");
+}
+
+/// Plays Exp2 with the vac baseline through the demo panel until `until_s` of it has run.
+fn exp2_compared_with_vac(until_s: f64) -> Harness<'static, HandoffApp> {
+    let mut harness = harness();
+    settle(&mut harness, 3);
+    // What the demo panel's "vac" and "Play Exp2" do (the panel is scrolled out of view at
+    // this size; the panel itself is not what this test is about).
+    harness.state_mut().apply(super::app::Action::SetCompare(Some(
+        handoff::control::ControllerKind::Vac,
+    )));
+    harness.state_mut().apply(super::app::Action::StartDemo("exp2.json"));
+    for _ in 0..2000 {
+        settle(&mut harness, 1);
+        if harness.state().history.last_time_s().is_some_and(|t| t >= until_s) {
+            break;
+        }
+    }
+    assert!(harness.state().history.last_time_s().unwrap() >= until_s);
+    assert!(harness.state().ghost_history.is_some(), "the baseline runs");
+    harness
+}
+
+#[test]
+fn the_exp2_compare_demo_shows_the_baselines_drop_tall_in_one_sign_with_named_contact_forces() {
+    use super::history::Channel;
+    let mut harness = exp2_compared_with_vac(9.0);
+    // Legend entries name each controller's contact force; event markers add none.
+    harness.get_by_label("proposed: contact force");
+    harness.get_by_label("vac: contact force");
+    harness.get_by_label("proposed: F_en (est.)");
+    harness.get_by_label("vac: F_en (est.)");
+    harness.get_by_label_contains("y fitted around the switch");
+    let app = harness.state();
+    let (switch_s, _) = app.history.switch_times().next().expect("the switch to AutM");
+    let (lo, hi) = (app.history.first_time_s().unwrap(), app.history.last_time_s().unwrap());
+    let data = super::plots::PlotData {
+        history: &app.history,
+        ghost: app.ghost_history.as_ref().zip(app.ghost_kind),
+        events: &app.events,
+        paused: false,
+        contacting: [false, false, true],
+    };
+    let ([y_lo, y_hi], fitted_switch) = super::plots::pressing_fit(&data, 2, lo, hi).expect("a fit");
+    assert_eq!(fitted_switch, Some(switch_s));
+    // One sign: the latched target −F_d is the pressing force, positive like the contact force.
+    let after = app.history.nearest_index(switch_s + 1.0).unwrap();
+    let target = app.history.value(Channel::PressingTarget, 2, after);
+    let f_d = app.history.value(Channel::DesiredForce, 2, after);
+    assert!(
+        f_d < -40.0 && (target + f_d).abs() < 1e-3,
+        "target {target} = −F_d = {}",
+        -f_d
+    );
+    let contact = app.history.value(Channel::TrueContactForce, 2, after);
+    assert!(
+        (target - contact).abs() < 10.0,
+        "target {target} N beside contact {contact} N"
+    );
+    // Fitted around the switch, not stretched to the approach from 0 N nor to −55 N.
+    assert!(y_lo > 30.0 && y_hi < 80.0, "{y_lo}..{y_hi}");
+    // The baseline's drop of its estimate (the paper's measure) spans a quarter of the height.
+    let ghost = app.ghost_history.as_ref().unwrap();
+    let before = ghost.value(
+        Channel::EnvironmentForceEstimate,
+        2,
+        ghost.nearest_index(switch_s).unwrap(),
+    );
+    let (vac_min, _) = ghost
+        .value_range(Channel::EnvironmentForceEstimate, 2, switch_s, hi, 1.0)
+        .unwrap();
+    let drop = before - vac_min;
+    assert!(drop > 3.0, "vac loses force: {drop} N");
+    assert!(vac_min >= y_lo, "the drop is in view");
+    assert!(drop / (y_hi - y_lo) > 0.25, "drop {drop} N of a {y_lo}..{y_hi} N plot");
+    let checkboxes = |harness: &Harness<'static, HandoffApp>| {
+        use egui_kittest::kittest::NodeT as _;
+        let mut labels: Vec<String> = harness
+            .get_all_by_role(egui::accesskit::Role::CheckBox)
+            .map(|n| n.accesskit_node().label().unwrap_or_default())
+            .collect();
+        labels.sort();
+        labels
+    };
+    let legend = checkboxes(&harness);
+    // A fault stop and its reset draw two more marker lines, and no legend entries.
+    harness.key_press(egui::Key::Escape);
+    settle(&mut harness, 3);
+    harness.get_all_by_label("Reset fault").next().unwrap().click();
+    settle(&mut harness, 3);
+    assert!(harness.state().events.len() >= 3, "{:?}", harness.state().events);
+    assert_eq!(checkboxes(&harness), legend);
+}
+
+#[test]
+fn ctrl_wheel_zooms_the_pressing_view_and_a_double_click_fits_it_again() {
+    // Frames of 50 ms: two clicks a few frames apart are a double click (egui's 0.3 s).
+    let mut harness = Harness::builder()
+        .with_size(egui::vec2(1400.0, 900.0))
+        .with_step_dt(0.05)
+        .allow_missing_glyphs()
+        .with_accessibility_check(false)
+        .build_ui_state(
+            |ui, app: &mut HandoffApp| {
+                app.poll_runtime();
+                app.draw(ui);
+            },
+            app(),
+        );
+    settle(&mut harness, 20);
+    harness.key_press(egui::Key::Space);
+    settle(&mut harness, 20);
+    let note = harness.get_by_label_contains("y fitted around the switch").rect();
+    // Inside the pressing plot, just above its note.
+    let inside = egui::pos2(note.center().x, note.top() - 40.0);
+    harness.hover_at(inside);
+    settle(&mut harness, 1);
+    for _ in 0..3 {
+        harness.event_modifiers(
+            egui::Event::MouseWheel {
+                unit: egui::MouseWheelUnit::Point,
+                delta: egui::vec2(0.0, 40.0),
+                phase: egui::TouchPhase::Move,
+                modifiers: egui::Modifiers::COMMAND,
+                source: egui::MouseWheelSource::Wheel,
+            },
+            egui::Modifiers::COMMAND,
+        );
+        settle(&mut harness, 1);
+    }
+    settle(&mut harness, 2);
+    harness.get_by_label_contains("y zoomed: double-click fits");
+    for pressed in [true, false, true, false] {
+        harness.event(egui::Event::PointerButton {
+            pos: inside,
+            button: egui::PointerButton::Primary,
+            pressed,
+            modifiers: egui::Modifiers::NONE,
+        });
+    }
+    settle(&mut harness, 2);
+    harness.get_by_label_contains("y fitted around the switch");
+}
+
+#[test]
+fn x_y_and_z_together_draw_a_column_of_plots_for_each_axis() {
+    let mut harness = harness();
+    settle(&mut harness, 5);
+    // Z alone: its pressing view, no plain force plot.
+    assert_eq!(harness.query_all_by_label("F_h (filtered)").count(), 0);
+    harness.get_by_label("−F_h (hand, filtered)");
+    harness.get_by_label("X Y Z").click();
+    settle(&mut harness, 3);
+    assert!(harness.state().settings.plots.together);
+    // X and Y with their force plots, Z with its pressing view, each with positions and Φ.
+    assert_eq!(harness.query_all_by_label("F_h (filtered)").count(), 2);
+    harness.get_by_label("−F_h (hand, filtered)");
+    assert_eq!(harness.query_all_by_label("x_m (command)").count(), 3);
+    // The "Z" of the axis row (the tuning panel has its own Z labels).
+    let row = harness.get_by_label("X Y Z").rect().center().y;
+    harness
+        .get_all_by_label("Z")
+        .find(|n| (n.rect().center().y - row).abs() < 2.0)
+        .expect("the axis row's Z")
+        .click();
+    settle(&mut harness, 3);
+    assert!(!harness.state().settings.plots.together);
+    assert_eq!(harness.query_all_by_label("x_m (command)").count(), 1);
 }

@@ -164,6 +164,8 @@ pub struct HandoffApp {
     switch_rect: Option<egui::Rect>,
     /// The shortcut help window (F1 or ?).
     pub show_help: bool,
+    /// The export rows (CSV, PNG) under the plot controls.
+    pub show_export: bool,
     /// Single steps still to send while paused (a 10 ms or 100 ms step is several samples; the
     /// control thread takes one per request).
     pending_steps: usize,
@@ -227,6 +229,7 @@ impl HandoffApp {
             message_anchor: None,
             switch_rect: None,
             show_help: false,
+            show_export: false,
             pending_steps: 0,
             step_sent_at_s: None,
             cursors: plots::Cursors::default(),
@@ -484,25 +487,27 @@ impl HandoffApp {
                     });
             });
         egui::CentralPanel::default().show(ui, |ui| {
-            plots::controls(ui, &mut self.settings.plots);
-            panels::export::show(
-                ui,
-                &mut self.settings.export_path,
-                &mut self.settings.png_path,
-                self.settings.plots.window_s,
-                &self.history,
-                self.png_job.is_some(),
-                &mut actions,
-            );
-            self.plot_rect = Some(plots::show(
-                ui,
-                &self.settings.plots,
-                &self.history,
-                self.ghost_history.as_ref().zip(self.ghost_kind),
-                &self.events,
-                self.status.paused,
-                &mut self.cursors,
-            ));
+            plots::controls(ui, &mut self.settings.plots, &mut self.show_export);
+            if self.show_export {
+                panels::export::show(
+                    ui,
+                    &mut self.settings.export_path,
+                    &mut self.settings.png_path,
+                    self.settings.plots.window_s,
+                    &self.history,
+                    self.png_job.is_some(),
+                    &mut actions,
+                );
+            }
+            let roles = &self.params.transition.axis_roles;
+            let data = plots::PlotData {
+                history: &self.history,
+                ghost: self.ghost_history.as_ref().zip(self.ghost_kind),
+                events: &self.events,
+                paused: self.status.paused,
+                contacting: std::array::from_fn(|axis| roles[axis] == handoff::axes::AxisRole::Contacting),
+            };
+            self.plot_rect = Some(plots::show(ui, &self.settings.plots, &data, &mut self.cursors));
         });
 
         for action in actions {
