@@ -281,16 +281,20 @@ fn the_udp_link_connects_streams_and_a_killed_machine_shows_its_fault() {
         let link = &mut harness.state_mut().settings.link;
         link.machine = machine.to_string();
         link.local = local.to_string();
-        // 100 ms: generous for a loaded 2-core machine running other tests.
-        link.watchdog_samples = 50;
+        // 0.5 s: a thread of a loaded 2-core machine (five sessions building) can stall for
+        // 100 ms; the watchdog must only fire once the stand-in is gone.
+        link.watchdog_samples = 250;
     }
     harness.get_by_label("Connect").click();
     harness.step();
     assert!(harness.state().is_link(), "{:?}", harness.state().link_error);
-    let mut frames = 0;
-    while harness.state().status.health.unwrap_or_default().packets_received < 300 && frames < 200 {
+    // Bounded by wall time, not frames: under load a frame takes longer and a read waits for
+    // the stand-in's next packet.
+    let patience = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    while harness.state().status.health.unwrap_or_default().packets_received < 300
+        && std::time::Instant::now() < patience
+    {
         harness.step();
-        frames += 1;
     }
     let health = harness.state().status.health.expect("the link reports its health");
     assert!(health.packets_received >= 300, "{health:?}");
@@ -317,11 +321,14 @@ fn the_udp_link_connects_streams_and_a_killed_machine_shows_its_fault() {
     // Kill the machine.
     stop.store(true, Ordering::Release);
     stand_in.join().unwrap().unwrap();
+    // The host may lag the stand-in's clock (ten reads per frame need 50 frames/s): it first
+    // reads the packets still queued in its socket, then the watchdog fires. Step until then,
+    // bounded by wall time, one read per frame (in the fault stop each read waits one
+    // watchdog time).
     harness.state_mut().manual_steps_per_frame = 1;
-    let mut frames = 0;
-    while harness.state().status.fault.is_none() && frames < 50 {
+    let patience = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    while harness.state().status.fault.is_none() && std::time::Instant::now() < patience {
         harness.step();
-        frames += 1;
     }
     let fault = harness.state().status.fault.expect("a fault stop after the kill");
     assert!(
@@ -343,8 +350,9 @@ fn the_udp_link_connects_streams_and_a_killed_machine_shows_its_fault() {
     );
 
     // Back to the simulation: the socket is released, the run has truth again.
-    harness.state_mut().manual_steps_per_frame = 10;
     harness.get_by_label("Disconnect").click();
+    harness.step();
+    harness.state_mut().manual_steps_per_frame = 10;
     settle(&mut harness, 3);
     assert!(!harness.state().is_link());
     assert!(harness.state().status.fault.is_none());
