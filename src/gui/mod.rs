@@ -136,3 +136,102 @@ pub fn run(options: LaunchOptions) -> anyhow::Result<()> {
     )
     .map_err(|e| anyhow::anyhow!("the window could not open: {e}"))
 }
+
+/// Text for the window's fonts, which have no combining circumflex (U+0302, the hat of an
+/// estimate): a letter with a precomposed hatted form gets it (`ŷ`); any other hatted symbol
+/// keeps its letters and says what the hat meant after it: `F̂_en` → `F_en (est.)`, and the
+/// paper's variable damping `B̂_d` → `B_d (variable)`.
+pub fn hats(text: &str) -> std::borrow::Cow<'_, str> {
+    const HAT: char = '\u{302}';
+    if !text.contains(HAT) {
+        return text.into();
+    }
+    let mut out = String::with_capacity(text.len() + 16);
+    let mut chars = text.chars().peekable();
+    // Inside a hatted symbol that has no precomposed form: "(est.)" follows its last character.
+    let mut open = false;
+    let mut symbol_start = 0;
+    let close = |out: &mut String, start: usize| {
+        let meaning = if &out[start..] == "B_d" {
+            " (variable)"
+        } else {
+            " (est.)"
+        };
+        out.push_str(meaning);
+    };
+    while let Some(c) = chars.next() {
+        if chars.peek() == Some(&HAT) {
+            chars.next();
+            match precomposed(c) {
+                Some(p) if !open => out.push(p),
+                _ => {
+                    if !open {
+                        symbol_start = out.len();
+                    }
+                    out.push(c);
+                    open = true;
+                }
+            }
+            continue;
+        }
+        let in_symbol = c.is_alphanumeric() || c == '_';
+        if open && !in_symbol {
+            close(&mut out, symbol_start);
+            open = false;
+        }
+        out.push(c);
+    }
+    if open {
+        close(&mut out, symbol_start);
+    }
+    out.into()
+}
+
+/// The precomposed letter with a circumflex, where Unicode has one.
+fn precomposed(c: char) -> Option<char> {
+    let pairs = [
+        ('A', 'Â'),
+        ('a', 'â'),
+        ('C', 'Ĉ'),
+        ('c', 'ĉ'),
+        ('E', 'Ê'),
+        ('e', 'ê'),
+        ('G', 'Ĝ'),
+        ('g', 'ĝ'),
+        ('H', 'Ĥ'),
+        ('h', 'ĥ'),
+        ('I', 'Î'),
+        ('i', 'î'),
+        ('J', 'Ĵ'),
+        ('j', 'ĵ'),
+        ('O', 'Ô'),
+        ('o', 'ô'),
+        ('S', 'Ŝ'),
+        ('s', 'ŝ'),
+        ('U', 'Û'),
+        ('u', 'û'),
+        ('W', 'Ŵ'),
+        ('w', 'ŵ'),
+        ('Y', 'Ŷ'),
+        ('y', 'ŷ'),
+        ('Z', 'Ẑ'),
+        ('z', 'ẑ'),
+    ];
+    pairs.iter().find(|(base, _)| *base == c).map(|&(_, p)| p)
+}
+
+#[cfg(test)]
+mod hat_tests {
+    use super::hats;
+
+    #[test]
+    fn hatted_symbols_the_fonts_cannot_draw_say_est_and_precomposed_ones_keep_their_hat() {
+        assert_eq!(hats("F̂_en = F̂_ext − F_h"), "F_en (est.) = F_ext (est.) − F_h");
+        assert_eq!(hats("|F_d + F̂_en|"), "|F_d + F_en (est.)|");
+        assert_eq!(hats("keeps B̂_d positive"), "keeps B_d (variable) positive");
+        assert_eq!(hats("M̂"), "M (est.)");
+        assert_eq!(hats("ŷ and ĉ"), "ŷ and ĉ");
+        assert_eq!(hats("no hats here"), "no hats here");
+        assert!(!hats("f̂_c, b̂").contains('\u{302}'));
+    }
+}

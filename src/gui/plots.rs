@@ -804,7 +804,7 @@ fn show_axis(ui: &mut Ui, settings: &PlotSettings, data: &PlotData, axis: usize,
                         "pressing force positive · target −[(1−Φ)K_h F_h + Φ F_d] · contact force: true · {fitted}"
                     ),
                     format!(
-                        "One sign for every trace of this view: the force on the robot along {axis_name}; on Z the platform pushes the tool up, so the pressing force is positive. The target is the unified law's, eq. (9): F̂_en − F_ta = −[(1−Φ) K_h F_h + Φ F_d], −K_h F_h in AgM and −F_d (latched at the switch) in AutM. The contact force is the plant's true force, F_en (est.) the observer's estimate F̂_en. The hand's force is below, in the same sign. The y range fits every trace of both controllers from {FIT_BEFORE_SWITCH_S} s before the latest switch to AutM in view; Ctrl+wheel or a drag on the y axis zooms it, a double-click fits again."
+                        "One sign for every trace of this view: the force on the robot along {axis_name}; on Z the platform pushes the tool up, so the pressing force is positive. The target is the unified law's, eq. (9): F_en (est.) − F_ta = −[(1−Φ) K_h F_h + Φ F_d], −K_h F_h in AgM and −F_d (latched at the switch) in AutM. The contact force is the plant's true force, F_en (est.) the observer's estimate. The hand's force is below, in the same sign. The y range fits every trace of both controllers from {FIT_BEFORE_SWITCH_S} s before the latest switch to AutM in view; Ctrl+wheel or a drag on the y axis zooms it, a double-click fits again."
                     ),
                 )
             } else {

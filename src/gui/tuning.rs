@@ -44,6 +44,7 @@ impl FieldKey {
             ParamSet::Plant => spec_of(PLANT_SPECS, self.path).map(|s| s.symbol),
         }
         .unwrap_or(self.path);
+        let symbol = crate::gui::hats(symbol);
         let per_axis = match self.set {
             ParamSet::Controller => {
                 spec_of(CONTROLLER_SPECS, self.path).is_some_and(|s| s.is_per_axis(&ControllerParams::paper()))
@@ -324,13 +325,13 @@ fn spec_rows<T>(
     state: &mut TuningState,
     out: &mut TuningOutcome,
 ) {
-    let help = format!("{}\n{} — {}", spec.help, spec.equation, spec.path);
+    let help = format!("{}\n{} — {}", crate::gui::hats(spec.help), spec.equation, spec.path);
     let references = (spec.get)(reference).to_vec();
     let values = (spec.get)(accepted).to_vec();
     let per_axis = references.len() > 1;
     let any_modified = values.iter().zip(&references).any(|(a, b)| a != b);
     ui.horizontal(|ui| {
-        let mut title = RichText::new(spec.symbol).strong();
+        let mut title = RichText::new(crate::gui::hats(spec.symbol)).strong();
         if any_modified {
             title = title.color(MODIFIED_COLOR);
         }
@@ -351,9 +352,9 @@ fn spec_rows<T>(
         let refused = state.refused.get(&key).cloned();
         let shown = refused.as_ref().map_or(values[index], |r| r.value);
         let name = if per_axis {
-            format!("{} {}", spec.symbol, AXIS_LABELS[index])
+            format!("{} {}", crate::gui::hats(spec.symbol), AXIS_LABELS[index])
         } else {
-            spec.symbol.to_string()
+            crate::gui::hats(spec.symbol).into_owned()
         };
         let row = ui.horizontal(|ui| {
             let modified = shown != references[index];
@@ -478,7 +479,7 @@ fn inner_mode_picker(ui: &mut Ui, params: &mut ControllerParams, reference: &Con
     }
     changed |= ui
         .checkbox(&mut params.observer.lag_human_force, lag)
-        .on_hover_text("On contacting axes F̂_en = F̂_ext − F_h subtracts F_h through the observer's own first-order lag (bandwidth K_r), so both terms lag alike as the operator lets go. Off: the paper's eq. (4).")
+        .on_hover_text("On contacting axes F_en (est.) = F_ext (est.) − F_h subtracts F_h through the observer's own first-order lag (bandwidth K_r), so both terms lag alike as the operator lets go. Off: the paper's eq. (4).")
         .changed();
     changed
 }

@@ -122,7 +122,7 @@ fn passivity_and_payload(ui: &mut Ui, latest: Option<&Tick>, actions: &mut Vec<A
         ui.label(format!("payload (tared): {payload:.2} kg"));
         if ui
             .button("Tare payload")
-            .on_hover_text("Average the vertical F̂_en for the tare time and remove it: the tool must be in free space, touching nothing.")
+            .on_hover_text("Average the vertical F_en (est.) for the tare time and remove it: the tool must be in free space, touching nothing.")
             .clicked()
         {
             actions.push(Action::TarePayload);
