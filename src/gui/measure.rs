@@ -4,7 +4,8 @@
 //! drawn, then prints the control period error (p50/p99/max), missed steps and the frame rate to
 //! stderr and closes the window. `HANDOFF_MEASURE=history:1800` first fills the history with
 //! 1800 s of samples (the loop as fast as possible), then shows the whole run in the plots and
-//! measures the frame rate for 20 s.
+//! measures the frame rate for 20 s. `HANDOFF_DEMO=interactive+vac` adds the baseline on its
+//! twin plant (compare mode) to either.
 
 use eframe::egui;
 use std::time::{Duration, Instant};
@@ -88,7 +89,8 @@ impl Measured {
             .copied()
             .unwrap_or(0.0);
         let t = self.app.status.timing;
-        eprintln!("HANDOFF_MEASURE {what}");
+        let compare = self.app.ghost_kind.map_or("none".to_string(), |k| k.name().to_string());
+        eprintln!("HANDOFF_MEASURE {what}, compare with: {compare}");
         eprintln!(
             "  control period error: p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms over {} periods ({:.1} s wall); missed steps {}, overruns {}, max cycle {:.3} ms",
             t.period_error_p50_s * 1e3,

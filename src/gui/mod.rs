@@ -72,9 +72,10 @@ fn renderer_from_env() -> anyhow::Result<eframe::Renderer> {
     }
 }
 
-/// A demo to start with, from `HANDOFF_DEMO=exp1|exp2|exp3[+vac|+force-position]` (for the
-/// screenshots: the window opens on default settings and plays it, compared with the baseline).
-fn demo_from_env() -> anyhow::Result<Option<(&'static str, Option<ControllerKind>)>> {
+/// A demo to start with, from `HANDOFF_DEMO=exp1|exp2|exp3|interactive[+vac|+force-position]`
+/// (for the screenshots and measurements: the window opens on default settings and plays the
+/// experiment, or the interactive gantry, compared with the baseline).
+fn demo_from_env() -> anyhow::Result<Option<(Option<&'static str>, Option<ControllerKind>)>> {
     let Ok(text) = std::env::var("HANDOFF_DEMO") else {
         return Ok(None);
     };
@@ -82,10 +83,11 @@ fn demo_from_env() -> anyhow::Result<Option<(&'static str, Option<ControllerKind
         .split_once('+')
         .map_or((text.as_str(), None), |(n, b)| (n, Some(b)));
     let scenario = match name {
-        "exp1" => "exp1.json",
-        "exp2" => "exp2.json",
-        "exp3" => "exp3.json",
-        other => anyhow::bail!("HANDOFF_DEMO: `{other}` is none of exp1, exp2, exp3"),
+        "exp1" => Some("exp1.json"),
+        "exp2" => Some("exp2.json"),
+        "exp3" => Some("exp3.json"),
+        "interactive" => None,
+        other => anyhow::bail!("HANDOFF_DEMO: `{other}` is none of exp1, exp2, exp3, interactive"),
     };
     let baseline = match baseline {
         None => None,
@@ -128,8 +130,10 @@ pub fn run(options: LaunchOptions) -> anyhow::Result<()> {
                 app.message = Some(app::Message::new(warning, true));
             }
             if let Some((scenario, baseline)) = demo {
-                app.settings.compare_with = baseline;
-                app.apply(app::Action::StartDemo(scenario));
+                app.apply(app::Action::SetCompare(baseline));
+                if let Some(scenario) = scenario {
+                    app.apply(app::Action::StartDemo(scenario));
+                }
             }
             Ok(Box::new(measure::Measured::new(app, measurement)))
         }),

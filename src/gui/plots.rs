@@ -702,6 +702,15 @@ fn show_axis(ui: &mut Ui, settings: &PlotSettings, data: &PlotData, axis: usize,
         let fit_id = shared.link.with(&plot_id).with("y fit");
         let mut fit: YFit = ui.data(|d| d.get_temp(fit_id)).unwrap_or_default();
         let is_pressing = stack.id == "pressing";
+        if stack.id == "hand" {
+            // The hand presses (top left) before it lets go (bottom right): the corner it leaves.
+            plot = plot.legend(
+                Legend::default()
+                    .position(egui_plot::Corner::LeftBottom)
+                    .text_style(egui::TextStyle::Small)
+                    .background_alpha(0.5),
+            );
+        }
         if is_pressing {
             // Fitted around the switch, the bottom is where the settled forces leave room (the
             // top holds the switch's transient and the readout): the bottom corner away from
