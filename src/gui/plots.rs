@@ -50,8 +50,19 @@ const SCRUB_COLOR: Color32 = Color32::from_rgb(255, 255, 255);
 const A_COLOR: Color32 = Color32::from_rgb(80, 220, 220);
 const B_COLOR: Color32 = Color32::from_rgb(240, 120, 240);
 
-/// Points per drawn line: about two per pixel of a wide plot.
+/// Points per drawn line at most: two per pixel of a 2000-pixel plot.
 const MAX_POINTS: usize = 4000;
+
+/// Points per drawn line for a plot `width_px` pixels wide: a min and a max per pixel column is
+/// all the pixels can show (the decimation keeps each bucket's extremes at their times), and
+/// every point more costs tessellation and software rasterisation, twice with a baseline.
+/// `HANDOFF_PLOT_POINTS=N` fixes the budget instead (N points per line whatever the width), to
+/// measure what the points cost.
+fn points_for_width(width_px: f32) -> usize {
+    static FIXED: std::sync::OnceLock<Option<usize>> = std::sync::OnceLock::new();
+    let fixed = FIXED.get_or_init(|| std::env::var("HANDOFF_PLOT_POINTS").ok().and_then(|v| v.parse().ok()));
+    fixed.unwrap_or_else(|| ((2.0 * width_px) as usize).clamp(200, MAX_POINTS))
+}
 const WINDOWS_S: [f64; 5] = [5.0, 10.0, 30.0, 60.0, 300.0];
 
 /// One line per segment of the series (a gap between segments); the segments share the name,
@@ -732,6 +743,7 @@ fn show_axis(ui: &mut Ui, settings: &PlotSettings, data: &PlotData, axis: usize,
             );
         }
         let (from, to) = (shared.from, shared.to);
+        let max_points = points_for_width(ui.available_width() * ui.ctx().pixels_per_point());
         let response = plot.show(ui, |plot_ui| {
             let (lo, hi) = visible_time(plot_ui, settings.follow, from, to);
             if is_pressing {
@@ -744,25 +756,25 @@ fn show_axis(ui: &mut Ui, settings: &PlotSettings, data: &PlotData, axis: usize,
                 line(
                     plot_ui,
                     &main_name(name, channel, ghost),
-                    history.series(channel, axis, lo, hi, MAX_POINTS, scale),
+                    history.series(channel, axis, lo, hi, max_points, scale),
                     color,
                 );
                 if let Some((ghost, kind)) = ghost.filter(|_| ghosted(channel)) {
                     ghost_line(
                         plot_ui,
                         &format!("{}: {name}", kind.name()),
-                        ghost.series(channel, axis, lo, hi, MAX_POINTS, scale),
+                        ghost.series(channel, axis, lo, hi, max_points, scale),
                         color,
                     );
                 }
             }
             if is_phi {
-                line(plot_ui, "Φ", history.phi_series(lo, hi, MAX_POINTS), PHI_COLOR);
+                line(plot_ui, "Φ", history.phi_series(lo, hi, max_points), PHI_COLOR);
                 if let Some((ghost, kind)) = ghost {
                     ghost_line(
                         plot_ui,
                         &format!("{}: Φ", kind.name()),
-                        ghost.phi_series(lo, hi, MAX_POINTS),
+                        ghost.phi_series(lo, hi, max_points),
                         PHI_COLOR,
                     );
                 }
