@@ -39,6 +39,11 @@ pub enum Channel {
     Adaptive2,
     /// Φ: one column for all axes (the `axis` argument is ignored).
     Phi,
+    /// The unified law's force target in the sign of F̂_en (on Z, the platform below the tool:
+    /// the pressing force, positive): `F̂_en − F_ta = −[(1 − Φ) K_h F_h + Φ F_d]` (eq. 9), i.e.
+    /// −K_h F_h in AgM and −F_d in AutM. Derived from the sample's own F_ta and F̂_en, so it is
+    /// what the controller used (the K_h of that instant); not a CSV column.
+    PressingTarget,
 }
 
 const CHANNELS: usize = handoff::record::AXIS_COLUMNS.len();
@@ -222,6 +227,8 @@ pub struct History {
     phi: Column,
     autonomous: VecDeque<bool>,
     axes: Vec<[Column; CHANNELS]>,
+    /// [`Channel::PressingTarget`] per axis.
+    pressing_target: [Column; 3],
     /// Sample index and target mode of every switch still in the history.
     pub switches: Vec<(usize, Mode)>,
     /// Whether the samples carry ground truth (a simulation).
@@ -283,6 +290,9 @@ impl History {
             for (column, value) in columns.iter_mut().zip(values) {
                 column.push(value);
             }
+            // NaN in a fault stop (both terms have no data).
+            let target = c.environment_force_n[axis] - c.target_force_n[axis];
+            self.pressing_target[axis].push(target as f32);
         }
         if self.duration_s() > MAX_HISTORY_S + DROP_STEP_S {
             self.drop_before(sample.time_s - MAX_HISTORY_S);
@@ -306,6 +316,9 @@ impl History {
             for column in columns.iter_mut() {
                 column.drop_oldest(n);
             }
+        }
+        for column in &mut self.pressing_target {
+            column.drop_oldest(n);
         }
         self.switches.retain(|&(i, _)| i >= n);
         for (i, _) in &mut self.switches {
@@ -433,6 +446,7 @@ impl History {
     fn column(&self, channel: Channel, axis: usize) -> &Column {
         match channel {
             Channel::Phi => &self.phi,
+            Channel::PressingTarget => &self.pressing_target[axis],
             _ => &self.axes[axis][channel as usize],
         }
     }
@@ -464,6 +478,18 @@ impl History {
         scale: f64,
     ) -> Series {
         self.series_of(self.column(channel, axis), from_s, to_s, max_points, scale)
+    }
+
+    /// The smallest and largest value of a channel over `from_s..=to_s` (scaled), if it has
+    /// data there: for fitting a plot's y range to part of what it shows.
+    pub fn value_range(&self, channel: Channel, axis: usize, from_s: f64, to_s: f64, scale: f64) -> Option<(f64, f64)> {
+        let range = self.index_range(from_s, to_s);
+        let e = self.column(channel, axis).extremes(range.start, range.end);
+        if e.is_empty() {
+            return None;
+        }
+        let (a, b) = (e.lo as f64 * scale, e.hi as f64 * scale);
+        Some((a.min(b), a.max(b)))
     }
 
     pub fn phi_series(&self, from_s: f64, to_s: f64, max_points: usize) -> Series {

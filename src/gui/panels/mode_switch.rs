@@ -125,7 +125,7 @@ fn passivity_and_payload(ui: &mut Ui, latest: Option<&Tick>, actions: &mut Vec<A
         }
         if ui
             .button("Tare payload")
-            .on_hover_text("Then move the tool up and down in free space, touching nothing: the vertical F̂_en is averaged over the tare time (half each way, so the friction cancels) and its weight removed.")
+            .on_hover_text("Then move the tool up and down in free space, touching nothing: the vertical F_en (est.) is averaged over the tare time (half each way, so the friction cancels) and its weight removed.")
             .clicked()
         {
             actions.push(Action::TarePayload);
