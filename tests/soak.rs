@@ -15,14 +15,14 @@
 //!     cargo test --release --test soak -- --ignored --nocapture
 
 use handoff::axes::AxisName;
-use handoff::sim::gantry::SimulatedGantry;
 use handoff::control::ControllerKind;
 use handoff::control_loop::{ControlLoop, Sample};
 use handoff::experiments::{RunSummarizer, RunSummary};
 use handoff::metrics::MAX_WINDOW_S;
-use handoff::sim::operator::OperatorAction;
 use handoff::params::Preset;
 use handoff::record::axis_channels;
+use handoff::sim::gantry::SimulatedGantry;
+use handoff::sim::operator::OperatorAction;
 use handoff::sim::scenario::{RunSetup, Scenario};
 use handoff::verdict::LIMIT_CYCLE_WINDOW_S;
 use rand::{Rng, SeedableRng};

@@ -12,6 +12,7 @@
 
 use eframe::egui;
 mod app;
+mod commands;
 mod frame_stats;
 mod hand_view;
 mod history;
@@ -22,6 +23,7 @@ mod panels;
 mod plots;
 mod png_export;
 mod presets;
+mod settings;
 mod tuning;
 
 #[cfg(test)]

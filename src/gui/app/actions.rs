@@ -1,94 +1,16 @@
 //! What the panels ask for, and how the app carries it out: commands to the control thread,
 //! preset and export files, a new run.
 
-use std::path::PathBuf;
-
-use handoff::control::ControllerKind;
 use handoff::params::{CONTROLLER_SPECS, ControllerParams, Preset};
 use handoff::record::Event;
 use handoff::runtime::Command;
-use handoff::signals::HandInput;
 use handoff::sim::plant::PlantParams;
 use handoff::sim::plant::params::PLANT_SPECS;
 
 use super::HandoffApp;
-use super::runs::{RunKind, pace_of};
+use super::runs::pace_of;
+use crate::gui::commands::{Action, RunKind};
 use crate::gui::tuning::{self, Edit, FieldKey, ParamSet, Refused};
-
-/// How far a single step advances.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Step {
-    Sample,
-    TenMs,
-    HundredMs,
-}
-
-impl Step {
-    /// Samples of the step at sample time `dt_s`, at least one.
-    pub fn samples(self, dt_s: f64) -> usize {
-        let seconds = match self {
-            Step::Sample => return 1,
-            Step::TenMs => 0.01,
-            Step::HundredMs => 0.1,
-        };
-        ((seconds / dt_s).round() as usize).max(1)
-    }
-}
-
-/// What the panels ask for.
-#[derive(Debug)]
-pub enum Action {
-    ToggleMode,
-    SetPaused(bool),
-    TogglePause,
-    /// Paused: advance by one sample, 10 ms or 100 ms (pauses first when running).
-    Step(Step),
-    ToggleHelp,
-    Reset,
-    ApplyPace,
-    EmergencyStop,
-    ResetFault,
-    /// Tare the payload (the tool in free space).
-    TarePayload,
-    ResetTiming,
-    /// A numeric field of the tuning panel edited: checked, then sent or refused. `continuing`:
-    /// the same drag as the field's previous edit (one undo step).
-    EditField {
-        key: FieldKey,
-        value: f64,
-        continuing: bool,
-    },
-    /// A non-numeric controller field changed (roles, inner-loop mode): the candidate set.
-    EditParams(Box<ControllerParams>),
-    Undo,
-    Redo,
-    RevertParams,
-    RevertPlant,
-    LoadPreset(PathBuf),
-    LoadPresetText {
-        text: String,
-        source: String,
-    },
-    SavePreset(PathBuf),
-    ExportCsv {
-        path: PathBuf,
-        range_s: Option<(f64, f64)>,
-    },
-    /// Save the plot area (or the whole window) as a PNG from the next rendered frame.
-    SavePng {
-        path: PathBuf,
-        whole_window: bool,
-    },
-    StartDemo(&'static str),
-    StopDemo,
-    SetCompare(Option<ControllerKind>),
-    Hand(HandInput),
-    /// Connect the UDP link from the form (replacing the current backend).
-    ConnectLink,
-    /// Back to the simulated gantry.
-    DisconnectLink,
-    TareForce,
-}
 
 /// Checks a candidate controller set with every rule a preset load applies: the set's own
 /// validation, then the preset through the same parse and check `Preset::load` runs.

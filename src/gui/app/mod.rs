@@ -18,15 +18,13 @@ use handoff::runtime::{Command, LoopStatus, PacingConfig, Rig, Runtime, Tick};
 use handoff::safety::SafetyLimits;
 use handoff::signals::HandInput;
 use handoff::sim::plant::PlantParams;
-use serde::{Deserialize, Serialize};
 
 use super::frame_stats::FrameStats;
-use super::hand_view::{self, HandSettings, HandView};
+use super::hand_view::{self, HandView};
 use super::history::{self, History};
-use super::link::LinkSettings;
 use super::metrics_panel::MetricsPanel;
 use super::panels::{self, demo::DemoView, status_bar::StatusView, toolbar::ToolbarView};
-use super::plots::{self, PlotSettings};
+use super::plots;
 use super::png_export::{PngJob, PngOutcome};
 use super::presets;
 use super::tuning::{self, TuningState};
@@ -35,55 +33,12 @@ mod actions;
 mod keys;
 mod runs;
 
-pub use actions::{Action, Step};
-pub use runs::RunKind;
+pub use super::commands::{Action, RunKind, Step};
+pub use super::settings::Settings;
 use runs::{interactive_gantry, pace_of};
 
 /// Where the interactive gantry starts: above the platform centre.
 pub const START_POSITION_M: [f64; 3] = [0.4, 0.3, 0.12];
-
-/// What survives a restart (eframe persistence). Runtime state is not in here.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct Settings {
-    pub last_preset_path: Option<PathBuf>,
-    pub preset_path_field: String,
-    pub export_path: String,
-    pub png_path: String,
-    pub gain_ramp_s: f64,
-    pub hand: HandSettings,
-    pub plots: PlotSettings,
-    pub speed: f64,
-    pub as_fast_as_possible: bool,
-    pub block_switch_while_moving: bool,
-    pub compare_with: Option<ControllerKind>,
-    pub show_tuning: bool,
-    /// The UDP link's form.
-    pub link: LinkSettings,
-    /// Whether the link's form is open ("UDP link…" selected).
-    pub show_link_form: bool,
-}
-
-impl Default for Settings {
-    fn default() -> Self {
-        Self {
-            last_preset_path: None,
-            preset_path_field: "presets/paper.json".into(),
-            export_path: "handoff-run.csv".into(),
-            png_path: "handoff-plots.png".into(),
-            gain_ramp_s: 0.3,
-            hand: HandSettings::default(),
-            plots: PlotSettings::default(),
-            speed: 1.0,
-            as_fast_as_possible: false,
-            block_switch_while_moving: false,
-            compare_with: None,
-            show_tuning: true,
-            link: LinkSettings::default(),
-            show_link_form: false,
-        }
-    }
-}
 
 /// A message for the operator, shown as a note next to what caused it.
 #[derive(Clone, Debug, PartialEq)]

@@ -14,17 +14,10 @@ use handoff::sim::gantry::{Operator, SimulatedGantry};
 use handoff::sim::plant::PlantParams;
 use handoff::sim::scenario::Scenario;
 
-use super::{HandoffApp, START_POSITION_M, Settings};
+use super::{HandoffApp, START_POSITION_M};
+use crate::gui::commands::RunKind;
 use crate::gui::hand_view::HandView;
-
-/// What the current run is.
-#[derive(Clone, Debug, PartialEq)]
-pub enum RunKind {
-    Interactive,
-    Demo(&'static str),
-    /// A machine over the UDP link (`udp://…`).
-    Link(String),
-}
+use crate::gui::settings::Settings;
 
 /// How long a disconnect waits for the control thread to hand back the link's rig (its socket
 /// holds the local address). The thread sees the command after its current `read`, which waits

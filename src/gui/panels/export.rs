@@ -5,7 +5,7 @@ use eframe::egui;
 use egui::Ui;
 use std::path::PathBuf;
 
-use crate::gui::app::Action;
+use crate::gui::commands::Action;
 use crate::gui::history::History;
 
 /// `window_s`: the plots' time window (`None`: the whole run); `png_busy`: a PNG is on its way.

@@ -5,7 +5,7 @@ use egui::{Color32, RichText, Ui};
 use handoff::runtime::FaultText;
 use handoff::safety::{Fault, FaultReason};
 
-use crate::gui::app::Action;
+use crate::gui::commands::Action;
 use crate::gui::link;
 
 /// `backend_text`: the backend's own words for a backend fault (e.g. the link's socket error).

@@ -1,5 +1,5 @@
 //! The panels of the window, one file each. Every panel draws from what it is given and returns
-//! [`Action`](super::app::Action)s; only [`HandoffApp::apply`](super::app::HandoffApp::apply)
+//! [`Action`](super::commands::Action)s; only [`HandoffApp::apply`](super::app::HandoffApp::apply)
 //! changes the app.
 //!
 //! - [`toolbar`]: the top bar (presets, backend, pace, reset, emergency stop, the link's form).

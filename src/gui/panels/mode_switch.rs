@@ -6,7 +6,7 @@ use egui::{Color32, RichText, Ui};
 use handoff::control::Mode;
 use handoff::runtime::{LoopStatus, Tick};
 
-use crate::gui::app::Action;
+use crate::gui::commands::Action;
 use crate::gui::link;
 
 /// The mode as the operator reads it, and Φ.

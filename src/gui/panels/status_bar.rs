@@ -5,7 +5,7 @@ use eframe::egui;
 use egui::{Color32, Ui};
 use handoff::runtime::{LoopStatus, Pace};
 
-use crate::gui::app::Action;
+use crate::gui::commands::Action;
 use crate::gui::frame_stats::FrameStats;
 
 /// What the status bar shows.

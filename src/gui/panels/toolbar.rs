@@ -6,9 +6,10 @@ use egui::{Color32, RichText, Ui};
 use handoff::runtime::{LoopStatus, Pace};
 use std::path::PathBuf;
 
-use crate::gui::app::{Action, Settings, Step};
+use crate::gui::commands::{Action, Step};
 use crate::gui::link::{self, LinkRequest};
 use crate::gui::presets::{self, PresetRequest};
+use crate::gui::settings::Settings;
 use crate::gui::tuning;
 
 /// What the top bar shows besides the settings it edits.
