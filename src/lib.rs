@@ -34,6 +34,7 @@ pub mod control_loop;
 pub mod experiments;
 pub mod files;
 pub mod fixed_text;
+pub mod history;
 pub mod link_run;
 pub mod metrics;
 pub mod params;

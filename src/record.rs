@@ -39,48 +39,117 @@ pub struct Record {
     pub events: Vec<Event>,
 }
 
-/// The per-axis channels of a sample, in the order of [`AXIS_COLUMNS`]: what the CSV writes and
-/// the GUI's history keeps. Truths a real machine does not report are `None`.
-pub fn axis_channels(sample: &Sample, axis: usize) -> [Option<f64>; AXIS_COLUMNS.len()] {
-    let c = &sample.controller;
-    let truth = sample.truth.as_ref();
-    [
-        Some(c.position_m[axis]),
-        truth.map(|t| t.position_m[axis]),
-        Some(c.velocity_m_per_s[axis]),
-        Some(c.command_position_m[axis]),
-        Some(c.command_velocity_m_per_s[axis]),
-        Some(c.desired_position_m[axis]),
-        Some(c.human_force_n[axis]),
-        Some(c.environment_force_n[axis]),
-        truth.map(|t| t.contact_force_n[axis]),
-        Some(c.desired_force_n[axis]),
-        Some(c.damping_ns_per_m[axis]),
-        Some(c.target_force_n[axis]),
-        Some(c.torque_nm[axis]),
-        Some(c.adaptive_parameters[axis][0]),
-        Some(c.adaptive_parameters[axis][1]),
-    ]
+/// The per-axis channels of a sample: what the CSV writes (in this order, as [`AXIS_COLUMNS`])
+/// and the GUI's history keeps.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AxisChannel {
+    Position,
+    TruePosition,
+    Velocity,
+    CommandPosition,
+    CommandVelocity,
+    DesiredPosition,
+    HumanForce,
+    EnvironmentForceEstimate,
+    TrueContactForce,
+    DesiredForce,
+    Damping,
+    TargetForce,
+    Torque,
+    Adaptive1,
+    Adaptive2,
 }
 
-/// Per-axis columns of the CSV: (name, unit).
-pub const AXIS_COLUMNS: [(&str, &str); 15] = [
-    ("x", "m"),
-    ("x_true", "m"),
-    ("xdot", "m/s"),
-    ("x_m", "m"),
-    ("xdot_m", "m/s"),
-    ("x_d", "m"),
-    ("F_h", "N"),
-    ("F_en_hat", "N"),
-    ("F_en_true", "N"),
-    ("F_d", "N"),
-    ("B_d", "N*s/m"),
-    ("F_ta", "N"),
-    ("tau", "N*m"),
-    ("a_hat_1", "joint"),
-    ("a_hat_2", "joint"),
-];
+impl AxisChannel {
+    /// Every channel, in declaration (and column) order: `ALL[c as usize] == c`.
+    pub const ALL: [AxisChannel; 15] = [
+        AxisChannel::Position,
+        AxisChannel::TruePosition,
+        AxisChannel::Velocity,
+        AxisChannel::CommandPosition,
+        AxisChannel::CommandVelocity,
+        AxisChannel::DesiredPosition,
+        AxisChannel::HumanForce,
+        AxisChannel::EnvironmentForceEstimate,
+        AxisChannel::TrueContactForce,
+        AxisChannel::DesiredForce,
+        AxisChannel::Damping,
+        AxisChannel::TargetForce,
+        AxisChannel::Torque,
+        AxisChannel::Adaptive1,
+        AxisChannel::Adaptive2,
+    ];
+
+    /// The CSV column's name (suffixed `_x`, `_y`, `_z`) and unit.
+    pub const fn column(self) -> (&'static str, &'static str) {
+        match self {
+            AxisChannel::Position => ("x", "m"),
+            AxisChannel::TruePosition => ("x_true", "m"),
+            AxisChannel::Velocity => ("xdot", "m/s"),
+            AxisChannel::CommandPosition => ("x_m", "m"),
+            AxisChannel::CommandVelocity => ("xdot_m", "m/s"),
+            AxisChannel::DesiredPosition => ("x_d", "m"),
+            AxisChannel::HumanForce => ("F_h", "N"),
+            AxisChannel::EnvironmentForceEstimate => ("F_en_hat", "N"),
+            AxisChannel::TrueContactForce => ("F_en_true", "N"),
+            AxisChannel::DesiredForce => ("F_d", "N"),
+            AxisChannel::Damping => ("B_d", "N*s/m"),
+            AxisChannel::TargetForce => ("F_ta", "N"),
+            AxisChannel::Torque => ("tau", "N*m"),
+            AxisChannel::Adaptive1 => ("a_hat_1", "joint"),
+            AxisChannel::Adaptive2 => ("a_hat_2", "joint"),
+        }
+    }
+
+    /// This channel of `sample` on `axis`; `None` for a truth a real machine does not report.
+    pub fn of(self, sample: &Sample, axis: usize) -> Option<f64> {
+        let c = &sample.controller;
+        let truth = sample.truth.as_ref();
+        match self {
+            AxisChannel::Position => Some(c.position_m[axis]),
+            AxisChannel::TruePosition => truth.map(|t| t.position_m[axis]),
+            AxisChannel::Velocity => Some(c.velocity_m_per_s[axis]),
+            AxisChannel::CommandPosition => Some(c.command_position_m[axis]),
+            AxisChannel::CommandVelocity => Some(c.command_velocity_m_per_s[axis]),
+            AxisChannel::DesiredPosition => Some(c.desired_position_m[axis]),
+            AxisChannel::HumanForce => Some(c.human_force_n[axis]),
+            AxisChannel::EnvironmentForceEstimate => Some(c.environment_force_n[axis]),
+            AxisChannel::TrueContactForce => truth.map(|t| t.contact_force_n[axis]),
+            AxisChannel::DesiredForce => Some(c.desired_force_n[axis]),
+            AxisChannel::Damping => Some(c.damping_ns_per_m[axis]),
+            AxisChannel::TargetForce => Some(c.target_force_n[axis]),
+            AxisChannel::Torque => Some(c.torque_nm[axis]),
+            AxisChannel::Adaptive1 => Some(c.adaptive_parameters[axis][0]),
+            AxisChannel::Adaptive2 => Some(c.adaptive_parameters[axis][1]),
+        }
+    }
+}
+
+// `ALL` lists every channel at its own index, so an index into a row of channels is the channel.
+const _: () = {
+    let mut i = 0;
+    while i < AxisChannel::ALL.len() {
+        assert!(AxisChannel::ALL[i] as usize == i);
+        i += 1;
+    }
+};
+
+/// The per-axis channels of a sample, in the order of [`AXIS_COLUMNS`]. Truths a real machine
+/// does not report are `None`.
+pub fn axis_channels(sample: &Sample, axis: usize) -> [Option<f64>; AXIS_COLUMNS.len()] {
+    AxisChannel::ALL.map(|channel| channel.of(sample, axis))
+}
+
+/// Per-axis columns of the CSV: (name, unit), one per [`AxisChannel`].
+pub const AXIS_COLUMNS: [(&str, &str); 15] = {
+    let mut columns = [("", ""); 15];
+    let mut i = 0;
+    while i < columns.len() {
+        columns[i] = AxisChannel::ALL[i].column();
+        i += 1;
+    }
+    columns
+};
 
 impl Record {
     pub fn with_capacity(samples: usize) -> Self {

@@ -30,9 +30,9 @@ impl Measurement {
         match kind {
             "jitter" => Ok(Self::Jitter { seconds: value }),
             // The history never holds more (it drops the oldest), so a longer fill would never end.
-            "history" if value > crate::gui::history::MAX_HISTORY_S => anyhow::bail!(
+            "history" if value > handoff::history::MAX_HISTORY_S => anyhow::bail!(
                 "HANDOFF_MEASURE: history:{value} is longer than the {} s the history keeps",
-                crate::gui::history::MAX_HISTORY_S
+                handoff::history::MAX_HISTORY_S
             ),
             "history" => Ok(Self::LongHistory { history_s: value }),
             _ => anyhow::bail!("HANDOFF_MEASURE: unknown measurement `{kind}`"),

@@ -12,7 +12,7 @@ use handoff::control::{ControllerKind, Mode};
 use handoff::metrics::{SignalSource, TransitionMetrics, transitions};
 use handoff::params::ControllerParams;
 
-use super::history::History;
+use handoff::history::History;
 
 /// A row of the metrics table: its label and how to format the value.
 type MetricRow = (&'static str, fn(&TransitionMetrics) -> String);

@@ -15,7 +15,6 @@ mod app;
 mod commands;
 mod frame_stats;
 mod hand_view;
-mod history;
 mod link;
 mod measure;
 mod metrics_panel;

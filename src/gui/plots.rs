@@ -10,7 +10,8 @@ use serde::{Deserialize, Serialize};
 use std::cell::Cell;
 use std::rc::Rc;
 
-use super::history::{Channel, History, Series};
+use handoff::history::{Channel, History, Series};
+use handoff::record::AxisChannel;
 
 /// Plot choices, persisted.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -131,10 +132,10 @@ pub fn controls(ui: &mut Ui, settings: &mut PlotSettings, show_export: &mut bool
 fn ghosted(channel: Channel) -> bool {
     matches!(
         channel,
-        Channel::TrueContactForce
-            | Channel::EnvironmentForceEstimate
-            | Channel::Position
-            | Channel::Damping
+        Channel::Axis(AxisChannel::TrueContactForce)
+            | Channel::Axis(AxisChannel::EnvironmentForceEstimate)
+            | Channel::Axis(AxisChannel::Position)
+            | Channel::Axis(AxisChannel::Damping)
             | Channel::Phi
     )
 }
@@ -145,24 +146,29 @@ type Trace = (&'static str, Channel, Color32, f64);
 const FORCES: [Trace; 4] = [
     (
         "F_h (filtered)",
-        Channel::HumanForce,
+        Channel::Axis(AxisChannel::HumanForce),
         Color32::from_rgb(90, 170, 255),
         1.0,
     ),
     (
         // The hat of F̂_en: the window's fonts drop the combining circumflex (U+0302).
         ESTIMATE_SYMBOL,
-        Channel::EnvironmentForceEstimate,
+        Channel::Axis(AxisChannel::EnvironmentForceEstimate),
         Color32::from_rgb(255, 170, 40),
         1.0,
     ),
     (
         "contact force (true)",
-        Channel::TrueContactForce,
+        Channel::Axis(AxisChannel::TrueContactForce),
         Color32::from_rgb(240, 90, 80),
         1.0,
     ),
-    ("F_d", Channel::DesiredForce, Color32::from_rgb(150, 220, 120), 1.0),
+    (
+        "F_d",
+        Channel::Axis(AxisChannel::DesiredForce),
+        Color32::from_rgb(150, 220, 120),
+        1.0,
+    ),
 ];
 
 /// F̂_en: the window's fonts (egui's Ubuntu-Light and Hack) have no combining circumflex (U+0302)
@@ -183,13 +189,13 @@ const PRESSING: [Trace; 3] = [
     ),
     (
         "contact force",
-        Channel::TrueContactForce,
+        Channel::Axis(AxisChannel::TrueContactForce),
         Color32::from_rgb(240, 90, 80),
         1.0,
     ),
     (
         ESTIMATE_SYMBOL,
-        Channel::EnvironmentForceEstimate,
+        Channel::Axis(AxisChannel::EnvironmentForceEstimate),
         Color32::from_rgb(255, 170, 40),
         1.0,
     ),
@@ -199,22 +205,27 @@ const PRESSING: [Trace; 3] = [
 /// is positive): its own plot, so the contact view's fit is not stretched down to 0 N.
 const HAND: [Trace; 1] = [(
     "−F_h (hand, filtered)",
-    Channel::HumanForce,
+    Channel::Axis(AxisChannel::HumanForce),
     Color32::from_rgb(90, 170, 255),
     -1.0,
 )];
 
 const POSITIONS: [Trace; 3] = [
-    ("x", Channel::Position, Color32::from_rgb(220, 220, 220), 1000.0),
+    (
+        "x",
+        Channel::Axis(AxisChannel::Position),
+        Color32::from_rgb(220, 220, 220),
+        1000.0,
+    ),
     (
         "x_m (command)",
-        Channel::CommandPosition,
+        Channel::Axis(AxisChannel::CommandPosition),
         Color32::from_rgb(90, 170, 255),
         1000.0,
     ),
     (
         "x_d (latched)",
-        Channel::DesiredPosition,
+        Channel::Axis(AxisChannel::DesiredPosition),
         Color32::from_rgb(150, 220, 120),
         1000.0,
     ),
@@ -223,7 +234,12 @@ const POSITIONS: [Trace; 3] = [
 /// B̂_d, the variable damping: the window's fonts drop the combining circumflex (U+0302) of the
 /// hat, so the symbol says "(variable)" instead.
 const DAMPING_SYMBOL: &str = "B_d (variable)";
-const DAMPING: [Trace; 1] = [(DAMPING_SYMBOL, Channel::Damping, Color32::from_rgb(200, 140, 255), 1.0)];
+const DAMPING: [Trace; 1] = [(
+    DAMPING_SYMBOL,
+    Channel::Axis(AxisChannel::Damping),
+    Color32::from_rgb(200, 140, 255),
+    1.0,
+)];
 
 const PHI_COLOR: Color32 = Color32::from_rgb(255, 220, 90);
 /// Φ is no per-axis channel; its readout reads it through [`Channel::Phi`].
@@ -370,7 +386,7 @@ fn readout_lines(
     // enough for a plot 100 px high.
     for &(name, channel, color, scale) in traces {
         let value_of = |h: &History, t: f64| {
-            if channel == Channel::TrueContactForce && !h.has_truth {
+            if channel == Channel::Axis(AxisChannel::TrueContactForce) && !h.has_truth {
                 return None;
             }
             h.nearest_index(t).map(|i| h.value(channel, axis, i) * scale)
@@ -510,7 +526,7 @@ pub(super) fn pressing_fit(data: &PlotData, axis: usize, lo: f64, hi: f64) -> Op
         }
     };
     for &(_, channel, _, scale) in &PRESSING {
-        if channel == Channel::TrueContactForce && !data.history.has_truth {
+        if channel == Channel::Axis(AxisChannel::TrueContactForce) && !data.history.has_truth {
             continue;
         }
         add(data.history.value_range(channel, axis, from, hi, scale));
@@ -750,7 +766,7 @@ fn show_axis(ui: &mut Ui, settings: &PlotSettings, data: &PlotData, axis: usize,
                 fit = pressing_y(plot_ui, fit, data, axis, lo, hi);
             }
             for &(name, channel, color, scale) in stack.traces {
-                if channel == Channel::TrueContactForce && !history.has_truth {
+                if channel == Channel::Axis(AxisChannel::TrueContactForce) && !history.has_truth {
                     continue;
                 }
                 line(

@@ -814,7 +814,8 @@ fn exp2_compared_with_vac(until_s: f64) -> Harness<'static, HandoffApp> {
 
 #[test]
 fn the_exp2_compare_demo_shows_the_baselines_drop_tall_in_one_sign_with_named_contact_forces() {
-    use super::history::Channel;
+    use handoff::history::Channel;
+    use handoff::record::AxisChannel;
     let mut harness = exp2_compared_with_vac(9.0);
     // Legend entries name each controller's contact force; event markers add none.
     harness.get_by_label("proposed: contact force");
@@ -837,13 +838,15 @@ fn the_exp2_compare_demo_shows_the_baselines_drop_tall_in_one_sign_with_named_co
     // One sign: the latched target −F_d is the pressing force, positive like the contact force.
     let after = app.history.nearest_index(switch_s + 1.0).unwrap();
     let target = app.history.value(Channel::PressingTarget, 2, after);
-    let f_d = app.history.value(Channel::DesiredForce, 2, after);
+    let f_d = app.history.value(Channel::Axis(AxisChannel::DesiredForce), 2, after);
     assert!(
         f_d < -40.0 && (target + f_d).abs() < 1e-3,
         "target {target} = −F_d = {}",
         -f_d
     );
-    let contact = app.history.value(Channel::TrueContactForce, 2, after);
+    let contact = app
+        .history
+        .value(Channel::Axis(AxisChannel::TrueContactForce), 2, after);
     assert!(
         (target - contact).abs() < 10.0,
         "target {target} N beside contact {contact} N"
@@ -853,12 +856,18 @@ fn the_exp2_compare_demo_shows_the_baselines_drop_tall_in_one_sign_with_named_co
     // The baseline's drop of its estimate (the paper's measure) spans a quarter of the height.
     let ghost = app.ghost_history.as_ref().unwrap();
     let before = ghost.value(
-        Channel::EnvironmentForceEstimate,
+        Channel::Axis(AxisChannel::EnvironmentForceEstimate),
         2,
         ghost.nearest_index(switch_s).unwrap(),
     );
     let (vac_min, _) = ghost
-        .value_range(Channel::EnvironmentForceEstimate, 2, switch_s, hi, 1.0)
+        .value_range(
+            Channel::Axis(AxisChannel::EnvironmentForceEstimate),
+            2,
+            switch_s,
+            hi,
+            1.0,
+        )
         .unwrap();
     let drop = before - vac_min;
     assert!(drop > 3.0, "vac loses force: {drop} N");

@@ -21,13 +21,13 @@ use handoff::sim::plant::PlantParams;
 
 use super::frame_stats::FrameStats;
 use super::hand_view::{self, HandView};
-use super::history::{self, History};
 use super::metrics_panel::MetricsPanel;
 use super::panels::{self, demo::DemoView, status_bar::StatusView, toolbar::ToolbarView};
 use super::plots;
 use super::png_export::{PngJob, PngOutcome};
 use super::presets;
 use super::tuning::{self, TuningState};
+use handoff::history::{self, History};
 
 mod actions;
 mod keys;

@@ -13,30 +13,17 @@
 use std::collections::VecDeque;
 use std::path::Path;
 
-use handoff::axes::Axes;
-use handoff::control::{Diagnostics, Mode};
-use handoff::control_loop::Sample;
-use handoff::record::{Event, axis_channels};
-use handoff::signals::PlantTruth;
+use crate::axes::Axes;
+use crate::control::{Diagnostics, Mode};
+use crate::control_loop::Sample;
+use crate::record::{AxisChannel, Event, axis_channels};
+use crate::signals::PlantTruth;
 
-/// Per-axis channels, in the order of the CSV export's columns.
+/// What the history can show: a per-axis channel of the CSV, Φ, or the pressing target.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Channel {
-    Position,
-    TruePosition,
-    Velocity,
-    CommandPosition,
-    CommandVelocity,
-    DesiredPosition,
-    HumanForce,
-    EnvironmentForceEstimate,
-    TrueContactForce,
-    DesiredForce,
-    Damping,
-    TargetForce,
-    Torque,
-    Adaptive1,
-    Adaptive2,
+    /// One of the CSV's per-axis channels.
+    Axis(AxisChannel),
     /// Φ: one column for all axes (the `axis` argument is ignored).
     Phi,
     /// The unified law's force target in the sign of F̂_en (on Z, the platform below the tool:
@@ -46,7 +33,7 @@ pub enum Channel {
     PressingTarget,
 }
 
-const CHANNELS: usize = handoff::record::AXIS_COLUMNS.len();
+const CHANNELS: usize = crate::record::AXIS_COLUMNS.len();
 
 /// The history kept: the latest 30 minutes.
 pub const MAX_HISTORY_S: f64 = 1800.0;
@@ -337,17 +324,17 @@ impl History {
     /// read; the raw measurement is not kept).
     pub fn sample(&self, index: usize) -> Sample {
         let axis_value =
-            |channel: Channel| Axes::from_fn(|axis, _| self.axes[axis][channel as usize].values[index] as f64);
-        let true_position = axis_value(Channel::TruePosition);
+            |channel: AxisChannel| Axes::from_fn(|axis, _| self.axes[axis][channel as usize].values[index] as f64);
+        let true_position = axis_value(AxisChannel::TruePosition);
         let truth = (self.has_truth && true_position.x.is_finite()).then(|| PlantTruth {
             position_m: true_position,
-            contact_force_n: axis_value(Channel::TrueContactForce),
+            contact_force_n: axis_value(AxisChannel::TrueContactForce),
             ..PlantTruth::default()
         });
         let mut adaptive = [[0.0; 2]; 3];
         for (axis, a) in adaptive.iter_mut().enumerate() {
-            a[0] = self.axes[axis][Channel::Adaptive1 as usize].values[index] as f64;
-            a[1] = self.axes[axis][Channel::Adaptive2 as usize].values[index] as f64;
+            a[0] = self.axes[axis][AxisChannel::Adaptive1 as usize].values[index] as f64;
+            a[1] = self.axes[axis][AxisChannel::Adaptive2 as usize].values[index] as f64;
         }
         Sample {
             time_s: self.time_s[index],
@@ -360,17 +347,17 @@ impl History {
                     Mode::Augmentation
                 },
                 switched: self.switches.iter().any(|&(i, _)| i == index),
-                position_m: axis_value(Channel::Position),
-                velocity_m_per_s: axis_value(Channel::Velocity),
-                human_force_n: axis_value(Channel::HumanForce),
-                environment_force_n: axis_value(Channel::EnvironmentForceEstimate),
-                desired_position_m: axis_value(Channel::DesiredPosition),
-                desired_force_n: axis_value(Channel::DesiredForce),
-                damping_ns_per_m: axis_value(Channel::Damping),
-                target_force_n: axis_value(Channel::TargetForce),
-                command_position_m: axis_value(Channel::CommandPosition),
-                command_velocity_m_per_s: axis_value(Channel::CommandVelocity),
-                torque_nm: axis_value(Channel::Torque),
+                position_m: axis_value(AxisChannel::Position),
+                velocity_m_per_s: axis_value(AxisChannel::Velocity),
+                human_force_n: axis_value(AxisChannel::HumanForce),
+                environment_force_n: axis_value(AxisChannel::EnvironmentForceEstimate),
+                desired_position_m: axis_value(AxisChannel::DesiredPosition),
+                desired_force_n: axis_value(AxisChannel::DesiredForce),
+                damping_ns_per_m: axis_value(AxisChannel::Damping),
+                target_force_n: axis_value(AxisChannel::TargetForce),
+                command_position_m: axis_value(AxisChannel::CommandPosition),
+                command_velocity_m_per_s: axis_value(AxisChannel::CommandVelocity),
+                torque_nm: axis_value(AxisChannel::Torque),
                 adaptive_parameters: adaptive,
                 ..Diagnostics::default()
             },
@@ -447,7 +434,7 @@ impl History {
         match channel {
             Channel::Phi => &self.phi,
             Channel::PressingTarget => &self.pressing_target[axis],
-            _ => &self.axes[axis][channel as usize],
+            Channel::Axis(channel) => &self.axes[axis][channel as usize],
         }
     }
 
@@ -503,11 +490,11 @@ impl History {
 
     /// Writes the samples with `from_s <= t < to_s` (all of them without a range) as CSV, in the
     /// library's format (units in the header), and the event log's entries in that range as
-    /// `# event` lines (as `handoff::record::Record` writes them), atomically: a temporary file, then a rename.
+    /// `# event` lines (as `crate::record::Record` writes them), atomically: a temporary file, then a rename.
     pub fn write_csv(&self, path: &Path, range_s: Option<(f64, f64)>, events: &[Event]) -> std::io::Result<usize> {
         let in_range = |t: f64| !range_s.is_some_and(|(from, to)| t < from || t >= to);
         // The library's writer: atomic, keeps a replaced file's mode, refuses a device.
-        let mut csv = handoff::record::CsvWriter::create(path)?;
+        let mut csv = crate::record::CsvWriter::create(path)?;
         for i in (0..self.len()).filter(|&i| in_range(self.time_s[i])) {
             csv.write_sample(&self.sample(i))?;
         }
@@ -535,11 +522,11 @@ mod tests {
         for i in 0..100_000 {
             h.push(&sample(i));
         }
-        let s = h.series(Channel::Position, 0, 0.0, 1e9, 4000, 1.0);
+        let s = h.series(Channel::Axis(AxisChannel::Position), 0, 0.0, 1e9, 4000, 1.0);
         assert!(s.points().count() <= 4000, "{}", s.points().count());
         let max = s.points().map(|p| p[1]).fold(f64::MIN, f64::max);
         assert_eq!(max, 99_999.0);
-        let short = h.series(Channel::Position, 0, 0.0, 1.0, 4000, 1.0);
+        let short = h.series(Channel::Axis(AxisChannel::Position), 0, 0.0, 1.0, 4000, 1.0);
         assert_eq!(short.points().count(), 501, "raw samples in a short window");
         assert_eq!(short.segments.len(), 1);
     }
@@ -597,7 +584,7 @@ mod tests {
         let h = history_of((0..100_000).map(rough));
         // A 10 s window (5000 samples, the default) and the whole run (200 s).
         for (from, to) in [(0.0, 10.0), (1.0, 11.0), (0.0, 1e9)] {
-            let series = h.series(Channel::Position, 0, from, to, MAX, 1.0);
+            let series = h.series(Channel::Axis(AxisChannel::Position), 0, from, to, MAX, 1.0);
             let range = h.index_range(from, to);
             let count = range.len();
             // The finest buckets that fit the points: the test's bucket width.
@@ -625,7 +612,7 @@ mod tests {
             }
         }
         // The 0.2 s transition at 4 s in a 10 s window: drawn by its samples, not three buckets.
-        let series = h.series(Channel::Position, 0, 0.0, 10.0, MAX, 1.0);
+        let series = h.series(Channel::Axis(AxisChannel::Position), 0, 0.0, 10.0, MAX, 1.0);
         let in_transition = series.points().filter(|p| (4.0..=4.2).contains(&p[0])).count();
         assert!(in_transition >= 60, "{in_transition} points in the transition");
     }
@@ -635,7 +622,7 @@ mod tests {
         for sign in [1.0, -1.0] {
             let h = history_of((0..100_000).map(|i| sign * i as f64));
             for (from, to) in [(0.0, 10.0), (3.0, 60.0), (0.0, 1e9)] {
-                let series = h.series(Channel::Position, 0, from, to, 4000, 1.0);
+                let series = h.series(Channel::Axis(AxisChannel::Position), 0, from, to, 4000, 1.0);
                 let drawn: Vec<[f64; 2]> = series.points().copied().collect();
                 assert!(drawn.len() > 2000, "decimated: {}", drawn.len());
                 assert!(
@@ -650,7 +637,7 @@ mod tests {
 
     #[test]
     fn a_fault_stop_draws_a_gap_in_the_controller_channels_and_keeps_the_measured_position() {
-        use handoff::safety::{Fault, FaultReason};
+        use crate::safety::{Fault, FaultReason};
         let transmission = Axes::repeat(0.02);
         let mut h = History::new();
         for i in 0..30 {
@@ -669,10 +656,10 @@ mod tests {
             }
             h.push(&for_display(&s, &transmission));
         }
-        let command = h.series(Channel::CommandPosition, 0, 0.0, 1.0, 4000, 1.0);
+        let command = h.series(Channel::Axis(AxisChannel::CommandPosition), 0, 0.0, 1.0, 4000, 1.0);
         assert_eq!(command.segments.len(), 2, "x_m has a gap, it does not drop to 0");
         assert!(command.points().all(|p| (p[1] - 0.1).abs() < 1e-6));
-        let position = h.series(Channel::Position, 0, 0.0, 1.0, 4000, 1.0);
+        let position = h.series(Channel::Axis(AxisChannel::Position), 0, 0.0, 1.0, 4000, 1.0);
         assert_eq!(position.segments.len(), 1);
         assert!(
             position.points().all(|p| (p[1] - 0.1).abs() < 1e-6),
@@ -687,7 +674,12 @@ mod tests {
         for i in (0..10).chain(100..110) {
             h.push(&sample(i));
         }
-        assert_eq!(h.series(Channel::Position, 0, 0.0, 1.0, 4000, 1.0).segments.len(), 2);
+        assert_eq!(
+            h.series(Channel::Axis(AxisChannel::Position), 0, 0.0, 1.0, 4000, 1.0)
+                .segments
+                .len(),
+            2
+        );
     }
 
     #[test]
@@ -732,7 +724,7 @@ mod tests {
         assert_eq!(switches, [300_000.0 * dt], "the early switch went with its samples");
         // The pyramid still points at the right samples: the whole kept run's extremes are the
         // first and the newest kept values (x = i rises).
-        let s = h.series(Channel::Position, 0, 0.0, 1e9, 4000, 1.0);
+        let s = h.series(Channel::Axis(AxisChannel::Position), 0, 0.0, 1e9, 4000, 1.0);
         let (lo, hi) = s
             .points()
             .fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p[1]), hi.max(p[1])));
