@@ -1,14 +1,21 @@
-//! Frame timing: the status bar's fps and UI time (the last 120 frames), and every frame for
-//! the measurement runs.
+//! Frame timing: the status bar's fps and UI time (the last 120 frames), and every frame of a
+//! measurement run.
 
+use std::collections::VecDeque;
 use std::time::Instant;
+
+/// Frames the status bar's readout averages over.
+const RECENT_FRAMES: usize = 120;
 
 /// Frame timing, for the fps readout (and the measurement run).
 #[derive(Default)]
 pub struct FrameStats {
     last_frame: Option<Instant>,
-    intervals_s: Vec<f64>,
-    ui_times_s: Vec<f64>,
+    intervals_s: VecDeque<f64>,
+    ui_times_s: VecDeque<f64>,
+    /// Every frame, kept only while [`FrameStats::keep_all`] is set (a measurement run); a
+    /// window left open for a day keeps nothing that grows.
+    pub keep_all: bool,
     pub all_intervals_s: Vec<f64>,
     pub all_ui_times_s: Vec<f64>,
 }
@@ -18,17 +25,21 @@ impl FrameStats {
         let now = Instant::now();
         if let Some(last) = self.last_frame {
             let dt = (now - last).as_secs_f64();
-            self.intervals_s.push(dt);
-            self.all_intervals_s.push(dt);
+            self.intervals_s.push_back(dt);
+            if self.keep_all {
+                self.all_intervals_s.push(dt);
+            }
         }
         self.last_frame = Some(now);
-        self.ui_times_s.push(ui_time_s);
-        self.all_ui_times_s.push(ui_time_s);
-        if self.intervals_s.len() > 120 {
-            self.intervals_s.remove(0);
+        self.ui_times_s.push_back(ui_time_s);
+        if self.keep_all {
+            self.all_ui_times_s.push(ui_time_s);
         }
-        if self.ui_times_s.len() > 120 {
-            self.ui_times_s.remove(0);
+        if self.intervals_s.len() > RECENT_FRAMES {
+            self.intervals_s.pop_front();
+        }
+        if self.ui_times_s.len() > RECENT_FRAMES {
+            self.ui_times_s.pop_front();
         }
     }
 

@@ -60,7 +60,8 @@ pub struct Measured {
 }
 
 impl Measured {
-    pub fn new(app: HandoffApp, measurement: Option<Measurement>) -> Self {
+    pub fn new(mut app: HandoffApp, measurement: Option<Measurement>) -> Self {
+        app.frames.keep_all = measurement.is_some();
         Self {
             app,
             measurement,
@@ -115,8 +116,8 @@ impl Measured {
             pct(0.5).unwrap_or(0.0) * 1e3,
             pct(0.99).unwrap_or(0.0) * 1e3,
             ui_p99 * 1e3,
-            self.app.history.len(),
-            self.app.history.duration_s(),
+            self.app.views.history.len(),
+            self.app.views.history.duration_s(),
             self.app.status.dropped_ticks
         );
     }
@@ -136,7 +137,9 @@ impl Measured {
                     self.next_stage(Stage::Filling);
                 }
             },
-            (Measurement::LongHistory { history_s }, Stage::Filling) if self.app.history.duration_s() >= history_s => {
+            (Measurement::LongHistory { history_s }, Stage::Filling)
+                if self.app.views.history.duration_s() >= history_s =>
+            {
                 self.app.apply(Action::SetPaused(true));
                 self.app.settings.as_fast_as_possible = false;
                 self.app.apply(Action::ApplyPace);

@@ -88,10 +88,6 @@ impl BothMeasures {
 }
 
 impl MetricsPanel {
-    pub fn clear(&mut self) {
-        *self = Self::default();
-    }
-
     /// Recomputes at most every [`REFRESH`].
     pub fn refresh(
         &mut self,
@@ -214,7 +210,7 @@ mod tests {
         // Exp2: the scripted operator presses on the platform and switches to AutM.
         app.apply(Action::StartDemo("exp2.json"));
         app.manual_steps_per_frame = 50;
-        let switched = |app: &HandoffApp| app.history.switches.iter().any(|&(_, m)| m == Mode::Autonomous);
+        let switched = |app: &HandoffApp| app.views.history.switches.iter().any(|&(_, m)| m == Mode::Autonomous);
         for _ in 0..2000 {
             if switched(&app) {
                 break;
@@ -230,8 +226,10 @@ mod tests {
             app.poll_runtime();
         }
         assert!(app.status.fault.is_some());
-        app.metrics.refresh(&app.history, None, &app.params, None, true);
-        let m = app.metrics.main.expect("the switch's window has metrics");
+        app.views
+            .metrics
+            .refresh(&app.views.history, None, &app.params, None, true);
+        let m = app.views.metrics.main.expect("the switch's window has metrics");
         assert!(m.switch_time_s.is_finite() && m.window_s.is_finite() && m.position_overshoot_mm.is_finite());
         for value in [
             m.contact_force_at_switch_n,

@@ -8,6 +8,7 @@ use handoff::control::Mode;
 use handoff::control_loop::{LoopEvent, LoopEventKind};
 use serde::{Deserialize, Serialize};
 use std::cell::Cell;
+use std::collections::VecDeque;
 use std::rc::Rc;
 
 use handoff::history::{Channel, History, Series};
@@ -480,7 +481,7 @@ fn cursor_row(ui: &mut Ui, paused: bool, history: &History, cursors: &mut Cursor
 pub struct PlotData<'a> {
     pub history: &'a History,
     pub ghost: Option<(&'a History, ControllerKind)>,
-    pub events: &'a [LoopEvent],
+    pub events: &'a VecDeque<LoopEvent>,
     pub paused: bool,
     pub contacting: [bool; 3],
 }

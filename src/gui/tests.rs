@@ -42,7 +42,14 @@ fn settle(harness: &mut Harness<'static, HandoffApp>, frames: usize) {
 }
 
 fn phi(harness: &Harness<'static, HandoffApp>) -> f64 {
-    harness.state().latest.expect("samples arrived").main.controller.phi
+    harness
+        .state()
+        .views
+        .latest
+        .expect("samples arrived")
+        .main
+        .controller
+        .phi
 }
 
 #[test]
@@ -61,6 +68,7 @@ fn the_switch_button_changes_the_mode_and_phi_ramps_over_t_t() {
     assert!(
         harness
             .state()
+            .views
             .history
             .switches
             .iter()
@@ -117,7 +125,7 @@ fn a_drag_on_the_holder_pushes_with_a_capped_spring_force_of_the_right_sign() {
     // Pull 150 px to the right (+X) and hold there.
     harness.hover_at(holder + egui::vec2(150.0, 0.0));
     settle(&mut harness, 5);
-    let truth = harness.state().latest.unwrap().main.truth.unwrap();
+    let truth = harness.state().views.latest.unwrap().main.truth.unwrap();
     assert!(
         truth.human_force_n.x > 5.0,
         "the hand pulls toward +X: {:?}",
@@ -128,11 +136,11 @@ fn a_drag_on_the_holder_pushes_with_a_capped_spring_force_of_the_right_sign() {
         "capped at the maximum: {}",
         truth.human_force_n.norm()
     );
-    let sensed = harness.state().latest.unwrap().main.controller.human_force_n.x;
+    let sensed = harness.state().views.latest.unwrap().main.controller.human_force_n.x;
     assert!(sensed > 1.0, "the controller sees it through the F/T sensor: {sensed}");
     harness.drop_at(holder + egui::vec2(150.0, 0.0));
     settle(&mut harness, 5);
-    let released = harness.state().latest.unwrap().main.truth.unwrap().human_force_n;
+    let released = harness.state().views.latest.unwrap().main.truth.unwrap().human_force_n;
     assert_eq!(released.norm(), 0.0, "releasing the mouse releases the hand");
 }
 
@@ -178,7 +186,7 @@ fn export_writes_a_csv_with_the_header_and_every_recorded_row() {
     settle(&mut harness, 2);
     harness.get_by_label("Export CSV (whole run)").click();
     harness.step();
-    let recorded = harness.state().history.len();
+    let recorded = harness.state().views.history.len();
     let text = std::fs::read_to_string(&path).unwrap();
     let mut lines = text.lines();
     assert_eq!(lines.next().unwrap(), handoff::record::Record::csv_header());
@@ -216,7 +224,7 @@ fn escape_is_the_emergency_stop_and_reset_fault_clears_it() {
     harness.get_by_label_contains("FAULT STOP at");
     assert_eq!(harness.state().mode_label().0, "FAULT STOP — drives off");
     // The plots show a gap, not x_m falling to 0: the fault samples carry no command position.
-    let latest = harness.state().latest.unwrap().main;
+    let latest = harness.state().views.latest.unwrap().main;
     assert!(latest.controller.command_position_m.x.is_nan());
     assert!(
         (latest.controller.position_m.z - 0.12).abs() < 0.01,
@@ -227,7 +235,7 @@ fn escape_is_the_emergency_stop_and_reset_fault_clears_it() {
     harness.get_all_by_label("Reset fault").next().unwrap().click();
     settle(&mut harness, 3);
     assert!(harness.state().status.fault.is_none());
-    let kinds: Vec<_> = harness.state().events.iter().map(|e| e.kind).collect();
+    let kinds: Vec<_> = harness.state().views.events.iter().map(|e| e.kind).collect();
     assert_eq!(
         kinds,
         [
@@ -300,11 +308,11 @@ fn the_udp_link_connects_streams_and_a_killed_machine_shows_its_fault() {
     assert!(health.packets_received >= 300, "{health:?}");
     assert!(health.packet_rate_hz > 0.0);
     assert!(
-        harness.state().history.len() >= 250,
+        harness.state().views.history.len() >= 250,
         "samples recorded: {}",
-        harness.state().history.len()
+        harness.state().views.history.len()
     );
-    assert!(!harness.state().history.has_truth, "a machine reports no truth");
+    assert!(!harness.state().views.history.has_truth, "a machine reports no truth");
     assert!(
         harness.state().status.fault.is_none(),
         "{:?}",
@@ -342,11 +350,12 @@ fn the_udp_link_connects_streams_and_a_killed_machine_shows_its_fault() {
     assert!(
         harness
             .state()
+            .views
             .events
             .iter()
             .any(|e| e.kind.to_string().contains("watchdog")),
         "{:?}",
-        harness.state().events
+        harness.state().views.events
     );
 
     // Back to the simulation: the socket is released, the run has truth again.
@@ -356,7 +365,7 @@ fn the_udp_link_connects_streams_and_a_killed_machine_shows_its_fault() {
     settle(&mut harness, 3);
     assert!(!harness.state().is_link());
     assert!(harness.state().status.fault.is_none());
-    assert!(harness.state().latest.unwrap().main.truth.is_some());
+    assert!(harness.state().views.latest.unwrap().main.truth.is_some());
     std::net::UdpSocket::bind(local).expect("the link's local address is free again");
 }
 
@@ -392,7 +401,7 @@ fn drag_and_hold(
     for i in 1..=5 + hold_frames {
         harness.hover_at(holder + offset * (i as f32 / 5.0).min(1.0));
         harness.step();
-        let truth = harness.state().latest.unwrap().main.truth;
+        let truth = harness.state().views.latest.unwrap().main.truth;
         max_force = max_force.max(truth.map_or(0.0, |t| t.human_force_n.norm()));
         if harness.state().status.fault.is_some() {
             break;
@@ -735,7 +744,7 @@ fn paused_the_time_cursor_puts_phi_the_hand_and_the_metrics_at_its_instant() {
     harness.key_press(egui::Key::Space);
     settle(&mut harness, 40);
     assert_eq!(phi(&harness), 1.0);
-    let switch_s = harness.state().history.switch_times().next().expect("a switch").0;
+    let switch_s = harness.state().views.history.switch_times().next().expect("a switch").0;
     harness.key_press(egui::Key::P);
     settle(&mut harness, 3);
     assert!(harness.state().status.paused);
@@ -758,7 +767,13 @@ fn paused_the_time_cursor_puts_phi_the_hand_and_the_metrics_at_its_instant() {
         2
     );
     harness.get_by_label_contains("paused: showing t = ");
-    let metrics = harness.state().metrics.main.clone().expect("metrics of the switch");
+    let metrics = harness
+        .state()
+        .views
+        .metrics
+        .main
+        .clone()
+        .expect("metrics of the switch");
     // The window counts its samples' periods: it ends one period after the last sample.
     let dt = harness.state().params.sample_time_s;
     assert!(
@@ -772,7 +787,7 @@ fn paused_the_time_cursor_puts_phi_the_hand_and_the_metrics_at_its_instant() {
     assert_eq!(harness.state().cursors.scrub_s, None);
     assert_eq!(
         harness.state().shown_tick().unwrap().main.time_s,
-        harness.state().latest.unwrap().main.time_s
+        harness.state().views.latest.unwrap().main.time_s
     );
 }
 
@@ -783,7 +798,7 @@ fn the_tare_button_beside_phi_reaches_the_controller_and_the_passivity_indicator
     settle(&mut harness, 10);
     harness.get_by_label("Tare payload").click();
     settle(&mut harness, 20);
-    let kinds: Vec<_> = harness.state().events.iter().map(|e| e.kind).collect();
+    let kinds: Vec<_> = harness.state().views.events.iter().map(|e| e.kind).collect();
     assert!(kinds.contains(&LoopEventKind::PayloadTare), "{kinds:?}");
     harness.get_by_label_contains("payload (tared): ");
     // At rest the tare waits for the tool to move up and down, and says so.
@@ -803,12 +818,18 @@ fn exp2_compared_with_vac(until_s: f64) -> Harness<'static, HandoffApp> {
     harness.state_mut().apply(super::app::Action::StartDemo("exp2.json"));
     for _ in 0..2000 {
         settle(&mut harness, 1);
-        if harness.state().history.last_time_s().is_some_and(|t| t >= until_s) {
+        if harness
+            .state()
+            .views
+            .history
+            .last_time_s()
+            .is_some_and(|t| t >= until_s)
+        {
             break;
         }
     }
-    assert!(harness.state().history.last_time_s().unwrap() >= until_s);
-    assert!(harness.state().ghost_history.is_some(), "the baseline runs");
+    assert!(harness.state().views.history.last_time_s().unwrap() >= until_s);
+    assert!(harness.state().views.ghost_history.is_some(), "the baseline runs");
     harness
 }
 
@@ -824,27 +845,34 @@ fn the_exp2_compare_demo_shows_the_baselines_drop_tall_in_one_sign_with_named_co
     harness.get_by_label("vac: F_en (est.)");
     harness.get_by_label_contains("y fitted around the switch");
     let app = harness.state();
-    let (switch_s, _) = app.history.switch_times().next().expect("the switch to AutM");
-    let (lo, hi) = (app.history.first_time_s().unwrap(), app.history.last_time_s().unwrap());
+    let (switch_s, _) = app.views.history.switch_times().next().expect("the switch to AutM");
+    let (lo, hi) = (
+        app.views.history.first_time_s().unwrap(),
+        app.views.history.last_time_s().unwrap(),
+    );
     let data = super::plots::PlotData {
-        history: &app.history,
-        ghost: app.ghost_history.as_ref().zip(app.ghost_kind),
-        events: &app.events,
+        history: &app.views.history,
+        ghost: app.views.ghost_history.as_ref().zip(app.ghost_kind),
+        events: &app.views.events,
         paused: false,
         contacting: [false, false, true],
     };
     let ([y_lo, y_hi], fitted_switch) = super::plots::pressing_fit(&data, 2, lo, hi).expect("a fit");
     assert_eq!(fitted_switch, Some(switch_s));
     // One sign: the latched target −F_d is the pressing force, positive like the contact force.
-    let after = app.history.nearest_index(switch_s + 1.0).unwrap();
-    let target = app.history.value(Channel::PressingTarget, 2, after);
-    let f_d = app.history.value(Channel::Axis(AxisChannel::DesiredForce), 2, after);
+    let after = app.views.history.nearest_index(switch_s + 1.0).unwrap();
+    let target = app.views.history.value(Channel::PressingTarget, 2, after);
+    let f_d = app
+        .views
+        .history
+        .value(Channel::Axis(AxisChannel::DesiredForce), 2, after);
     assert!(
         f_d < -40.0 && (target + f_d).abs() < 1e-3,
         "target {target} = −F_d = {}",
         -f_d
     );
     let contact = app
+        .views
         .history
         .value(Channel::Axis(AxisChannel::TrueContactForce), 2, after);
     assert!(
@@ -854,7 +882,7 @@ fn the_exp2_compare_demo_shows_the_baselines_drop_tall_in_one_sign_with_named_co
     // Fitted around the switch, not stretched to the approach from 0 N nor to −55 N.
     assert!(y_lo > 30.0 && y_hi < 80.0, "{y_lo}..{y_hi}");
     // The baseline's drop of its estimate (the paper's measure) spans a quarter of the height.
-    let ghost = app.ghost_history.as_ref().unwrap();
+    let ghost = app.views.ghost_history.as_ref().unwrap();
     let before = ghost.value(
         Channel::Axis(AxisChannel::EnvironmentForceEstimate),
         2,
@@ -888,7 +916,11 @@ fn the_exp2_compare_demo_shows_the_baselines_drop_tall_in_one_sign_with_named_co
     settle(&mut harness, 3);
     harness.get_all_by_label("Reset fault").next().unwrap().click();
     settle(&mut harness, 3);
-    assert!(harness.state().events.len() >= 3, "{:?}", harness.state().events);
+    assert!(
+        harness.state().views.events.len() >= 3,
+        "{:?}",
+        harness.state().views.events
+    );
     assert_eq!(checkboxes(&harness), legend);
 }
 

@@ -110,7 +110,7 @@ impl HandoffApp {
                 self.error("Fault stop: reset the fault first (Reset fault), then switch.");
             }
             Action::ToggleMode => {
-                let moving = self.latest.is_some_and(|t| !t.main_stationary);
+                let moving = self.views.latest.is_some_and(|t| !t.main_stationary);
                 if moving && self.settings.block_switch_while_moving {
                     self.error("Switch blocked: the robot is moving (ẋ_m is not ≈ 0). Hold still, then switch.");
                     return;
@@ -244,10 +244,11 @@ impl HandoffApp {
                 }
             }
             Action::ExportCsv { path, range_s } => {
-                match self
-                    .history
-                    .write_csv(&path, range_s, &self.events.iter().map(Event::from).collect::<Vec<_>>())
-                {
+                match self.views.history.write_csv(
+                    &path,
+                    range_s,
+                    &self.views.events.iter().map(Event::from).collect::<Vec<_>>(),
+                ) {
                     Ok(rows) => self.info(format!("exported {rows} samples to {}", path.display())),
                     Err(e) => self.error(format!("could not export to {}: {e}", path.display())),
                 }

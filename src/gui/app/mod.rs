@@ -12,7 +12,6 @@ use std::time::{Duration, Instant};
 use egui::Ui;
 use handoff::backend::udp::ForceBiasRequest;
 use handoff::control::ControllerKind;
-use handoff::control_loop::LoopEvent;
 use handoff::params::{ControllerParams, Preset};
 use handoff::runtime::{Command, LoopStatus, PacingConfig, Rig, Runtime, Tick};
 use handoff::safety::SafetyLimits;
@@ -21,7 +20,6 @@ use handoff::sim::plant::PlantParams;
 
 use super::frame_stats::FrameStats;
 use super::hand_view::{self, HandView};
-use super::metrics_panel::MetricsPanel;
 use super::panels::{self, demo::DemoView, status_bar::StatusView, toolbar::ToolbarView};
 use super::plots;
 use super::png_export::{PngJob, PngOutcome};
@@ -31,10 +29,12 @@ use handoff::history::{self, History};
 
 mod actions;
 mod keys;
+mod run_views;
 mod runs;
 
 pub use super::commands::{Action, RunKind, Step};
 pub use super::settings::Settings;
+pub use run_views::RunViews;
 use runs::{interactive_gantry, pace_of};
 
 /// Where the interactive gantry starts: above the platform centre.
@@ -82,15 +82,12 @@ pub struct HandoffApp {
     /// The run's plant (defaults, or the scenario's), the reference of the plant knobs.
     pub plant_reference: PlantParams,
     pub plant: PlantParams,
-    pub history: History,
-    pub ghost_history: Option<History>,
-    pub latest: Option<Tick>,
+    /// The current run's history, events and metrics (one reset: [`RunViews::begin`]).
+    pub views: RunViews,
     pub status: LoopStatus,
-    generation: u64,
     pub hand_view: HandView,
     last_hand: HandInput,
     pub message: Option<Message>,
-    pub metrics: MetricsPanel,
     pub frames: FrameStats,
     pub run: RunKind,
     /// Runs with a ghost: the baseline of the current run.
@@ -101,8 +98,6 @@ pub struct HandoffApp {
     available_presets: Vec<PathBuf>,
     presets_listed: Option<Instant>,
     paused: bool,
-    /// The main loop's event log of the current run (switches, fault stops, resets).
-    pub events: Vec<LoopEvent>,
     /// Why the last connect failed.
     pub link_error: Option<String>,
     force_bias: Option<ForceBiasRequest>,
@@ -131,9 +126,6 @@ pub struct HandoffApp {
     pub cursors: plots::Cursors,
 }
 
-/// Most events kept for the panel and the export.
-const MAX_EVENTS: usize = 10_000;
-
 impl HandoffApp {
     /// The app over a runtime. `threaded` spawns the control thread; otherwise the runtime is
     /// stepped by the frame (tests).
@@ -158,15 +150,11 @@ impl HandoffApp {
             preset_source,
             plant_reference: plant,
             plant,
-            history: History::new(),
-            ghost_history: None,
-            latest: None,
+            views: RunViews::begin(0, false),
             status: LoopStatus::default(),
-            generation: 0,
             hand_view: HandView::default(),
             last_hand: HandInput::RELEASED,
             message: None,
-            metrics: MetricsPanel::default(),
             frames: FrameStats::default(),
             run: RunKind::Interactive,
             ghost_kind: None,
@@ -175,7 +163,6 @@ impl HandoffApp {
             available_presets: Vec::new(),
             presets_listed: None,
             paused: false,
-            events: Vec::new(),
             link_error: None,
             force_bias: None,
             png_request: None,
@@ -225,23 +212,15 @@ impl HandoffApp {
             self.runtime.step_manually(self.manual_steps_per_frame);
         }
         let mut latest = None;
-        let generation = &mut self.generation;
-        let history = &mut self.history;
-        let ghost_history = &mut self.ghost_history;
-        let metrics = &mut self.metrics;
-        let events = &mut self.events;
+        let views = &mut self.views;
         let transmission = self.params.model.transmission_m_per_rad;
         self.runtime.drain_ticks(|tick| {
-            if tick.rig_generation != *generation {
-                *generation = tick.rig_generation;
-                *history = History::new();
-                *ghost_history = tick.ghost.map(|_| History::new());
-                metrics.clear();
-                events.clear();
+            if tick.rig_generation != views.generation {
+                *views = RunViews::begin(tick.rig_generation, tick.ghost.is_some());
             }
-            if ghost_history.is_none() && tick.ghost.is_some() && history.is_empty() {
+            if views.ghost_history.is_none() && tick.ghost.is_some() && views.history.is_empty() {
                 // The run began without a sample (see below); its twin's history starts here.
-                *ghost_history = Some(History::new());
+                views.ghost_history = Some(History::new());
             }
             // A fault stop's samples show the measured robot and gaps, not the zeros of the
             // controller that holds.
@@ -250,33 +229,30 @@ impl HandoffApp {
                 ghost: tick.ghost.map(|g| history::for_display(&g, &transmission)),
                 ..*tick
             };
-            history.push(&tick.main);
-            if let (Some(g), Some(h)) = (&tick.ghost, ghost_history.as_mut()) {
+            views.history.push(&tick.main);
+            if let (Some(g), Some(h)) = (&tick.ghost, views.ghost_history.as_mut()) {
                 h.push(g);
             }
             latest = Some(tick);
         });
         if latest.is_some() {
-            self.latest = latest;
+            self.views.latest = latest;
         }
         self.status = *self.runtime.status();
         // A new rig that has delivered no sample yet (a link waiting for its machine): its run
         // has begun all the same.
-        if self.status.rig_generation > self.generation {
-            self.begin_generation(self.status.rig_generation);
+        if self.status.rig_generation > self.views.generation {
+            self.views = RunViews::begin(self.status.rig_generation, false);
         }
         let mut new_events = Vec::new();
         self.runtime.drain_events(|e| new_events.push(*e));
         for e in new_events {
             // Every tick of an older rig was drained above, so a newer rig's event starts its run.
-            if e.rig_generation > self.generation {
-                self.begin_generation(e.rig_generation);
+            if e.rig_generation > self.views.generation {
+                self.views = RunViews::begin(e.rig_generation, false);
             }
-            if e.rig_generation == self.generation {
-                if self.events.len() >= MAX_EVENTS {
-                    self.events.remove(0);
-                }
-                self.events.push(e.event);
+            if e.rig_generation == self.views.generation {
+                self.views.push_event(e.event);
             }
         }
         self.runtime.drop_retired_rigs();
@@ -284,36 +260,29 @@ impl HandoffApp {
             // Running again: the views follow the newest sample.
             self.cursors.scrub_s = None;
         }
-        let ghost = self.ghost_history.as_ref().zip(self.ghost_kind);
-        self.metrics
-            .refresh(&self.history, ghost, &self.params, self.cursors.scrub_s, false);
-    }
-
-    fn begin_generation(&mut self, generation: u64) {
-        self.generation = generation;
-        self.history = History::new();
-        self.ghost_history = None;
-        self.latest = None;
-        self.metrics.clear();
-        self.events.clear();
+        let ghost = self.views.ghost_history.as_ref().zip(self.ghost_kind);
+        self.views
+            .metrics
+            .refresh(&self.views.history, ghost, &self.params, self.cursors.scrub_s, false);
     }
 
     /// The instant the views show: the time cursor's sample while paused and scrubbing, else
     /// the newest.
     pub fn shown_tick(&self) -> Option<Tick> {
         let Some(t) = self.cursors.scrub_s else {
-            return self.latest;
+            return self.views.latest;
         };
-        let index = self.history.nearest_index(t)?;
+        let index = self.views.history.nearest_index(t)?;
         let ghost = self
+            .views
             .ghost_history
             .as_ref()
             .and_then(|g| g.nearest_index(t).map(|i| g.sample(i)));
         Some(Tick {
-            rig_generation: self.generation,
-            main: self.history.sample(index),
+            rig_generation: self.views.generation,
+            main: self.views.history.sample(index),
             // The readiness light stays the live one: a switch acts now, not at the cursor.
-            main_stationary: self.latest.is_some_and(|l| l.main_stationary),
+            main_stationary: self.views.latest.is_some_and(|l| l.main_stationary),
             ghost,
         })
     }
@@ -321,7 +290,7 @@ impl HandoffApp {
     /// The mode as the operator reads it, and Φ (tests read it here).
     #[cfg(test)]
     pub fn mode_label(&self) -> (String, f64) {
-        panels::mode_switch::mode_label(&self.status, self.latest.as_ref())
+        panels::mode_switch::mode_label(&self.status, self.views.latest.as_ref())
     }
 
     fn info(&mut self, text: impl Into<String>) {
@@ -450,16 +419,16 @@ impl HandoffApp {
                     &mut self.settings.export_path,
                     &mut self.settings.png_path,
                     self.settings.plots.window_s,
-                    &self.history,
+                    &self.views.history,
                     self.png_job.is_some(),
                     &mut actions,
                 );
             }
             let roles = &self.params.transition.axis_roles;
             let data = plots::PlotData {
-                history: &self.history,
-                ghost: self.ghost_history.as_ref().zip(self.ghost_kind),
-                events: &self.events,
+                history: &self.views.history,
+                ghost: self.views.ghost_history.as_ref().zip(self.ghost_kind),
+                events: &self.views.events,
                 paused: self.status.paused,
                 contacting: std::array::from_fn(|axis| roles[axis] == handoff::axes::AxisRole::Contacting),
             };
@@ -568,7 +537,7 @@ impl HandoffApp {
     /// The scrolled part of the right-hand column: the events, the virtual hand, demo and
     /// compare, and the transition metrics.
     fn operator_panel(&mut self, ui: &mut Ui, actions: &mut Vec<Action>) {
-        panels::events::show(ui, &self.events);
+        panels::events::show(ui, &self.views.events);
         ui.separator();
 
         // The virtual hand.
@@ -603,7 +572,7 @@ impl HandoffApp {
         };
         panels::demo::show(ui, &demo, actions);
         ui.separator();
-        self.metrics.show(ui, ControllerKind::Proposed, self.ghost_kind);
+        self.views.metrics.show(ui, ControllerKind::Proposed, self.ghost_kind);
     }
 
     /// Sends a requested screenshot command; writes the PNG when its frame has arrived.

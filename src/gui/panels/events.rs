@@ -1,12 +1,14 @@
 //! The run's event log (switches, fault stops, resets), newest first.
 
+use std::collections::VecDeque;
+
 use eframe::egui;
 use egui::{RichText, Ui};
 use handoff::control_loop::{LoopEvent, LoopEventKind};
 
 use crate::gui::link;
 
-pub fn show(ui: &mut Ui, events: &[LoopEvent]) {
+pub fn show(ui: &mut Ui, events: &VecDeque<LoopEvent>) {
     egui::CollapsingHeader::new(format!("Events ({})", events.len()))
         .id_salt("events")
         .default_open(true)

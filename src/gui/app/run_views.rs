@@ -1,0 +1,48 @@
+//! What the window shows of the current run, replaced whole when a new run begins, so no view
+//! can keep a sample or an event of the run before.
+
+use std::collections::VecDeque;
+
+use handoff::control_loop::LoopEvent;
+use handoff::history::History;
+use handoff::runtime::Tick;
+
+use crate::gui::metrics_panel::MetricsPanel;
+
+/// Most events kept for the panel and the export; the oldest go first.
+pub const MAX_EVENTS: usize = 10_000;
+
+pub struct RunViews {
+    /// The rig generation (see [`Tick::rig_generation`]) these views belong to.
+    pub generation: u64,
+    pub history: History,
+    /// The baseline twin's history in compare mode.
+    pub ghost_history: Option<History>,
+    /// The newest tick.
+    pub latest: Option<Tick>,
+    /// The main loop's event log of this run (switches, fault stops, resets), the newest
+    /// [`MAX_EVENTS`].
+    pub events: VecDeque<LoopEvent>,
+    pub metrics: MetricsPanel,
+}
+
+impl RunViews {
+    /// Empty views for the run of rig `generation`, with a baseline history when it has a twin.
+    pub fn begin(generation: u64, with_ghost: bool) -> Self {
+        Self {
+            generation,
+            history: History::new(),
+            ghost_history: with_ghost.then(History::new),
+            latest: None,
+            events: VecDeque::new(),
+            metrics: MetricsPanel::default(),
+        }
+    }
+
+    pub fn push_event(&mut self, event: LoopEvent) {
+        if self.events.len() >= MAX_EVENTS {
+            self.events.pop_front();
+        }
+        self.events.push_back(event);
+    }
+}
