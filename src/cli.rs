@@ -74,22 +74,57 @@ pub struct RunArgs {
     pub json: bool,
     /// Drive a machine over the UDP link (`udp://HOST:PORT`, see docs/protocol.md) instead of
     /// the in-process simulation; the machine runs the plant and the operator.
-    #[arg(long, value_name = "udp://HOST:PORT")]
+    #[arg(long, visible_alias = "link", value_name = "udp://HOST:PORT")]
     pub backend: Option<String>,
     /// With --backend: the local address to bind (default 127.0.0.1:5006 for a loopback machine).
     #[arg(long, value_name = "ADDR", requires = "backend")]
     pub local: Option<std::net::SocketAddr>,
-    /// With --backend: fault stop after this many sample times without a state packet.
-    #[arg(long, default_value_t = 3, requires = "backend")]
-    pub watchdog_samples: u32,
+    /// With --backend: fault stop after this many sample times without a state packet
+    /// (default 10: 20 ms at T = 2 ms), in 1 ..= 10000.
+    #[arg(long, value_name = "SAMPLES", requires = "backend", value_parser = clap::value_parser!(u32).range(1..=10_000))]
+    pub watchdog_samples: Option<u32>,
     /// With --backend: fault stop when more state packets than this are missing between two
-    /// received ones (default: the link's, 3).
-    #[arg(long, value_name = "PACKETS", requires = "backend")]
+    /// received ones (default: the watchdog's samples less one).
+    #[arg(long, value_name = "PACKETS", requires = "backend", value_parser = clap::value_parser!(u32).range(0..=10_000))]
     pub max_sequence_gap: Option<u32>,
     /// With --backend: fault stop when the state packet's F/T reading is older than this, in
-    /// seconds (default: the link's, 3 sample times).
-    #[arg(long, value_name = "SECONDS", requires = "backend")]
+    /// seconds of the machine's clock (default: the watchdog time).
+    #[arg(long, value_name = "SECONDS", requires = "backend", value_parser = seconds_up_to_60)]
     pub force_max_age_s: Option<f64>,
+    /// With --backend: how long the first state packet may take, in seconds (default 2).
+    #[arg(long, value_name = "SECONDS", requires = "backend", value_parser = seconds_up_to_3600)]
+    pub startup_timeout_s: Option<f64>,
+    /// With --backend: authenticate every packet with this pre-shared key (a file holding the
+    /// key in hex, e.g. from `openssl rand -hex 32`); the machine needs the same key.
+    #[arg(long, value_name = "FILE", requires = "backend")]
+    pub key: Option<PathBuf>,
+    /// With --backend: read F_h from an ATI Net F/T (`netft://HOST[:RDT_PORT]`, RDT port 49152
+    /// by default) instead of the state packet. Its calibration is read from the sensor's
+    /// `/netftapi2.xml` unless both --ft-counts-per-force and --ft-counts-per-torque are given.
+    #[arg(long, value_name = "netft://HOST[:PORT]", requires = "backend")]
+    pub ft: Option<String>,
+    /// With --ft: the local address the sensor's records come to (default 127.0.0.1:0 for a
+    /// loopback sensor; required for any other).
+    #[arg(long, value_name = "ADDR", requires = "ft")]
+    pub ft_local: Option<std::net::SocketAddr>,
+    /// With --ft: the port of the sensor's web server that serves /netftapi2.xml.
+    #[arg(long, value_name = "PORT", default_value_t = 80, requires = "ft")]
+    pub ft_http_port: u16,
+    /// With --ft: counts per newton, instead of the sensor's own calibration (with
+    /// --ft-counts-per-torque).
+    #[arg(long, value_name = "COUNTS", requires = "ft", requires = "ft_counts_per_torque", value_parser = positive_count)]
+    pub ft_counts_per_force: Option<f64>,
+    /// With --ft: counts per newton-metre (with --ft-counts-per-force).
+    #[arg(long, value_name = "COUNTS", requires = "ft", requires = "ft_counts_per_force", value_parser = positive_count)]
+    pub ft_counts_per_torque: Option<f64>,
+    /// With --ft: a reading older than this, in seconds, is stale (default 0.02).
+    #[arg(long, value_name = "SECONDS", requires = "ft", value_parser = seconds_up_to_60)]
+    pub ft_max_age_s: Option<f64>,
+    /// With --ft: the 3×3 matrix from the sensor frame to the base frame, row by row, nine
+    /// comma-separated numbers (a rotation, with a sign flip if the sensor reports the force the
+    /// robot applies; default the identity).
+    #[arg(long, value_name = "R11,R12,...,R33", requires = "ft")]
+    pub ft_force_to_base: Option<String>,
 }
 
 #[derive(Args, Debug)]
@@ -115,6 +150,9 @@ pub struct GantrySimArgs {
     /// Samples a missing command is held before the brakes go on.
     #[arg(long, default_value_t = 3)]
     pub hold_limit_samples: u32,
+    /// Authenticate every packet with this pre-shared key file (hex), as `run --key`.
+    #[arg(long, value_name = "FILE")]
+    pub key: Option<PathBuf>,
     /// Print the final counters as JSON.
     #[arg(long)]
     pub json: bool,
@@ -128,6 +166,34 @@ fn speed_factor(text: &str) -> Result<f64, String> {
         Ok(speed)
     } else {
         Err(format!("{speed:?} must lie in (0, 100]"))
+    }
+}
+
+/// A time limit in seconds, in (0, `max`], refused by the parser.
+fn seconds_in(text: &str, max: f64) -> Result<f64, String> {
+    let s: f64 = text.parse().map_err(|_| format!("`{text}` is not a number"))?;
+    if s.is_finite() && s > 0.0 && s <= max {
+        Ok(s)
+    } else {
+        Err(format!("{s:?} s must lie in (0, {max}] s"))
+    }
+}
+
+fn seconds_up_to_60(text: &str) -> Result<f64, String> {
+    seconds_in(text, 60.0)
+}
+
+fn seconds_up_to_3600(text: &str) -> Result<f64, String> {
+    seconds_in(text, 3600.0)
+}
+
+/// Counts per newton or per newton-metre: finite and > 0.
+fn positive_count(text: &str) -> Result<f64, String> {
+    let c: f64 = text.parse().map_err(|_| format!("`{text}` is not a number"))?;
+    if c.is_finite() && c > 0.0 {
+        Ok(c)
+    } else {
+        Err(format!("{c:?} must be a finite number > 0"))
     }
 }
 
@@ -581,15 +647,44 @@ fn sweep(args: SweepArgs) -> anyhow::Result<()> {
 /// `run --backend udp://...`: the controller side of the scenario over the link.
 fn run_over_link(args: &RunArgs, setup: &RunSetup, url: &str) -> anyhow::Result<Finished> {
     use handoff::backend::udp::UdpLinkConfig;
-    let mut link = UdpLinkConfig::from_url(url, args.local, setup.preset.controller.sample_time_s)?;
-    link.watchdog_samples = args.watchdog_samples;
+    let sample_time_s = setup.preset.controller.sample_time_s;
+    let mut link = UdpLinkConfig::from_url(url, args.local, sample_time_s)?;
+    if let Some(samples) = args.watchdog_samples {
+        link.watchdog_samples = samples;
+        // The gap and the F/T age follow the watchdog unless given.
+        link.max_sequence_gap = samples.saturating_sub(1);
+        link.force_max_age_s = f64::from(samples) * sample_time_s;
+    }
     if let Some(gap) = args.max_sequence_gap {
         link.max_sequence_gap = gap;
     }
     if let Some(age_s) = args.force_max_age_s {
         link.force_max_age_s = age_s;
     }
-    let run = handoff::link_run::run_scenario(setup, args.controller, link, handoff::safety::SafetyLimits::default())?;
+    if let Some(timeout_s) = args.startup_timeout_s {
+        link.startup_timeout_s = timeout_s;
+    }
+    let calibration = match &args.ft {
+        Some(ft) => {
+            let (netft, calibration) = netft_settings(args, ft)?;
+            link.human_force_source = handoff::backend::udp::HumanForceSource::NetFt(netft);
+            eprintln!("net f/t: calibration {calibration}");
+            Some(calibration)
+        }
+        None => None,
+    };
+    let key = match &args.key {
+        Some(path) => Some(handoff::backend::auth::LinkKey::load(path)?),
+        None => None,
+    };
+    let settings = link;
+    let run = handoff::link_run::run_scenario_with_key(
+        setup,
+        args.controller,
+        link,
+        handoff::safety::SafetyLimits::default(),
+        key,
+    )?;
     if let Some(path) = &args.csv {
         run.outcome
             .record
@@ -606,8 +701,18 @@ fn run_over_link(args: &RunArgs, setup: &RunSetup, url: &str) -> anyhow::Result<
             packets_late: u64,
             packets_malformed: u64,
             packets_foreign: u64,
+            packets_unauthenticated: u64,
             machine_commands_missed: u64,
+            machine_restarts: u64,
             round_trip_s: f64,
+            max_packet_interval_s: f64,
+            receive_limit_hits: u64,
+            mode_switches: usize,
+            authenticated: bool,
+            watchdog_samples: u32,
+            max_sequence_gap: u32,
+            force_max_age_s: f64,
+            ft_calibration: Option<&'a handoff::backend::netft::NetFtCalibration>,
             fault: Option<String>,
         }
         let json = LinkRunJson {
@@ -617,8 +722,18 @@ fn run_over_link(args: &RunArgs, setup: &RunSetup, url: &str) -> anyhow::Result<
             packets_late: h.packets_late,
             packets_malformed: h.packets_malformed,
             packets_foreign: h.packets_foreign,
+            packets_unauthenticated: h.packets_unauthenticated,
             machine_commands_missed: h.machine_commands_missed,
+            machine_restarts: h.machine_restarts,
             round_trip_s: h.round_trip_s,
+            max_packet_interval_s: h.max_packet_interval_s,
+            receive_limit_hits: h.receive_limit_hits,
+            mode_switches: run.mode_switches(),
+            authenticated: args.key.is_some(),
+            watchdog_samples: settings.watchdog_samples,
+            max_sequence_gap: settings.max_sequence_gap,
+            force_max_age_s: settings.force_max_age_s,
+            ft_calibration: calibration.as_ref(),
             fault: run.fault.map(|f| f.reason.to_string()),
         };
         outln!("{}", serde_json::to_string_pretty(&json)?);
@@ -626,18 +741,99 @@ fn run_over_link(args: &RunArgs, setup: &RunSetup, url: &str) -> anyhow::Result<
         outln!("over {url}: the machine reports no ground truth; every figure is the controller's estimate");
         print_summary(&run.outcome.summary);
         outln!(
-            "  link: {} received, {} lost, {} late, {} malformed, {} foreign; machine missed {} commands; \
-             round trip {:.3} ms",
+            "  link: {} received, {} lost, {} late, {} malformed, {} foreign, {} failed authentication; machine \
+             missed {} commands, restarted {} times; round trip {:.3} ms, longest wait {:.1} ms; {} mode switches",
             h.packets_received,
             h.packets_lost,
             h.packets_late,
             h.packets_malformed,
             h.packets_foreign,
+            h.packets_unauthenticated,
             h.machine_commands_missed,
-            h.round_trip_s * 1e3
+            h.machine_restarts,
+            h.round_trip_s * 1e3,
+            h.max_packet_interval_s * 1e3,
+            run.mode_switches()
+        );
+        outln!(
+            "  limits: watchdog {} samples ({:.0} ms), sequence gap {}, F/T age {:.0} ms{}",
+            settings.watchdog_samples,
+            settings.watchdog_s() * 1e3,
+            settings.max_sequence_gap,
+            settings.force_max_age_s * 1e3,
+            if args.key.is_some() {
+                "; authenticated"
+            } else {
+                "; not authenticated"
+            }
         );
     }
     Ok(finished(&run.outcome.summary.verdict))
+}
+
+/// The Net F/T settings of `run --ft`, and the calibration they use: the sensor's own, read from
+/// its `/netftapi2.xml`, or the one given by options. Without either, the run is refused.
+fn netft_settings(
+    args: &RunArgs,
+    url: &str,
+) -> anyhow::Result<(
+    handoff::backend::netft::NetFtConfig,
+    handoff::backend::netft::NetFtCalibration,
+)> {
+    use handoff::backend::netft::{self, NetFtConfig};
+    use std::net::{SocketAddr, ToSocketAddrs};
+    let rest = url
+        .strip_prefix("netft://")
+        .ok_or_else(|| anyhow::anyhow!("--ft `{url}`: expected netft://HOST[:PORT]"))?;
+    let with_port = if rest.rsplit_once(':').is_some_and(|(_, p)| p.parse::<u16>().is_ok()) && !rest.ends_with(']') {
+        rest.to_string()
+    } else {
+        format!("{rest}:{}", netft::RDT_PORT)
+    };
+    let sensor: SocketAddr = with_port
+        .to_socket_addrs()
+        .map_err(|e| anyhow::anyhow!("--ft `{url}`: {e}"))?
+        .next()
+        .ok_or_else(|| anyhow::anyhow!("--ft `{url}` resolves to no address"))?;
+    let local = match args.ft_local {
+        Some(local) => local,
+        None if sensor.ip().is_loopback() => SocketAddr::from(([127, 0, 0, 1], 0)),
+        None => bail!("--ft `{url}`: give --ft-local, the host's address on the sensor's network"),
+    };
+    let mut config = NetFtConfig::new(sensor, local);
+    if let Some(age_s) = args.ft_max_age_s {
+        config.max_age_s = age_s;
+    }
+    if let Some(text) = &args.ft_force_to_base {
+        let values: Vec<f64> = text
+            .split(',')
+            .map(|v| v.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|_| anyhow::anyhow!("--ft-force-to-base `{text}`: nine comma-separated numbers"))?;
+        if values.len() != 9 {
+            bail!(
+                "--ft-force-to-base `{text}`: {} numbers, expected nine (row by row)",
+                values.len()
+            );
+        }
+        config.force_to_base = nalgebra::Matrix3::from_row_slice(&values);
+    }
+    let calibration = match (args.ft_counts_per_force, args.ft_counts_per_torque) {
+        (Some(force), Some(torque)) => netft::calibration_from_options(force, torque),
+        _ => {
+            let http = SocketAddr::new(sensor.ip(), args.ft_http_port);
+            netft::fetch_calibration(http, std::time::Duration::from_secs(2)).map_err(|e| {
+                anyhow::anyhow!(
+                    "--ft: no calibration: {e}; give --ft-counts-per-force and --ft-counts-per-torque \
+                     from the sensor's configuration page"
+                )
+            })?
+        }
+    };
+    config.counts_per_force = calibration.counts_per_newton;
+    config.counts_per_torque = calibration.counts_per_newton_metre;
+    config.validate().map_err(|what| anyhow::anyhow!("--ft: {what}"))?;
+    Ok((config, calibration))
 }
 
 /// `gantry-sim`: the simulated gantry behind the UDP protocol until the scenario ends.
@@ -654,9 +850,16 @@ fn gantry_sim(args: GantrySimArgs) -> anyhow::Result<()> {
     options.drop_probability = args.drop_probability;
     options.drop_seed = args.drop_seed;
     options.hold_limit_samples = args.hold_limit_samples;
+    if let Some(path) = &args.key {
+        options.key = Some(handoff::backend::auth::LinkKey::load(path)?);
+    }
     eprintln!(
-        "gantry-sim: {} on {}, state packets to {}; waiting for the host's first command",
-        setup.scenario.name, args.listen, args.peer
+        "gantry-sim: {} on {}, state packets to {}, session 0x{:08x}{}; waiting for the host's first command",
+        setup.scenario.name,
+        args.listen,
+        args.peer,
+        options.session_id,
+        if options.key.is_some() { ", authenticated" } else { "" }
     );
     let report = gantry_sim::serve(options)?;
     if args.json {
@@ -664,7 +867,8 @@ fn gantry_sim(args: GantrySimArgs) -> anyhow::Result<()> {
     } else {
         outln!(
             "gantry-sim: {:.3} s simulated; states sent {} (dropped {}); commands received {}, dropped {}, \
-             late {}, missed {}, malformed {}, foreign {}; {} samples in the safe state",
+             late {}, missed {}, malformed {}, foreign {}, stale {}, failed authentication {}; {} samples in the \
+             safe state; switch presses {} ({} acknowledged)",
             report.sim_time_s,
             report.states_sent,
             report.states_dropped,
@@ -674,7 +878,11 @@ fn gantry_sim(args: GantrySimArgs) -> anyhow::Result<()> {
             report.commands_missed,
             report.commands_malformed,
             report.commands_foreign,
-            report.safe_state_samples
+            report.commands_stale,
+            report.commands_unauthenticated,
+            report.safe_state_samples,
+            report.switch_presses,
+            report.switch_presses_acknowledged
         );
     }
     Ok(())

@@ -4,6 +4,7 @@
 
 use std::time::Instant;
 
+use crate::backend::auth::LinkKey;
 use crate::backend::gantry_sim::TruthSample;
 use crate::backend::udp::{UdpBackend, UdpLinkConfig};
 use crate::backend::{BackendFault, LinkHealth};
@@ -47,6 +48,17 @@ impl LinkRun {
         let wall_time_s = self.outcome.summary.wall_time_s;
         self.outcome = experiments::summarize(setup, self.outcome.controller, record, wall_time_s, self.fault);
     }
+
+    /// How many times the controller switched its target mode (the operator's presses that
+    /// reached it).
+    pub fn mode_switches(&self) -> usize {
+        self.outcome
+            .record
+            .events
+            .iter()
+            .filter(|e| e.text.starts_with("switch"))
+            .count()
+    }
 }
 
 /// Runs the controller side of a scenario over the link: one control step per state packet,
@@ -59,10 +71,24 @@ pub fn run_scenario(
     link: UdpLinkConfig,
     limits: SafetyLimits,
 ) -> Result<LinkRun, BackendFault> {
+    run_scenario_with_key(setup, kind, link, limits, None)
+}
+
+/// [`run_scenario`], with every packet authenticated by `key` when one is given.
+pub fn run_scenario_with_key(
+    setup: &RunSetup,
+    kind: ControllerKind,
+    link: UdpLinkConfig,
+    limits: SafetyLimits,
+    key: Option<LinkKey>,
+) -> Result<LinkRun, BackendFault> {
     let params = setup.preset.controller;
     let mut link = link;
     link.sample_time_s = params.sample_time_s;
-    let backend = UdpBackend::connect(link)?;
+    let mut backend = UdpBackend::connect(link)?;
+    if let Some(key) = key {
+        backend = backend.with_key(key);
+    }
     let mut control = ControlLoop::new(Box::new(backend), kind, params);
     control.limits = limits;
     let steps = (setup.scenario.duration_s / params.sample_time_s).round() as usize;

@@ -31,6 +31,9 @@ pub enum FaultReason {
     ForceSensorStatus { status: u32 },
     /// The machine reports its own fault stop (status bits of the state packet).
     MachineFault { status: u16 },
+    /// The machine restarted: its state packets carry a new `session_id` (their sequence
+    /// numbers began anew). The host follows the new session; a reset resumes.
+    MachineRestarted { session: u32 },
     /// The tool left the workspace box on `axis`.
     WorkspaceExceeded {
         axis: usize,
@@ -71,6 +74,7 @@ impl FaultReason {
             FaultReason::CommandTorqueExceeded { .. } => 12,
             FaultReason::ContactForceExceeded { .. } => 13,
             FaultReason::OperatorForceExceeded { .. } => 14,
+            FaultReason::MachineRestarted { .. } => 15,
         }
     }
 }
@@ -96,6 +100,12 @@ impl std::fmt::Display for FaultReason {
             FaultReason::ForceSensorNonFinite => f.write_str("F/T reading is NaN or infinite"),
             FaultReason::ForceSensorStatus { status } => write!(f, "F/T sensor status 0x{status:08x}"),
             FaultReason::MachineFault { status } => write!(f, "machine in fault stop (status 0x{status:04x})"),
+            FaultReason::MachineRestarted { session } => {
+                write!(
+                    f,
+                    "the machine restarted (new session 0x{session:08x}); reset to resume"
+                )
+            }
             FaultReason::WorkspaceExceeded {
                 axis,
                 position_m,

@@ -56,9 +56,10 @@ const fn field(name: &'static str, offset: usize, width: Width) -> Field {
 }
 
 /// The state packet's fields, docs/protocol.md, in the order of [`state_values`].
-const STATE_FIELDS: [Field; 18] = [
+const STATE_FIELDS: [Field; 19] = [
     field("status", 6, Width::U16),
     field("sequence", 8, Width::U32),
+    field("session_id", 12, Width::U32),
     field("timestamp_us", 16, Width::U64),
     field("joint_position_rad.x", 24, Width::F64),
     field("joint_position_rad.y", 32, Width::F64),
@@ -76,7 +77,7 @@ const STATE_FIELDS: [Field; 18] = [
     field("round_trip_us", 124, Width::U32),
     field("commands_missed", 128, Width::U32),
 ];
-const STATE_RESERVED: [(usize, usize); 2] = [(12, 16), (132, 136)];
+const STATE_RESERVED: [(usize, usize); 1] = [(132, 136)];
 
 /// The command packet's fields, in the order of [`command_values`].
 const COMMAND_FIELDS: [Field; 6] = [
@@ -93,7 +94,7 @@ fn axes_bits(a: &Axes) -> [u64; 3] {
     [a.x.to_bits(), a.y.to_bits(), a.z.to_bits()]
 }
 
-fn state_values(p: &StatePacket) -> [u64; 18] {
+fn state_values(p: &StatePacket) -> [u64; 19] {
     let [qx, qy, qz] = axes_bits(&p.joint_position_rad);
     let [vx, vy, vz] = axes_bits(&p.joint_velocity_rad_per_s);
     let [tx, ty, tz] = axes_bits(&p.joint_torque_nm);
@@ -101,6 +102,7 @@ fn state_values(p: &StatePacket) -> [u64; 18] {
     [
         p.status.into(),
         p.sequence.into(),
+        p.session_id.into(),
         p.timestamp_us,
         qx,
         qy,
@@ -188,6 +190,7 @@ fn random_state(rng: &mut ChaCha8Rng) -> StatePacket {
     StatePacket {
         status: rng.random(),
         sequence: rng.random(),
+        session_id: rng.random(),
         timestamp_us: rng.random(),
         joint_position_rad: base_axes(rng),
         joint_velocity_rad_per_s: base_axes(rng),
@@ -226,7 +229,7 @@ struct Decoder<const N: usize> {
     decode: fn(&[u8]) -> Result<Decoded<N>, DecodeError>,
 }
 
-const STATE: Decoder<18> = Decoder {
+const STATE: Decoder<19> = Decoder {
     name: "state",
     len: STATE_PACKET_LEN,
     magic: STATE_MAGIC,

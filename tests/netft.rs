@@ -1,6 +1,7 @@
 //! The Net F/T RDT client against a fake sensor that speaks the protocol on loopback.
 
-use std::net::{SocketAddr, UdpSocket};
+use std::io::{Read, Write};
+use std::net::{SocketAddr, TcpListener, UdpSocket};
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread;
@@ -22,6 +23,68 @@ struct Script {
     reorder_every: u32,
     /// Status word to report from now on.
     status: AtomicU32,
+    /// Counts per unit of `LOAD` (0: 1,000,000). The load is in N and N·m; a sensor set to other
+    /// units sends `LOAD / unit × counts`.
+    counts_per_unit: f64,
+    /// The sensor's force and torque units, in N and N·m per unit (0: 1).
+    newtons_per_unit: f64,
+    newton_metres_per_unit: f64,
+}
+
+impl Script {
+    fn counts(&self, i: usize) -> f64 {
+        let per_unit = if self.counts_per_unit > 0.0 {
+            self.counts_per_unit
+        } else {
+            1e6
+        };
+        let unit = if i < 3 {
+            self.newtons_per_unit
+        } else {
+            self.newton_metres_per_unit
+        };
+        let unit = if unit > 0.0 { unit } else { 1.0 };
+        LOAD[i] / unit * per_unit
+    }
+}
+
+/// The fake sensor's web server: serves `xml` as `/netftapi2.xml` (HTTP/1.0, one request per
+/// connection), 404 for anything else (and for everything when `xml` is `None`), until the test
+/// ends.
+fn serve_xml(xml: Option<String>) -> SocketAddr {
+    let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+    let address = listener.local_addr().unwrap();
+    thread::spawn(move || {
+        for stream in listener.incoming() {
+            let Ok(mut stream) = stream else { continue };
+            let mut request = [0u8; 1024];
+            let n = stream.read(&mut request).unwrap_or(0);
+            let request = String::from_utf8_lossy(&request[..n]);
+            let answer = if let Some(xml) = xml.as_ref().filter(|_| request.starts_with("GET /netftapi2.xml ")) {
+                format!(
+                    "HTTP/1.0 200 OK\r\nContent-Type: text/xml\r\nContent-Length: {}\r\n\r\n{xml}",
+                    xml.len()
+                )
+            } else {
+                "HTTP/1.0 404 Not Found\r\n\r\n".to_string()
+            };
+            let _ = stream.write_all(answer.as_bytes());
+        }
+    });
+    address
+}
+
+/// A `netftapi2.xml` as a Net F/T serves it (the elements the reader uses, and some it does not).
+fn netftapi2(counts_per_force: f64, counts_per_torque: f64, force_unit: &str, torque_unit: &str) -> String {
+    format!(
+        r#"<?xml version="1.0" encoding="utf-8"?>
+<netft>
+<setserial>FT00000</setserial><setfwver>2.2</setfwver><setcfgsel>0</setcfgsel><cfgnam>fake</cfgnam>
+<cfgcpf>{counts_per_force}</cfgcpf><cfgcpt>{counts_per_torque}</cfgcpt>
+<scfgfu>{force_unit}</scfgfu><scfgtu>{torque_unit}</scfgtu>
+<comrdte>1</comrdte><comrdtrate>1000</comrdtrate><runstat>0</runstat>
+</netft>"#
+    )
 }
 
 /// A fake Net F/T: answers start/stop/bias requests; streams (a record per receive timeout, a few ms) a load of (1, −2, −18.5) N
@@ -58,14 +121,14 @@ impl FakeNetFt {
                             c if c == RdtCommand::StartStreaming as u16 => client = Some(from),
                             c if c == RdtCommand::StopStreaming as u16 => client = None,
                             c if c == RdtCommand::Bias as u16 => {
-                                bias = LOAD.map(|v| (v * 1e6) as i32);
+                                bias = std::array::from_fn(|i| script.counts(i).round() as i32);
                                 bias_requests.fetch_add(1, Ordering::Release);
                             }
                             _ => {}
                         }
                     }
                     let Some(to) = client else { continue };
-                    let counts: [i32; 6] = std::array::from_fn(|i| (LOAD[i] * 1e6) as i32 - bias[i]);
+                    let counts: [i32; 6] = std::array::from_fn(|i| script.counts(i).round() as i32 - bias[i]);
                     let record = RdtRecord {
                         rdt_sequence: rdt,
                         ft_sequence: ft,
@@ -235,4 +298,187 @@ fn the_udp_backend_takes_the_human_force_from_a_net_ft_when_configured() {
     send_state();
     let m = backend.read().unwrap();
     assert!(m.human_force_n.norm() < 1e-9, "{:?}", m.human_force_n);
+}
+
+/// A sensor set to lbf and lbf·in, 1,000,000 counts per unit: the client reads the calibration
+/// from the sensor's `/netftapi2.xml` and gets newtons right (with the default 10⁶ counts per N
+/// it would read the force 4.45 times too small).
+#[test]
+fn the_calibration_comes_from_the_sensors_netftapi2_xml() {
+    let (lbf, lbf_in) = (4.448_221_615_260_5, 0.112_984_829_027_616_7);
+    let sensor = FakeNetFt::start(Arc::new(Script {
+        newtons_per_unit: lbf,
+        newton_metres_per_unit: lbf_in,
+        ..Script::default()
+    }));
+    let http = serve_xml(Some(netftapi2(1e6, 1e6, "lbf", "lbf-in")));
+    let calibration = netft::fetch_calibration(http, Duration::from_secs(2)).unwrap();
+    println!("calibration: {calibration}");
+    assert_eq!(
+        (calibration.force_unit.as_str(), calibration.torque_unit.as_str()),
+        ("lbf", "lbf·in")
+    );
+    let mut cfg = config(sensor.address);
+    cfg.counts_per_force = calibration.counts_per_newton;
+    cfg.counts_per_torque = calibration.counts_per_newton_metre;
+    let mut client = NetFtClient::connect(cfg).unwrap();
+    assert!(poll_until(&mut client, |c| c.latest().is_some()));
+    let reading = client.poll().unwrap();
+    assert!(
+        (reading.force_n - Axes::new(1.0, -2.0, -18.5)).norm() < 1e-5,
+        "{:?}",
+        reading.force_n
+    );
+    assert!(
+        (reading.torque_nm - Axes::new(0.1, 0.2, 0.3)).norm() < 1e-5,
+        "{:?}",
+        reading.torque_nm
+    );
+}
+
+/// A sensor whose web server answers 404, serves an empty document or one without counts, or
+/// does not answer at all, gives no calibration, with the reason.
+#[test]
+fn no_document_or_no_counts_is_no_calibration() {
+    for (server, says) in [
+        (serve_xml(None), "the sensor answered `HTTP/1.0 404 Not Found`"),
+        (serve_xml(Some(String::new())), "not XML"),
+        (
+            serve_xml(Some("<netft><scfgfu>N</scfgfu></netft>".into())),
+            "no <cfgcpf>",
+        ),
+        // Port 9 (discard): closed, and below the ephemeral range, so no self-connection.
+        ("127.0.0.1:9".parse().unwrap(), "connect"),
+    ] {
+        let e = netft::fetch_calibration(server, Duration::from_secs(2))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains(says) && e.starts_with(&format!("http://{server}/netftapi2.xml: ")),
+            "{e}"
+        );
+    }
+}
+
+/// One poll takes at most `MAX_RECORDS_PER_POLL` datagrams however many are queued, so a flood
+/// of records cannot stall a control step; the next poll takes the next ones.
+#[test]
+fn a_flood_of_records_is_taken_a_bounded_number_per_poll() {
+    let sensor = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let mut cfg = config(sensor.local_addr().unwrap());
+    cfg.max_age_s = 10.0;
+    let mut client = NetFtClient::connect(cfg).unwrap();
+    let mut request = [0u8; 16];
+    let (_, client_address) = sensor.recv_from(&mut request).unwrap();
+    let queued = 200u32;
+    for rdt_sequence in 1..=queued {
+        let record = RdtRecord {
+            rdt_sequence,
+            ..RdtRecord::default()
+        };
+        sensor.send_to(&encode_record(&record), client_address).unwrap();
+    }
+    thread::sleep(Duration::from_millis(20));
+    let _ = client.poll();
+    let limit = u64::from(netft::MAX_RECORDS_PER_POLL);
+    let stats = client.stats();
+    println!("flooded poll: {stats:?}");
+    assert_eq!((stats.records_received, stats.poll_limit_hits), (limit, 1));
+    let _ = client.poll();
+    assert_eq!(client.stats().records_received, 2 * limit);
+}
+
+fn handoff() -> std::process::Command {
+    std::process::Command::new(env!("CARGO_BIN_EXE_handoff"))
+}
+
+/// `handoff run --ft netft://…` reads the sensor's calibration over HTTP, says which on stderr
+/// and in the run's JSON, and runs on its readings; without a calibration it refuses to start.
+#[test]
+fn run_with_ft_reports_the_sensors_calibration_or_refuses_without_one() {
+    use handoff::backend::gantry_sim::{self, GantrySimOptions};
+    let lbf = 4.448_221_615_260_5;
+    let sensor = FakeNetFt::start(Arc::new(Script {
+        counts_per_unit: 5e5,
+        newtons_per_unit: lbf,
+        ..Script::default()
+    }));
+    let http = serve_xml(Some(netftapi2(5e5, 1e6, "lbf", "Nm")));
+    let machine = local();
+    let host = local();
+    let setup = handoff::scenario::Scenario::shipped("exp2.json").unwrap();
+    let mut options = GantrySimOptions::new(machine, host, setup, 0.002);
+    options.wait_for_host_s = Some(20.0);
+    options.send_force = false;
+    options.speed = 4.0;
+    let stand_in = thread::spawn(move || gantry_sim::serve(options));
+    let output = handoff()
+        .args([
+            "run",
+            "--scenario",
+            "exp2",
+            "--set",
+            "duration_s=0.5",
+            "--json",
+            "--watchdog-samples",
+            "100",
+        ])
+        .args(["--backend", &format!("udp://{machine}"), "--local", &host.to_string()])
+        .args(["--ft", &format!("netft://{}", sensor.address)])
+        .args(["--ft-http-port", &http.port().to_string(), "--ft-max-age-s", "0.5"])
+        .output()
+        .unwrap();
+    let _ = stand_in.join();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    println!("stderr: {stderr}");
+    assert!(
+        stderr.contains("net f/t: calibration 500000 counts per lbf"),
+        "{stderr}"
+    );
+    let json: serde_json::Value = serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("{e}: {stdout}"));
+    let cal = &json["ft_calibration"];
+    assert_eq!(cal["source"], format!("http://{http}/netftapi2.xml"));
+    assert!((cal["counts_per_newton"].as_f64().unwrap() - 5e5 / lbf).abs() < 1e-6);
+    // The sensor's readings were fresh throughout (a limit may stop the run: the fake sensor's
+    // constant push is no operator).
+    let fault = json["fault"].as_str().unwrap_or_default();
+    assert!(!fault.contains("F/T"), "{stdout}");
+    assert!(json["packets_received"].as_u64().unwrap() > 50, "{stdout}");
+
+    // No web server and no counts given: refused before anything runs, exit 2, one line.
+    let closed: SocketAddr = "127.0.0.1:9".parse().unwrap();
+    let output = handoff()
+        .args([
+            "run",
+            "--scenario",
+            "exp2",
+            "--backend",
+            "udp://127.0.0.1:9",
+            "--local",
+            "127.0.0.1:0",
+        ])
+        .args([
+            "--ft",
+            &format!("netft://{}", sensor.address),
+            "--ft-http-port",
+            &closed.port().to_string(),
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("no calibration") && stderr.contains("--ft-counts-per-force"),
+        "{stderr}"
+    );
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    // One of the two counts alone is refused by the parser.
+    let output = handoff()
+        .args(["run", "--scenario", "exp2", "--backend", "udp://127.0.0.1:9"])
+        .args(["--ft", "netft://127.0.0.1", "--ft-counts-per-force", "1e6"])
+        .output()
+        .unwrap();
+    assert_eq!(output.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("--ft-counts-per-torque"));
 }

@@ -10,6 +10,7 @@ use std::thread;
 use std::time::{Duration, Instant};
 
 use handoff::axes::Axes;
+use handoff::backend::auth::{LinkKey, TAG_LEN};
 use handoff::backend::gantry_sim::{self, GantrySimOptions, GantrySimReport};
 use handoff::backend::protocol::{self, StatePacket, status};
 use handoff::backend::udp::{UdpBackend, UdpLinkConfig};
@@ -203,9 +204,17 @@ fn five_percent_loss_is_counted_and_the_run_stays_stable() {
     assert!(report.commands_dropped > 0 && run.health.machine_commands_missed > 0);
     let t = &run.outcome.summary.transitions_estimated[0];
     println!(
-        "5 % drop: force drop {:?} N, settled {:?} N",
-        t.force_drop_n, t.settled_force_n
+        "5 % drop: force drop {:?} N, settled {:?} N; switch presses {} latched, {} acknowledged, {} mode switches",
+        t.force_drop_n,
+        t.settled_force_n,
+        report.switch_presses,
+        report.switch_presses_acknowledged,
+        run.mode_switches()
     );
+    // The machine latched the operator's press until the host acknowledged it: none was lost.
+    assert!(report.switch_presses >= 1);
+    assert_eq!(report.switch_presses_acknowledged, report.switch_presses);
+    assert_eq!(run.mode_switches() as u64, report.switch_presses);
 }
 
 /// Killing the stand-in in the middle of a run fault-stops the host within the watchdog time
@@ -462,20 +471,42 @@ struct FakeMachine {
     socket: UdpSocket,
     host: SocketAddr,
     sequence: u32,
+    session_id: u32,
+    key: Option<LinkKey>,
 }
 
 impl FakeMachine {
-    fn send(&mut self, status_bits: u16, force_n: Axes) {
+    /// The datagram of the next state packet (sealed with the key, if any); advances the sequence.
+    fn next_datagram(&mut self, status_bits: u16, force_n: Axes) -> Vec<u8> {
         let packet = StatePacket {
             status: status_bits,
             sequence: self.sequence,
+            session_id: self.session_id,
             force_n,
             ..StatePacket::default()
         };
-        self.socket
-            .send_to(&protocol::encode_state(&packet), self.host)
-            .unwrap();
         self.sequence = self.sequence.wrapping_add(1);
+        let encoded = protocol::encode_state(&packet);
+        match &self.key {
+            Some(key) => {
+                let mut out = [0u8; protocol::STATE_PACKET_LEN + TAG_LEN];
+                key.seal(&encoded, None, &mut out).to_vec()
+            }
+            None => encoded.to_vec(),
+        }
+    }
+
+    fn send(&mut self, status_bits: u16, force_n: Axes) {
+        let datagram = self.next_datagram(status_bits, force_n);
+        self.socket.send_to(&datagram, self.host).unwrap();
+    }
+
+    /// The next command the host sent, as raw bytes.
+    fn receive(&self) -> Vec<u8> {
+        let mut buf = [0u8; 256];
+        self.socket.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+        let (len, _) = self.socket.recv_from(&mut buf).unwrap();
+        buf[..len].to_vec()
     }
 }
 
@@ -492,6 +523,8 @@ fn backend_with_fake_machine() -> (UdpBackend, FakeMachine) {
             socket,
             host,
             sequence: 100,
+            session_id: 0x1234_5678,
+            key: None,
         },
     )
 }
@@ -534,15 +567,23 @@ fn the_backend_names_gaps_machine_faults_and_bad_force_readings() {
     machine.send(valid, Axes::new(f64::NAN, 0.0, 0.0));
     assert_eq!(stop_reason(backend.read()), FaultReason::ForceSensorNonFinite);
 
-    // No valid force for longer than the allowed age (50 ms), within the watchdog (200 ms).
+    // The F/T age is counted in the machine's samples: a host that waited 100 ms (within the
+    // 200 ms watchdog) for the next packet does not make its reading stale...
     machine.send(valid, Axes::zeros());
     backend.read().unwrap();
     thread::sleep(Duration::from_millis(100));
+    machine.send(valid, Axes::zeros());
+    backend.read().unwrap();
+    // ...while 26 samples (52 ms) without a valid force are older than the allowed 50 ms.
+    for _ in 0..25 {
+        machine.send(0, Axes::zeros());
+        backend.read().unwrap();
+    }
     machine.send(0, Axes::zeros());
-    assert!(matches!(
-        stop_reason(backend.read()),
-        FaultReason::ForceSensorStale { .. }
-    ));
+    let FaultReason::ForceSensorStale { age_s, limit_s } = stop_reason(backend.read()) else {
+        panic!("expected a stale F/T reading");
+    };
+    assert!((age_s - 0.052).abs() < 1e-9 && limit_s == 0.05, "{age_s} {limit_s}");
 }
 
 /// The host tares a state-packet force on request, and sends nothing but answers.
@@ -582,4 +623,367 @@ fn no_machine_is_a_watchdog_fault_after_the_startup_timeout() {
     let reason = stop_reason(backend.read());
     assert!(matches!(reason, FaultReason::LinkTimeout { waited_s } if waited_s >= 0.1));
     assert!(started.elapsed() < Duration::from_secs(2));
+}
+
+/// The host acknowledges a press in the answer to the state that carried it, and only then: the
+/// machine releases its latched press on that acknowledgement.
+#[test]
+fn the_answer_to_a_state_with_a_press_acknowledges_it() {
+    let (mut backend, mut machine) = backend_with_fake_machine();
+    let valid = status::FORCE_VALID;
+    for (bits, switch_ack, tare_ack) in [
+        (valid | status::SWITCH_PRESSED, true, false),
+        (valid, false, false),
+        (valid | status::TARE_PRESSED, false, true),
+    ] {
+        machine.send(bits, Axes::zeros());
+        backend.read().unwrap();
+        backend.write(&Default::default()).unwrap();
+        let command = protocol::decode_command(&machine.receive()).unwrap();
+        assert_eq!(command.sequence, machine.sequence - 1);
+        assert_eq!(command.has(protocol::flags::SWITCH_ACK), switch_ack, "{bits:#x}");
+        assert_eq!(command.has(protocol::flags::TARE_ACK), tare_ack, "{bits:#x}");
+    }
+    // A state the host refuses (a gap beyond the limit) is answered with the safe state and no
+    // acknowledgement: the loop never saw its press.
+    machine.sequence += 10;
+    machine.send(valid | status::SWITCH_PRESSED, Axes::zeros());
+    assert!(matches!(stop_reason(backend.read()), FaultReason::SequenceGap { .. }));
+    let command = protocol::decode_command(&machine.receive()).unwrap();
+    assert!(!command.has(protocol::flags::SWITCH_ACK) && !command.has(protocol::flags::ENABLE));
+}
+
+/// A machine that restarts (a new session id, its sequence numbers from 0 again) is recognised:
+/// one fault stop that names the restart, then the host follows the new session and a reset
+/// resumes control. Before, every packet of the new session counted as late.
+#[test]
+fn a_restarted_machine_is_recognised_and_a_reset_recovers() {
+    let (backend, mut machine) = backend_with_fake_machine();
+    let params = Preset::paper().controller;
+    let mut control = handoff::control_loop::ControlLoop::new(Box::new(backend), ControllerKind::Proposed, params);
+    // The fake machine reports every shaft at 0 rad: keep that inside the workspace box.
+    control.limits.workspace_min_m = Axes::repeat(-1.0);
+    let valid = status::FORCE_VALID;
+    machine.sequence = 5000;
+    for _ in 0..5 {
+        machine.send(valid, Axes::zeros());
+        control.step().unwrap();
+    }
+    assert!(control.fault().is_none());
+    // The restart: a new session, counting from 0.
+    machine.session_id = 0x0bad_cafe;
+    machine.sequence = 0;
+    machine.send(valid, Axes::zeros());
+    assert!(control.step().is_err());
+    let fault = control.fault().expect("the restart is a fault stop");
+    assert_eq!(fault.reason, FaultReason::MachineRestarted { session: 0x0bad_cafe });
+    println!("restart: `{}`", fault.reason);
+    // In the fault stop the new session's packets are accepted (not late), and a reset resumes.
+    machine.send(valid, Axes::zeros());
+    let sample = control.step().unwrap();
+    assert!(sample.fault.is_some());
+    control.reset_fault();
+    for _ in 0..5 {
+        machine.send(valid, Axes::zeros());
+        let sample = control.step().unwrap();
+        assert!(sample.fault.is_none());
+    }
+    let h = control.backend().health().unwrap();
+    assert_eq!(
+        (h.machine_restarts, h.packets_late, h.machine_session),
+        (1, 0, 0x0bad_cafe)
+    );
+    assert_eq!(h.last_state_sequence, 6);
+}
+
+/// The stand-in's real restart: a second `gantry-sim` on the same address draws a new session.
+#[test]
+fn a_restarted_stand_in_is_followed_after_a_reset() {
+    let _serial = one_at_a_time();
+    let setup = exp2();
+    let (machine, host) = (free_address(), free_address());
+    let run_stand_in = |stop: Arc<AtomicBool>| {
+        let mut options = stand_in_options(machine, host, &setup, 1.0);
+        options.stop = Some(stop);
+        start_stand_in(options)
+    };
+    let mut link = relaxed_link(machine, host);
+    link.watchdog_samples = 25;
+    let backend = UdpBackend::connect(link).unwrap();
+    let params = Preset::paper().controller;
+    let mut control = handoff::control_loop::ControlLoop::new(Box::new(backend), ControllerKind::Proposed, params);
+    let first_stop = Arc::new(AtomicBool::new(false));
+    let first = run_stand_in(first_stop.clone());
+    for _ in 0..200 {
+        control.step().unwrap();
+    }
+    first_stop.store(true, Ordering::Release);
+    first.join().unwrap();
+    // The machine is gone: the watchdog names it.
+    assert!(control.step().is_err());
+    assert!(matches!(
+        control.fault().unwrap().reason,
+        FaultReason::LinkTimeout { .. }
+    ));
+    let second_stop = Arc::new(AtomicBool::new(false));
+    let second = run_stand_in(second_stop.clone());
+    // The first packet of the new session is the restart (the loop keeps its first fault
+    // latched; the backend names the restart).
+    let mut steps = 0;
+    while !matches!(
+        control.last_backend_fault(),
+        Some(BackendFault::Stop(FaultReason::MachineRestarted { .. }))
+    ) {
+        let _ = control.step();
+        steps += 1;
+        assert!(steps < 200, "no restart seen: {:?}", control.last_backend_fault());
+    }
+    control.reset_fault();
+    for _ in 0..200 {
+        let sample = control.step().expect("the new session runs");
+        assert!(sample.fault.is_none());
+    }
+    second_stop.store(true, Ordering::Release);
+    second.join().unwrap();
+    let h = control.backend().health().unwrap();
+    println!("stand-in restarted: {h:?}");
+    assert_eq!(h.machine_restarts, 1);
+}
+
+/// A continuous flood at the start cannot hold the host's first read: the start-up drain takes
+/// at most `MAX_STARTUP_DRAIN` datagrams, then answers the newest state it saw.
+#[test]
+fn a_flood_at_the_start_cannot_hold_the_first_read() {
+    let (mut backend, mut machine) = backend_with_fake_machine();
+    machine.send(status::FORCE_VALID, Axes::zeros());
+    let stop = Arc::new(AtomicBool::new(false));
+    let sent = Arc::new(AtomicU64::new(0));
+    let flooders: Vec<_> = (0..2)
+        .map(|_| {
+            let (socket, host, stop, sent) = (
+                machine.socket.try_clone().unwrap(),
+                machine.host,
+                stop.clone(),
+                sent.clone(),
+            );
+            thread::spawn(move || {
+                let garbage = [0u8; 100];
+                while !stop.load(Ordering::Acquire) {
+                    if socket.send_to(&garbage, host).is_ok() {
+                        sent.fetch_add(1, Ordering::Relaxed);
+                    }
+                }
+            })
+        })
+        .collect();
+    thread::sleep(Duration::from_millis(50)); // Let the flood fill the socket.
+    let m = backend.read();
+    let h = backend.health().unwrap();
+    stop.store(true, Ordering::Release);
+    for f in flooders {
+        f.join().unwrap();
+    }
+    println!(
+        "start-up flood: {} datagrams sent, the first read took {} ({} drain limits hit)",
+        sent.load(Ordering::Relaxed),
+        h.packets_malformed,
+        h.receive_limit_hits
+    );
+    assert!(m.is_ok(), "{m:?}");
+    // The state itself, then at most MAX_STARTUP_DRAIN more.
+    assert!(h.packets_malformed <= u64::from(handoff::backend::udp::MAX_STARTUP_DRAIN));
+}
+
+/// A flood of foreign datagrams does not hold the stand-in's clock: with no host it still gives
+/// up at its deadline (before, the receive loop took datagrams for as long as they came).
+#[test]
+fn a_flood_does_not_hold_the_stand_ins_clock() {
+    let _serial = one_at_a_time();
+    let setup = exp2();
+    let (machine, host) = (free_address(), free_address());
+    let stop = Arc::new(AtomicBool::new(false));
+    let flooders: Vec<_> = (0..2)
+        .map(|_| {
+            let stop = stop.clone();
+            thread::spawn(move || {
+                let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+                while !stop.load(Ordering::Acquire) {
+                    let _ = socket.send_to(&[0u8; 40], machine);
+                }
+            })
+        })
+        .collect();
+    let mut options = stand_in_options(machine, host, &setup, 1.0);
+    options.wait_for_host_s = Some(0.3);
+    let started = Instant::now();
+    let result = gantry_sim::serve(options);
+    let took = started.elapsed();
+    stop.store(true, Ordering::Release);
+    for f in flooders {
+        f.join().unwrap();
+    }
+    println!(
+        "stand-in under a flood gave up after {:.0} ms",
+        took.as_secs_f64() * 1e3
+    );
+    let message = result.expect_err("no host answered").to_string();
+    assert!(message.contains("no command from"), "{message}");
+    assert!(took < Duration::from_secs(5), "{took:?}");
+}
+
+fn test_key(byte: u8) -> LinkKey {
+    LinkKey::from_bytes(&[byte; 32]).unwrap()
+}
+
+/// With a key, the host takes only state packets whose MAC matches: a flipped bit anywhere and a
+/// packet sealed with another key are counted and dropped, a replayed one is dropped as late,
+/// and every command it sends carries its MAC (40 + 16 bytes). Without a key, the command is the
+/// plain 40 bytes.
+#[test]
+fn with_a_key_flipped_foreign_keyed_and_replayed_packets_are_dropped() {
+    let (backend, mut machine) = backend_with_fake_machine();
+    let mut backend = backend.with_key(test_key(1));
+    machine.key = Some(test_key(1));
+    let valid = status::FORCE_VALID;
+    let first = machine.next_datagram(valid, Axes::new(0.0, 0.0, -1.0));
+    machine.socket.send_to(&first, machine.host).unwrap();
+    assert_eq!(backend.read().unwrap().human_force_n.z, -1.0);
+    backend.write(&Default::default()).unwrap();
+    let command = machine.receive();
+    assert_eq!(command.len(), protocol::COMMAND_PACKET_LEN + TAG_LEN);
+    let opened = test_key(1)
+        .open(&command, Some(machine.session_id))
+        .expect("the host seals its commands");
+    assert_eq!(protocol::decode_command(opened).unwrap().sequence, 100);
+    assert!(
+        test_key(1).open(&command, Some(machine.session_id + 1)).is_none(),
+        "bound to the session"
+    );
+
+    // A bit flipped in the force, a packet sealed with another key, a replay, then a good one.
+    let mut flipped = machine.next_datagram(valid, Axes::new(0.0, 0.0, -99.0));
+    flipped[100] ^= 0x10;
+    machine.socket.send_to(&flipped, machine.host).unwrap();
+    machine.key = Some(test_key(2));
+    let other = machine.next_datagram(valid, Axes::new(0.0, 0.0, -99.0));
+    machine.socket.send_to(&other, machine.host).unwrap();
+    machine.key = Some(test_key(1));
+    machine.socket.send_to(&first, machine.host).unwrap();
+    machine.send(valid, Axes::new(0.0, 0.0, -2.0));
+    assert_eq!(backend.read().unwrap().human_force_n.z, -2.0);
+    let h = backend.health().unwrap();
+    assert_eq!((h.packets_unauthenticated, h.packets_late), (2, 1));
+    // A plain packet is refused too: it has no MAC.
+    machine.key = None;
+    machine.send(valid, Axes::zeros());
+    machine.key = Some(test_key(1));
+    machine.send(valid, Axes::zeros());
+    backend.read().unwrap();
+    assert_eq!(backend.health().unwrap().packets_unauthenticated, 3);
+
+    // Without a key the link is the plain protocol: a 40-byte command.
+    let (mut plain, mut plain_machine) = backend_with_fake_machine();
+    plain_machine.send(valid, Axes::zeros());
+    plain.read().unwrap();
+    plain.write(&Default::default()).unwrap();
+    assert_eq!(plain_machine.receive().len(), protocol::COMMAND_PACKET_LEN);
+}
+
+/// Exp2 over an authenticated link gives the same run as the plain one (lock-step), and a host
+/// with the wrong key never gets a state packet through: it stops at its start-up timeout,
+/// having counted every packet as failing authentication.
+#[test]
+fn an_authenticated_run_matches_and_a_wrong_key_is_refused() {
+    let _serial = one_at_a_time();
+    let setup = exp2();
+    let local = experiments::run(&setup, ControllerKind::Proposed).unwrap();
+    let (machine, host) = (free_address(), free_address());
+    let mut options = stand_in_options(machine, host, &setup, 4.0);
+    options.lockstep = true;
+    options.key = Some(test_key(7));
+    let stand_in = start_stand_in(options);
+    let run = link_run::run_scenario_with_key(
+        &setup,
+        ControllerKind::Proposed,
+        relaxed_link(machine, host),
+        SafetyLimits::default(),
+        Some(test_key(7)),
+    )
+    .unwrap();
+    let report = stand_in.join().unwrap();
+    assert!(run.fault.is_none(), "{:?}", run.fault);
+    assert_eq!(run.health.packets_unauthenticated, 0);
+    assert_eq!(report.commands_unauthenticated, 0);
+    compare(
+        "keyed   ",
+        &run.outcome.summary.transitions_estimated[0],
+        &local.summary.transitions_estimated[0],
+    );
+
+    let (machine, host) = (free_address(), free_address());
+    let mut options = stand_in_options(machine, host, &setup, 1.0);
+    options.key = Some(test_key(8));
+    options.wait_for_host_s = Some(1.5);
+    let stand_in = thread::spawn(move || gantry_sim::serve(options));
+    let mut link = relaxed_link(machine, host);
+    link.startup_timeout_s = 0.5;
+    let run = link_run::run_scenario_with_key(
+        &setup,
+        ControllerKind::Proposed,
+        link,
+        SafetyLimits::default(),
+        Some(test_key(7)),
+    )
+    .unwrap();
+    let refused = stand_in.join().unwrap();
+    println!(
+        "wrong key: host counted {} packets failing authentication, fault `{}`",
+        run.health.packets_unauthenticated,
+        run.fault.map(|f| f.reason.to_string()).unwrap_or_default()
+    );
+    assert!(matches!(run.fault.unwrap().reason, FaultReason::LinkTimeout { .. }));
+    assert!(run.health.packets_unauthenticated > 50);
+    assert_eq!(run.health.packets_received, 0);
+    assert!(refused.is_err(), "the stand-in never got a command it could accept");
+}
+
+/// The cost of the MAC per packet: median over batches of sealing and of opening a state
+/// packet (printed; `cargo test --release --test udp_link -- --ignored --nocapture mac_cost`).
+#[test]
+#[ignore = "a measurement: prints the MAC's cost per packet"]
+fn mac_cost_per_packet() {
+    let key = test_key(3);
+    let packet = protocol::encode_state(&StatePacket {
+        sequence: 7,
+        session_id: 9,
+        ..StatePacket::default()
+    });
+    let mut out = [0u8; protocol::STATE_PACKET_LEN + TAG_LEN];
+    let sealed = key.seal(&packet, None, &mut out).to_vec();
+    let per_packet_ns = |f: &mut dyn FnMut()| {
+        let mut batches: Vec<f64> = (0..51)
+            .map(|_| {
+                let started = Instant::now();
+                for _ in 0..10_000 {
+                    f();
+                }
+                started.elapsed().as_secs_f64() * 1e9 / 10_000.0
+            })
+            .collect();
+        batches.sort_by(f64::total_cmp);
+        batches[batches.len() / 2]
+    };
+    let seal = per_packet_ns(&mut || {
+        std::hint::black_box(key.seal(std::hint::black_box(&packet), None, &mut out));
+    });
+    let open = per_packet_ns(&mut || {
+        std::hint::black_box(key.open(std::hint::black_box(&sealed), None));
+    });
+    let encode = per_packet_ns(&mut || {
+        std::hint::black_box(protocol::encode_state(std::hint::black_box(&StatePacket::default())));
+    });
+    println!(
+        "MAC cost per 136-byte state packet (HMAC-SHA-256, median of 51 batches of 10^4): seal {seal:.0} ns, \
+         open {open:.0} ns; encoding the packet alone {encode:.0} ns"
+    );
 }

@@ -28,7 +28,8 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use super::Backend;
-use super::protocol::{self, COMMAND_PACKET_LEN, CommandPacket, StatePacket, flags, status};
+use super::auth::{LinkKey, TAG_LEN};
+use super::protocol::{self, COMMAND_PACKET_LEN, CommandPacket, STATE_PACKET_LEN, StatePacket, flags, status};
 use super::sim::SimulatedGantry;
 use crate::axes::Axes;
 use crate::plant::PlantTruth;
@@ -69,6 +70,44 @@ pub struct GantrySimOptions {
     /// a run does not depend on how the machine schedules the two processes. For equivalence
     /// tests; a real target keeps its clock whatever the host does.
     pub lockstep: bool,
+    /// This start's `session_id` in every state packet (non-zero; [`GantrySimOptions::new`]
+    /// draws one at random, so a restarted stand-in is recognised by the host).
+    pub session_id: u32,
+    /// The pre-shared key: state packets carry its MAC, commands without a valid one are
+    /// counted and dropped. `None`: the plain protocol.
+    pub key: Option<LinkKey>,
+}
+
+/// At most this many datagrams are taken per tick; the rest wait for the next one, so a flood
+/// cannot hold the machine's clock.
+pub const MAX_DATAGRAMS_PER_TICK: u32 = 256;
+
+/// A button press on the machine (the mode switch, the tare button) held in the state packets
+/// from the sample it was pressed until the host acknowledges a state that carried it, so a lost
+/// state packet cannot lose the press.
+#[derive(Clone, Copy, Debug, Default)]
+struct LatchedButton {
+    /// The sequence of the first state that carried the latched press.
+    since: Option<u32>,
+}
+
+impl LatchedButton {
+    /// The level to send in the state `sequence`, given the button's level now.
+    fn level(&mut self, pressed: bool, sequence: u32) -> bool {
+        if pressed && self.since.is_none() {
+            self.since = Some(sequence);
+        }
+        pressed || self.since.is_some()
+    }
+
+    /// A command answering state `answered` acknowledged the press.
+    fn acknowledge(&mut self, answered: u32) {
+        if let Some(since) = self.since
+            && (answered == since || protocol::sequence_is_newer(answered, since))
+        {
+            self.since = None;
+        }
+    }
 }
 
 impl GantrySimOptions {
@@ -88,6 +127,8 @@ impl GantrySimOptions {
             stop: None,
             record_truth: false,
             lockstep: false,
+            session_id: rand::rng().random_range(1..=u32::MAX),
+            key: None,
         }
     }
 }
@@ -108,6 +149,15 @@ pub struct GantrySimReport {
     pub commands_dropped: u64,
     pub commands_malformed: u64,
     pub commands_foreign: u64,
+    /// Commands whose MAC did not match the key (with a key only): dropped.
+    pub commands_unauthenticated: u64,
+    /// Commands not newer than the last accepted one (duplicated, reordered or replayed): dropped.
+    pub commands_stale: u64,
+    /// Ticks that took [`MAX_DATAGRAMS_PER_TICK`] datagrams and left the rest for later.
+    pub receive_limit_hits: u64,
+    /// Switch presses latched, and how many the host acknowledged.
+    pub switch_presses: u64,
+    pub switch_presses_acknowledged: u64,
     /// Applied commands that answered an older state than the last one sent.
     pub commands_late: u64,
     /// Ticks with no new command (held, or safe after the hold limit).
@@ -166,6 +216,9 @@ pub fn serve(options: GantrySimOptions) -> anyhow::Result<GantrySimReport> {
     if options.listen.ip().is_unspecified() {
         bail!("--listen must be an explicit address, not {}", options.listen.ip());
     }
+    if options.session_id == protocol::SESSION_UNKNOWN {
+        bail!("session id 0 means `unknown`; give a non-zero one");
+    }
     let socket = UdpSocket::bind(options.listen).with_context(|| format!("bind {}", options.listen))?;
     socket.set_nonblocking(true)?;
     let mut sim = SimulatedGantry::from_scenario(&options.scenario, options.sample_time_s);
@@ -188,8 +241,12 @@ pub fn serve(options: GantrySimOptions) -> anyhow::Result<GantrySimReport> {
     let mut missed_in_row: u32 = 0;
     let mut round_trip_us = protocol::ROUND_TRIP_UNKNOWN;
     let mut command_echo: u32 = 0;
-    let mut buf = [0u8; COMMAND_PACKET_LEN + 1];
+    let mut buf = [0u8; COMMAND_PACKET_LEN + TAG_LEN + 1];
+    let mut sealed = [0u8; STATE_PACKET_LEN + TAG_LEN];
     let mut host_gone = false;
+    let mut switch = LatchedButton::default();
+    let mut tare = LatchedButton::default();
+    let mut last_command: Option<u32> = None;
 
     loop {
         if options.stop.as_ref().is_some_and(|s| s.load(Ordering::Acquire)) {
@@ -236,10 +293,14 @@ pub fn serve(options: GantrySimOptions) -> anyhow::Result<GantrySimReport> {
             report.truth.push(TruthSample { sequence, truth });
         }
         let mut status_bits = 0;
-        if measurement.switch_pressed {
+        let switch_was_latched = switch.since.is_some();
+        if switch.level(measurement.switch_pressed, sequence) {
             status_bits |= status::SWITCH_PRESSED;
+            if !switch_was_latched {
+                report.switch_presses += 1;
+            }
         }
-        if measurement.tare_pressed {
+        if tare.level(measurement.tare_pressed, sequence) {
             status_bits |= status::TARE_PRESSED;
         }
         if options.send_force {
@@ -253,6 +314,7 @@ pub fn serve(options: GantrySimOptions) -> anyhow::Result<GantrySimReport> {
         let state = StatePacket {
             status: status_bits,
             sequence,
+            session_id: options.session_id,
             timestamp_us: clock.elapsed().as_micros() as u64,
             joint_position_rad: measurement.joint_position_rad,
             joint_velocity_rad_per_s: measurement.joint_velocity_rad_per_s,
@@ -272,7 +334,12 @@ pub fn serve(options: GantrySimOptions) -> anyhow::Result<GantrySimReport> {
             report.states_dropped += 1;
         } else {
             // A host that is not up yet makes the kernel report "refused"; keep going.
-            let _ = socket.send_to(&protocol::encode_state(&state), options.peer);
+            let encoded = protocol::encode_state(&state);
+            let datagram = match &options.key {
+                Some(key) => key.seal(&encoded, None, &mut sealed),
+                None => &encoded[..],
+            };
+            let _ = socket.send_to(datagram, options.peer);
             report.states_sent += 1;
         }
         sequence = sequence.wrapping_add(1);
@@ -284,8 +351,28 @@ pub fn serve(options: GantrySimOptions) -> anyhow::Result<GantrySimReport> {
             next_tick = now; // Fell far behind (the machine was descheduled): resynchronise.
         }
         // The socket is non-blocking and the wait is short sleeps: a receive timeout would be
-        // rounded up to the kernel's tick (up to 4 ms), longer than a sample.
+        // rounded up to the kernel's tick (up to 4 ms), longer than a sample. At most
+        // MAX_DATAGRAMS_PER_TICK datagrams are taken, and none after the tick is due (unless a
+        // lock-step stand-in still waits for its answer), so a flood cannot stop the clock.
+        let mut taken: u32 = 0;
         loop {
+            let answered = pending.is_some_and(|p| last_sent.is_some_and(|(seq, _)| p.sequence == seq));
+            let waiting_for_answer = options.lockstep
+                && report.started
+                && !answered
+                && !host_gone
+                && last_sent.is_some_and(|(_, at)| at.elapsed() < LOCKSTEP_TIMEOUT);
+            if taken > 0 && !waiting_for_answer && Instant::now() >= next_tick {
+                break;
+            }
+            if taken >= MAX_DATAGRAMS_PER_TICK {
+                // Leave the rest queued, and keep the clock: the tick is still not due.
+                report.receive_limit_hits += 1;
+                if let Some(remaining) = next_tick.checked_duration_since(Instant::now()) {
+                    thread::sleep(remaining);
+                }
+                break;
+            }
             let (len, from) = match socket.recv_from(&mut buf) {
                 Ok(received) => received,
                 // Nothing there (or a transient error: EINTR, an ICMP report of a host not up yet).
@@ -316,11 +403,23 @@ pub fn serve(options: GantrySimOptions) -> anyhow::Result<GantrySimReport> {
                 }
                 Err(e) => return Err(e).context("receive"),
             };
+            taken += 1;
             if from != options.peer {
                 report.commands_foreign += 1;
                 continue;
             }
-            let Ok(packet) = protocol::decode_command(&buf[..len.min(buf.len())]) else {
+            let datagram = &buf[..len.min(buf.len())];
+            let bytes = match &options.key {
+                Some(key) => match key.open(datagram, Some(options.session_id)) {
+                    Some(bytes) => bytes,
+                    None => {
+                        report.commands_unauthenticated += 1;
+                        continue;
+                    }
+                },
+                None => datagram,
+            };
+            let Ok(packet) = protocol::decode_command(bytes) else {
                 report.commands_malformed += 1;
                 continue;
             };
@@ -328,7 +427,21 @@ pub fn serve(options: GantrySimOptions) -> anyhow::Result<GantrySimReport> {
                 report.commands_dropped += 1;
                 continue;
             }
+            if last_command.is_some_and(|last| !protocol::sequence_is_newer(packet.sequence, last)) {
+                report.commands_stale += 1;
+                continue;
+            }
+            last_command = Some(packet.sequence);
             report.commands_received += 1;
+            if packet.has(flags::SWITCH_ACK) && switch.since.is_some() {
+                switch.acknowledge(packet.sequence);
+                if switch.since.is_none() {
+                    report.switch_presses_acknowledged += 1;
+                }
+            }
+            if packet.has(flags::TARE_ACK) {
+                tare.acknowledge(packet.sequence);
+            }
             if let Some((seq, sent_at)) = last_sent
                 && seq == packet.sequence
             {

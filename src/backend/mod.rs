@@ -4,6 +4,7 @@
 //! real machine, whose state packets arrive at the sample rate) blocks in `read`; the simulated
 //! gantry advances one sample in `write` and is paced, if at all, by the loop.
 
+pub mod auth;
 pub mod gantry_sim;
 pub mod netft;
 pub mod protocol;
@@ -49,6 +50,17 @@ pub struct LinkHealth {
     pub machine_commands_missed: u64,
     /// Sequence number of the latest accepted state packet: joins host records with the machine's.
     pub last_state_sequence: u32,
+    /// Packets whose MAC did not match the link key (with a key only): dropped.
+    pub packets_unauthenticated: u64,
+    /// Times the machine's `session_id` changed: it restarted (each one is a fault stop).
+    pub machine_restarts: u64,
+    /// The machine's current `session_id` (0: unknown).
+    pub machine_session: u32,
+    /// The longest time between two accepted state packets (the host's stalls and the
+    /// machine's, as seen here), in seconds.
+    pub max_packet_interval_s: f64,
+    /// Receive loops that stopped at their per-cycle bound and left datagrams queued.
+    pub receive_limit_hits: u64,
 }
 
 /// A machine the control loop can drive.

@@ -42,12 +42,21 @@ pub mod status {
     pub const TARE_PRESSED: u16 = 1 << 5;
 }
 
+/// `session_id` value of a machine that does not tell its sessions apart (the host then cannot
+/// recognise a restart).
+pub const SESSION_UNKNOWN: u32 = 0;
+
 /// Flag bits of a command packet (`flags` field).
 pub mod flags {
     /// Apply `joint_torque_nm`. Clear: go to the safe state.
     pub const ENABLE: u16 = 1 << 0;
     /// With `ENABLE` clear: engage the holding brakes (set) or command zero torque (clear).
     pub const BRAKE: u16 = 1 << 1;
+    /// The host has seen `SWITCH_PRESSED` in the state this command answers: the machine may
+    /// release the switch press it latched.
+    pub const SWITCH_ACK: u16 = 1 << 2;
+    /// The host has seen `TARE_PRESSED` in the state this command answers.
+    pub const TARE_ACK: u16 = 1 << 3;
 }
 
 /// What the machine measured in one sample.
@@ -57,6 +66,10 @@ pub struct StatePacket {
     pub status: u16,
     /// Incremented by one every sample, wrapping at 2³².
     pub sequence: u32,
+    /// Chosen at random (non-zero) each time the target starts, constant until it stops: a
+    /// change tells the host that the machine restarted and its sequence numbers began anew.
+    /// [`SESSION_UNKNOWN`] (0) for a target that does not set it.
+    pub session_id: u32,
     /// The target's monotonic clock when the sample was taken.
     pub timestamp_us: u64,
     /// Motor shaft angles.
@@ -118,7 +131,7 @@ mod state_offset {
     pub const VERSION: usize = 4;
     pub const STATUS: usize = 6;
     pub const SEQUENCE: usize = 8;
-    // 12..16 reserved (zero), so that the timestamp is 8-byte aligned.
+    pub const SESSION: usize = 12;
     pub const TIMESTAMP: usize = 16;
     pub const POSITION: usize = 24;
     pub const VELOCITY: usize = 48;
@@ -195,6 +208,7 @@ pub fn encode_state(p: &StatePacket) -> [u8; STATE_PACKET_LEN] {
     put_u16(&mut out, VERSION, PROTOCOL_VERSION);
     put_u16(&mut out, STATUS, p.status);
     put_u32(&mut out, SEQUENCE, p.sequence);
+    put_u32(&mut out, SESSION, p.session_id);
     put_u64(&mut out, TIMESTAMP, p.timestamp_us);
     put_axes(&mut out, POSITION, &p.joint_position_rad);
     put_axes(&mut out, VELOCITY, &p.joint_velocity_rad_per_s);
@@ -213,6 +227,7 @@ pub fn decode_state(bytes: &[u8]) -> Result<StatePacket, DecodeError> {
     Ok(StatePacket {
         status: get_u16(bytes, STATUS),
         sequence: get_u32(bytes, SEQUENCE),
+        session_id: get_u32(bytes, SESSION),
         timestamp_us: get_u64(bytes, TIMESTAMP),
         joint_position_rad: get_axes(bytes, POSITION),
         joint_velocity_rad_per_s: get_axes(bytes, VELOCITY),
@@ -274,6 +289,7 @@ mod tests {
         let p = StatePacket {
             status: status::SWITCH_PRESSED | status::FORCE_VALID,
             sequence: 0x0102_0304,
+            session_id: 0x0a0b_0c0d,
             timestamp_us: 0x1122_3344_5566_7788,
             joint_position_rad: Axes::new(1.0, 2.0, 3.0),
             command_sequence_echo: 7,
@@ -286,6 +302,7 @@ mod tests {
         assert_eq!(&b[4..6], &[1, 0]);
         assert_eq!(&b[6..8], &[0b101, 0]);
         assert_eq!(&b[8..12], &[4, 3, 2, 1]);
+        assert_eq!(&b[12..16], &[0x0d, 0x0c, 0x0b, 0x0a]);
         assert_eq!(&b[16..24], &0x1122_3344_5566_7788u64.to_le_bytes());
         assert_eq!(&b[24..32], &1.0f64.to_le_bytes());
         assert_eq!(&b[40..48], &3.0f64.to_le_bytes());
@@ -338,13 +355,13 @@ mod tests {
         }
 
         #[test]
-        fn state_round_trips_bit_exactly(status in any::<u16>(), sequence in any::<u32>(), timestamp_us in any::<u64>(),
+        fn state_round_trips_bit_exactly(status in any::<u16>(), sequence in any::<u32>(), session_id in any::<u32>(), timestamp_us in any::<u64>(),
             q in axes(), qd in axes(), tau in axes(), f in axes(), echo in any::<u32>(), rtt in any::<u32>(), missed in any::<u32>()) {
-            let p = StatePacket { status, sequence, timestamp_us, joint_position_rad: q, joint_velocity_rad_per_s: qd,
+            let p = StatePacket { status, sequence, session_id, timestamp_us, joint_position_rad: q, joint_velocity_rad_per_s: qd,
                 joint_torque_nm: tau, force_n: f, command_sequence_echo: echo, round_trip_us: rtt, commands_missed: missed };
             let d = decode_state(&encode_state(&p)).unwrap();
-            prop_assert_eq!((d.status, d.sequence, d.timestamp_us, d.command_sequence_echo, d.round_trip_us, d.commands_missed),
-                (status, sequence, timestamp_us, echo, rtt, missed));
+            prop_assert_eq!((d.status, d.sequence, d.session_id, d.timestamp_us, d.command_sequence_echo, d.round_trip_us, d.commands_missed),
+                (status, sequence, session_id, timestamp_us, echo, rtt, missed));
             prop_assert!(same_bits(&d.joint_position_rad, &q) && same_bits(&d.joint_velocity_rad_per_s, &qd)
                 && same_bits(&d.joint_torque_nm, &tau) && same_bits(&d.force_n, &f));
         }

@@ -6,7 +6,13 @@
 //! Trust: packets are accepted only from the configured machine address; the local address is
 //! explicit. Wrong size, magic or version count as malformed, packets not newer than the last
 //! accepted one (reordered or duplicated) count as late; both are dropped and change nothing
-//! else. Nothing in `read`/`write` allocates, except when building the text of a fault.
+//! else. With a [`LinkKey`] (`UdpBackend::with_key`) every packet also carries a MAC and one
+//! that fails is counted and dropped before it is decoded (see [`super::auth`]). A state packet
+//! with another `session_id` than the machine's so far is a restart: a fault stop, after which
+//! the host follows the new session, so a reset resumes. Every receive loop is bounded per
+//! control cycle: the wait for a state packet by the watchdog's deadline, the start-up drain by
+//! [`MAX_STARTUP_DRAIN`] datagrams, the Net F/T poll by its own count. Nothing in `read`/`write`
+//! allocates, except when building the text of a fault.
 
 use std::net::{SocketAddr, ToSocketAddrs, UdpSocket};
 use std::sync::Arc;
@@ -15,8 +21,9 @@ use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
+use super::auth::{LinkKey, TAG_LEN};
 use super::netft::{NetFtClient, NetFtConfig};
-use super::protocol::{self, CommandPacket, STATE_PACKET_LEN, StatePacket, flags, status};
+use super::protocol::{self, COMMAND_PACKET_LEN, CommandPacket, STATE_PACKET_LEN, StatePacket, flags, status};
 use super::{Backend, BackendFault, LinkHealth};
 use crate::axes::Axes;
 use crate::fixed_text::FaultText;
@@ -56,32 +63,48 @@ pub struct UdpLinkConfig {
     /// The control sample time; the machine sends one state packet per sample.
     pub sample_time_s: f64,
     /// Watchdog: fault stop when no state packet has arrived for this many sample times after
-    /// the last one (default 3: one lost packet passes, three in a row trip).
+    /// the last one (default [`DEFAULT_WATCHDOG_SAMPLES`]).
     pub watchdog_samples: u32,
     /// How long the first state packet may take after the first `read` (the machine may still
     /// be starting).
     pub startup_timeout_s: f64,
     /// Fault stop when more sequence numbers than this are missing between two accepted state
-    /// packets (default 3, the watchdog's count).
+    /// packets (default: the watchdog's count less one, a gap the watchdog would have let pass).
     pub max_sequence_gap: u32,
-    /// A state-packet F/T reading (`FORCE_VALID` clear) older than this is stale: fault stop.
+    /// A state-packet F/T reading older than this is stale: fault stop. The age is counted in
+    /// the machine's samples (state sequence numbers since the last packet with `FORCE_VALID`),
+    /// so a stall of the host does not age a reading. Default: the watchdog time.
     pub force_max_age_s: f64,
     pub human_force_source: HumanForceSource,
     pub safe_state: SafeState,
 }
 
+/// The default watchdog, in samples: 10 (20 ms at T = 2 ms). Measured on the shared 2-core
+/// machine (docs/reliability.md): loopback Exp2 runs see host stalls up to about 15 ms, so 3 samples
+/// (6 ms) fault-stopped runs on their own, while 20 ms still detects a killed machine within 25 ms.
+pub const DEFAULT_WATCHDOG_SAMPLES: u32 = 10;
+
+/// After the watchdog's deadline, at most this many queued datagrams are still looked at (a host
+/// that was stalled past the deadline takes a packet that arrived in time) before the timeout.
+pub const MAX_LATE_DRAIN: u32 = 256;
+
+/// At most this many queued datagrams are skipped at the start (the packets the machine sent
+/// before the host read); the rest count as late.
+pub const MAX_STARTUP_DRAIN: u32 = 1024;
+
 impl UdpLinkConfig {
-    /// The defaults: watchdog 3 samples, sequence gap 3, first packet within 2 s, a stale F/T
-    /// after 3 samples, F_h from the state packet, brakes as the safe state.
+    /// The defaults: watchdog [`DEFAULT_WATCHDOG_SAMPLES`], sequence gap one less, first packet
+    /// within 2 s, a stale F/T after the watchdog time (in machine samples), F_h from the state
+    /// packet, brakes as the safe state.
     pub fn new(machine: SocketAddr, local: SocketAddr, sample_time_s: f64) -> Self {
         Self {
             machine,
             local,
             sample_time_s,
-            watchdog_samples: 3,
+            watchdog_samples: DEFAULT_WATCHDOG_SAMPLES,
             startup_timeout_s: 2.0,
-            max_sequence_gap: 3,
-            force_max_age_s: 3.0 * sample_time_s,
+            max_sequence_gap: DEFAULT_WATCHDOG_SAMPLES - 1,
+            force_max_age_s: f64::from(DEFAULT_WATCHDOG_SAMPLES) * sample_time_s,
             human_force_source: HumanForceSource::StatePacket,
             safe_state: SafeState::Brake,
         }
@@ -117,14 +140,22 @@ impl UdpLinkConfig {
         if !(self.sample_time_s.is_finite() && self.sample_time_s > 0.0 && self.sample_time_s <= 1.0) {
             return bad("sample_time_s must lie in (0, 1] s");
         }
-        if self.watchdog_samples == 0 {
-            return bad("watchdog_samples must be at least 1");
+        if !(1..=10_000).contains(&self.watchdog_samples) {
+            return bad("watchdog_samples must lie in 1 ..= 10000");
         }
-        if !(self.startup_timeout_s.is_finite() && self.startup_timeout_s > 0.0) {
-            return bad("startup_timeout_s must be > 0");
+        if self.max_sequence_gap > 10_000 {
+            return bad("max_sequence_gap must lie in 0 ..= 10000");
         }
-        if !(self.force_max_age_s.is_finite() && self.force_max_age_s > 0.0) {
-            return bad("force_max_age_s must be > 0");
+        if !(self.startup_timeout_s.is_finite() && self.startup_timeout_s > 0.0 && self.startup_timeout_s <= 3600.0) {
+            return bad("startup_timeout_s must lie in (0, 3600] s");
+        }
+        if !(self.force_max_age_s.is_finite() && self.force_max_age_s > 0.0 && self.force_max_age_s <= 60.0) {
+            return bad("force_max_age_s must lie in (0, 60] s");
+        }
+        if let HumanForceSource::NetFt(netft) = &self.human_force_source {
+            netft
+                .validate()
+                .map_err(|what| BackendFault::Link(FaultText::from_fmt(format_args!("Net F/T settings: {what}"))))?;
         }
         if self.local.ip().is_unspecified() {
             return bad("local must be an explicit interface address, not 0.0.0.0 or ::");
@@ -189,7 +220,14 @@ pub struct UdpBackend {
     /// Subtracted from a state-packet force after a tare.
     force_offset_n: Axes,
     last_force_n: Axes,
-    last_force_at: Option<Instant>,
+    /// The sequence of the last state packet with a valid force, and of the first one.
+    last_force_sequence: Option<u32>,
+    first_sequence: Option<u32>,
+    /// The machine's `session_id` so far.
+    session: Option<u32>,
+    key: Option<LinkKey>,
+    /// Acknowledgements for the answer to the current state (the presses it carried).
+    ack_flags: u16,
     /// Sequence of the last accepted state packet, which `write` answers.
     last_sequence: Option<u32>,
     last_packet_at: Option<Instant>,
@@ -218,7 +256,11 @@ impl UdpBackend {
             bias: ForceBiasRequest::default(),
             force_offset_n: Axes::zeros(),
             last_force_n: Axes::zeros(),
-            last_force_at: None,
+            last_force_sequence: None,
+            first_sequence: None,
+            session: None,
+            key: None,
+            ack_flags: 0,
             last_sequence: None,
             last_packet_at: None,
             first_read_at: None,
@@ -236,6 +278,28 @@ impl UdpBackend {
         &self.config
     }
 
+    /// Authenticates the link with a pre-shared key: every command carries its MAC, and state
+    /// packets without a valid one are counted and dropped. The machine needs the same key.
+    pub fn with_key(mut self, key: LinkKey) -> Self {
+        self.key = Some(key);
+        self
+    }
+
+    /// The packet inside a datagram from the machine: the datagram itself, or with a key the
+    /// part whose MAC matched (`None`, counted, when it did not).
+    fn authenticated<'a>(key: Option<&LinkKey>, health: &mut LinkHealth, datagram: &'a [u8]) -> Option<&'a [u8]> {
+        match key {
+            None => Some(datagram),
+            Some(key) => {
+                let opened = key.open(datagram, None);
+                if opened.is_none() {
+                    health.packets_unauthenticated += 1;
+                }
+                opened
+            }
+        }
+    }
+
     /// The address actually bound (useful when `local` asked for port 0).
     pub fn local_addr(&self) -> Option<SocketAddr> {
         self.socket.local_addr().ok()
@@ -251,21 +315,35 @@ impl UdpBackend {
         self.netft.as_ref()
     }
 
-    /// Waits for the next accepted state packet until `deadline`.
+    /// Waits for the next accepted state packet until `deadline` (which bounds the loop however
+    /// many datagrams arrive). A packet of another machine session is accepted at once, whatever
+    /// its sequence: the caller names the restart.
     fn receive_state(&mut self, deadline: Instant) -> Result<StatePacket, BackendFault> {
-        let mut buf = [0u8; STATE_PACKET_LEN + 1];
+        let mut buf = [0u8; STATE_PACKET_LEN + TAG_LEN + 1];
+        // Datagrams taken after the deadline: a stalled host first looks at what has queued
+        // (a packet that arrived in time is not a timeout), but only this many.
+        let mut after_deadline: u32 = 0;
         loop {
             let now = Instant::now();
-            let Some(remaining) = deadline.checked_duration_since(now).filter(|d| !d.is_zero()) else {
-                return Err(self.timeout(now));
-            };
-            // A zero timeout would mean "block forever" to the OS; `remaining` is never zero here.
+            let remaining = deadline.checked_duration_since(now).filter(|d| !d.is_zero());
+            if remaining.is_none() {
+                if after_deadline >= MAX_LATE_DRAIN {
+                    self.health.receive_limit_hits += 1;
+                    return Err(self.timeout(now));
+                }
+                after_deadline += 1;
+            }
+            // A zero timeout would mean "block forever" to the OS; past the deadline the
+            // receive only takes what is already queued.
             self.socket
-                .set_read_timeout(Some(remaining.max(Duration::from_micros(1))))
+                .set_read_timeout(Some(remaining.unwrap_or_default().max(Duration::from_micros(1))))
                 .map_err(|e| BackendFault::Link(FaultText::from_fmt(format_args!("set timeout: {e}"))))?;
             let (len, from) = match self.socket.recv_from(&mut buf) {
                 Ok(received) => received,
                 Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {
+                    if remaining.is_none() {
+                        return Err(self.timeout(Instant::now()));
+                    }
                     continue;
                 }
                 // ICMP port unreachable from an earlier command (machine not up yet) and EINTR.
@@ -286,13 +364,20 @@ impl UdpBackend {
                 continue;
             }
             // `buf` is one byte longer than a packet, so an oversized datagram shows as too long.
-            let state = match protocol::decode_state(&buf[..len.min(buf.len())]) {
+            let Some(bytes) = Self::authenticated(self.key.as_ref(), &mut self.health, &buf[..len.min(buf.len())])
+            else {
+                continue;
+            };
+            let state = match protocol::decode_state(bytes) {
                 Ok(state) => state,
                 Err(_) => {
                     self.health.packets_malformed += 1;
                     continue;
                 }
             };
+            if self.session.is_some_and(|session| session != state.session_id) {
+                return Ok(state);
+            }
             if let Some(last) = self.last_sequence
                 && !protocol::sequence_is_newer(state.sequence, last)
             {
@@ -303,23 +388,38 @@ impl UdpBackend {
         }
     }
 
-    /// At the start, skips the state packets the machine sent while the host was not yet
-    /// reading (they queue in the socket) and returns the newest, so the first step answers the
-    /// machine's current sample. Skipped packets are not counted as lost.
+    /// At the start (and after a restart of the machine), skips the state packets of the same
+    /// session the machine sent while the host was not yet reading (they queue in the socket)
+    /// and returns the newest, so the first step answers the machine's current sample. Skipped
+    /// packets are not counted as lost. At most [`MAX_STARTUP_DRAIN`] datagrams are taken.
     fn newest_queued(&mut self, mut newest: StatePacket) -> StatePacket {
         if self.socket.set_nonblocking(true).is_err() {
             return newest;
         }
-        let mut buf = [0u8; STATE_PACKET_LEN + 1];
-        while let Ok((len, from)) = self.socket.recv_from(&mut buf) {
+        let mut buf = [0u8; STATE_PACKET_LEN + TAG_LEN + 1];
+        let mut taken = 0;
+        loop {
+            if taken >= MAX_STARTUP_DRAIN {
+                self.health.receive_limit_hits += 1;
+                break;
+            }
+            let Ok((len, from)) = self.socket.recv_from(&mut buf) else {
+                break;
+            };
+            taken += 1;
             if from != self.config.machine {
                 self.health.packets_foreign += 1;
-            } else if let Ok(state) = protocol::decode_state(&buf[..len.min(buf.len())]) {
-                if protocol::sequence_is_newer(state.sequence, newest.sequence) {
-                    newest = state;
-                }
-            } else {
-                self.health.packets_malformed += 1;
+                continue;
+            }
+            let Some(bytes) = Self::authenticated(self.key.as_ref(), &mut self.health, &buf[..len.min(buf.len())])
+            else {
+                continue;
+            };
+            match protocol::decode_state(bytes) {
+                Ok(state) if state.session_id != newest.session_id => self.health.packets_late += 1,
+                Ok(state) if protocol::sequence_is_newer(state.sequence, newest.sequence) => newest = state,
+                Ok(_) => {}
+                Err(_) => self.health.packets_malformed += 1,
             }
         }
         let _ = self.socket.set_nonblocking(false);
@@ -356,6 +456,7 @@ impl UdpBackend {
         let finite = command.joint_torque_nm.iter().all(|t| t.is_finite());
         let enable = command.enable && finite;
         let mut packet_flags = if enable { flags::ENABLE } else { 0 };
+        packet_flags |= self.ack_flags;
         if !enable && self.config.safe_state == SafeState::Brake {
             packet_flags |= flags::BRAKE;
         }
@@ -368,10 +469,17 @@ impl UdpBackend {
             host_fault_code: self.reported_fault.map_or(0, |r| r.code()),
             joint_torque_nm: if enable { command.joint_torque_nm } else { Axes::zeros() },
         };
-        match self
-            .socket
-            .send_to(&protocol::encode_command(&packet), self.config.machine)
-        {
+        let encoded = protocol::encode_command(&packet);
+        let mut sealed = [0u8; COMMAND_PACKET_LEN + TAG_LEN];
+        let datagram = match &self.key {
+            Some(key) => key.seal(
+                &encoded,
+                Some(self.session.unwrap_or(protocol::SESSION_UNKNOWN)),
+                &mut sealed,
+            ),
+            None => &encoded[..],
+        };
+        match self.socket.send_to(datagram, self.config.machine) {
             Ok(_) => Ok(()),
             // The machine went away; the watchdog on the next read names it.
             Err(e) if matches!(e.kind(), std::io::ErrorKind::ConnectionRefused) => Ok(()),
@@ -380,7 +488,7 @@ impl UdpBackend {
     }
 
     /// F_h of this sample, or the reason it cannot be trusted.
-    fn human_force(&mut self, state: &StatePacket, now: Instant) -> Result<Axes, FaultReason> {
+    fn human_force(&mut self, state: &StatePacket) -> Result<Axes, FaultReason> {
         let tare = self.bias.take();
         if let Some(netft) = &mut self.netft {
             if tare {
@@ -411,11 +519,15 @@ impl UdpBackend {
                 self.force_offset_n = state.force_n;
             }
             self.last_force_n = state.force_n - self.force_offset_n;
-            self.last_force_at = Some(now);
+            self.last_force_sequence = Some(state.sequence);
         }
-        let since = self.last_force_at.or(self.first_read_at).unwrap_or(now);
-        let age_s = now.duration_since(since).as_secs_f64();
-        if self.last_force_at.is_none() || age_s > self.config.force_max_age_s {
+        // The age in the machine's samples: a stall of this host does not age the reading.
+        let since = self
+            .last_force_sequence
+            .or(self.first_sequence)
+            .unwrap_or(state.sequence);
+        let age_s = f64::from(state.sequence.wrapping_sub(since)) * self.config.sample_time_s;
+        if self.last_force_sequence.is_none() || age_s > self.config.force_max_age_s {
             return Err(FaultReason::ForceSensorStale {
                 age_s,
                 limit_s: self.config.force_max_age_s,
@@ -437,11 +549,28 @@ impl Backend for UdpBackend {
             Some(at) => at + Duration::from_secs_f64(self.config.watchdog_s()),
             None => first_read_at + Duration::from_secs_f64(self.config.startup_timeout_s),
         };
+        self.ack_flags = 0;
         let mut state = self.receive_state(deadline)?;
+        let restarted = self.session.is_some_and(|session| session != state.session_id);
+        if restarted {
+            // The machine's sequence numbers began anew: follow the new session from its newest
+            // packet, as at the start.
+            self.health.machine_restarts += 1;
+            self.last_sequence = None;
+            self.last_force_sequence = None;
+            self.first_sequence = None;
+        }
+        self.session = Some(state.session_id);
+        self.health.machine_session = state.session_id;
         if self.last_sequence.is_none() {
             state = self.newest_queued(state);
+            self.first_sequence = Some(state.sequence);
         }
         let arrived = Instant::now();
+        if let Some(previous) = self.last_packet_at {
+            let interval_s = arrived.duration_since(previous).as_secs_f64();
+            self.health.max_packet_interval_s = self.health.max_packet_interval_s.max(interval_s);
+        }
         let gap = self
             .last_sequence
             .map_or(0, |last| state.sequence.wrapping_sub(last) - 1);
@@ -457,7 +586,11 @@ impl Backend for UdpBackend {
         self.last_sequence = Some(state.sequence);
         self.last_packet_at = Some(arrived);
 
-        let failure = if gap > self.config.max_sequence_gap {
+        let failure = if restarted {
+            Some(FaultReason::MachineRestarted {
+                session: state.session_id,
+            })
+        } else if gap > self.config.max_sequence_gap {
             Some(FaultReason::SequenceGap {
                 missing: gap,
                 limit: self.config.max_sequence_gap,
@@ -469,17 +602,26 @@ impl Backend for UdpBackend {
         };
         let human_force = match failure {
             Some(reason) => Err(reason),
-            None => self.human_force(&state, arrived),
+            None => self.human_force(&state),
         };
         match human_force {
-            Ok(human_force_n) => Ok(Measurement {
-                joint_position_rad: state.joint_position_rad,
-                joint_velocity_rad_per_s: state.joint_velocity_rad_per_s,
-                joint_torque_nm: state.joint_torque_nm,
-                human_force_n,
-                switch_pressed: state.has(status::SWITCH_PRESSED),
-                tare_pressed: state.has(status::TARE_PRESSED),
-            }),
+            Ok(human_force_n) => {
+                // The loop sees these presses in this sample: the answer acknowledges them.
+                if state.has(status::SWITCH_PRESSED) {
+                    self.ack_flags |= flags::SWITCH_ACK;
+                }
+                if state.has(status::TARE_PRESSED) {
+                    self.ack_flags |= flags::TARE_ACK;
+                }
+                Ok(Measurement {
+                    joint_position_rad: state.joint_position_rad,
+                    joint_velocity_rad_per_s: state.joint_velocity_rad_per_s,
+                    joint_torque_nm: state.joint_torque_nm,
+                    human_force_n,
+                    switch_pressed: state.has(status::SWITCH_PRESSED),
+                    tare_pressed: state.has(status::TARE_PRESSED),
+                })
+            }
             Err(reason) => {
                 let fault = self.report(reason);
                 self.send_safe();

@@ -30,11 +30,21 @@ pub struct LinkSettings {
     /// The host address the machine sends its state packets to.
     pub local: String,
     pub watchdog_samples: u32,
+    /// More state packets missing at once than this: fault stop.
+    pub max_sequence_gap: u32,
+    /// A state-packet F/T reading older than this (machine time): fault stop.
+    pub force_max_age_ms: f64,
     pub force_source: ForceSource,
     /// The Net F/T, `HOST:49152`.
     pub netft_sensor: String,
     /// Where its records come to.
     pub netft_local: String,
+    /// The sensor's calibration, from its configuration page (`cfgcpf`, `cfgcpt`, converted to
+    /// counts per N and per N·m).
+    pub netft_counts_per_force: f64,
+    pub netft_counts_per_torque: f64,
+    /// A Net F/T reading older than this: fault stop.
+    pub netft_max_age_ms: f64,
 }
 
 impl Default for LinkSettings {
@@ -42,10 +52,15 @@ impl Default for LinkSettings {
         Self {
             machine: "127.0.0.1:5005".into(),
             local: "127.0.0.1:5006".into(),
-            watchdog_samples: 3,
+            watchdog_samples: handoff::backend::udp::DEFAULT_WATCHDOG_SAMPLES,
+            max_sequence_gap: handoff::backend::udp::DEFAULT_WATCHDOG_SAMPLES - 1,
+            force_max_age_ms: f64::from(handoff::backend::udp::DEFAULT_WATCHDOG_SAMPLES) * 2.0,
             force_source: ForceSource::StatePacket,
             netft_sensor: "192.168.1.1:49152".into(),
             netft_local: "192.168.1.100:49153".into(),
+            netft_counts_per_force: 1e6,
+            netft_counts_per_torque: 1e6,
+            netft_max_age_ms: handoff::backend::netft::DEFAULT_MAX_AGE_S * 1e3,
         }
     }
 }
@@ -65,10 +80,17 @@ impl LinkSettings {
         let local = address("local address", &self.local)?;
         let mut config = UdpLinkConfig::new(machine, local, sample_time_s);
         config.watchdog_samples = self.watchdog_samples;
+        config.max_sequence_gap = self.max_sequence_gap;
+        config.force_max_age_s = self.force_max_age_ms * 1e-3;
         if self.force_source == ForceSource::NetFt {
             let sensor = address("Net F/T address", &self.netft_sensor)?;
             let local = address("Net F/T local address", &self.netft_local)?;
-            config.human_force_source = HumanForceSource::NetFt(NetFtConfig::new(sensor, local));
+            let mut netft = NetFtConfig::new(sensor, local);
+            netft.counts_per_force = self.netft_counts_per_force;
+            netft.counts_per_torque = self.netft_counts_per_torque;
+            netft.max_age_s = self.netft_max_age_ms * 1e-3;
+            netft.validate().map_err(|e| format!("Net F/T: {e}"))?;
+            config.human_force_source = HumanForceSource::NetFt(netft);
         }
         Ok(config)
     }
@@ -124,6 +146,16 @@ pub fn form(ui: &mut Ui, settings: &mut LinkSettings, view: &LinkView) -> Option
                     .range(1..=500)
                     .suffix(" samples"),
             );
+            ui.label("gap")
+                .on_hover_text("Fault stop when more state packets than this are missing at once");
+            ui.add(egui::DragValue::new(&mut settings.max_sequence_gap).range(0..=500));
+            ui.label("F/T age")
+                .on_hover_text("Fault stop when the state packet's F/T reading is older than this (machine time)");
+            ui.add(
+                egui::DragValue::new(&mut settings.force_max_age_ms)
+                    .range(1.0..=1000.0)
+                    .suffix(" ms"),
+            );
             ui.label("F_h from");
             ui.selectable_value(&mut settings.force_source, ForceSource::StatePacket, "state packet");
             ui.selectable_value(&mut settings.force_source, ForceSource::NetFt, "Net F/T");
@@ -132,6 +164,19 @@ pub fn form(ui: &mut Ui, settings: &mut LinkSettings, view: &LinkView) -> Option
                 ui.add(egui::TextEdit::singleline(&mut settings.netft_sensor).desired_width(150.0));
                 ui.label("local");
                 ui.add(egui::TextEdit::singleline(&mut settings.netft_local).desired_width(150.0));
+                ui.label("counts/N").on_hover_text(
+                    "Counts per newton: the sensor's cfgcpf over its force unit (configuration page or \
+                     /netftapi2.xml; `handoff run --ft` reads it itself)",
+                );
+                ui.add(egui::DragValue::new(&mut settings.netft_counts_per_force).range(1.0..=1e9));
+                ui.label("counts/N·m");
+                ui.add(egui::DragValue::new(&mut settings.netft_counts_per_torque).range(1.0..=1e9));
+                ui.label("max age");
+                ui.add(
+                    egui::DragValue::new(&mut settings.netft_max_age_ms)
+                        .range(1.0..=1000.0)
+                        .suffix(" ms"),
+                );
             }
         });
         if view.connected.is_some() {
@@ -212,13 +257,22 @@ mod tests {
         assert_eq!(c.human_force_source, HumanForceSource::StatePacket);
         s.machine = "udp://127.0.0.1:7000".into();
         s.watchdog_samples = 10;
+        s.max_sequence_gap = 4;
+        s.force_max_age_ms = 30.0;
+        s.netft_counts_per_force = 4448.0;
         s.force_source = ForceSource::NetFt;
         s.netft_sensor = "127.0.0.1:49152".into();
         s.netft_local = "127.0.0.1:49153".into();
         let c = s.config(0.002).unwrap();
         assert_eq!(c.machine.port(), 7000);
         assert_eq!(c.watchdog_samples, 10);
-        assert!(matches!(c.human_force_source, HumanForceSource::NetFt(n) if n.sensor.port() == 49152));
+        assert!(
+            matches!(c.human_force_source, HumanForceSource::NetFt(n) if n.sensor.port() == 49152 && n.counts_per_force == 4448.0)
+        );
+        assert_eq!((c.max_sequence_gap, c.force_max_age_s), (4, 0.03));
+        s.netft_counts_per_torque = 0.0;
+        assert!(s.config(0.002).unwrap_err().contains("counts_per_torque"));
+        s.netft_counts_per_torque = 1e6;
         s.local = "nonsense".into();
         let e = s.config(0.002).unwrap_err();
         assert!(e.contains("local address `nonsense`"), "{e}");

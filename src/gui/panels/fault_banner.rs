@@ -55,6 +55,9 @@ fn hint(reason: &FaultReason) -> &'static str {
         FaultReason::WorkspaceExceeded { .. } => "The tool left the workspace box.",
         FaultReason::CommandTorqueExceeded { .. } => "The controller asked for more torque than the drives' limit.",
         FaultReason::EmergencyStop => "Emergency stop (the button or Esc).",
+        FaultReason::MachineRestarted { .. } => {
+            "The machine restarted; its new packets are followed. Check that it is in its start state, then reset."
+        }
         FaultReason::LinkTimeout { .. } | FaultReason::SequenceGap { .. } => {
             "The machine stopped answering: check that it runs and the addresses, then reset."
         }
