@@ -40,6 +40,10 @@ pub enum Command {
     Sweep(SweepArgs),
     /// Run the simulated gantry behind the UDP protocol in real time (the stand-in for a machine).
     GantrySim(GantrySimArgs),
+    /// Fit the simulated plant's parameters to a recorded trace (docs/identify.md).
+    Identify(IdentifyArgs),
+    /// Search controller gains for the best transition, robust over a grid of scenario variations.
+    Tune(TuneArgs),
     /// List every numeric parameter a preset or scenario has, with its `--set` path, symbol, unit
     /// and range, as a Markdown table (the README's table comes from here).
     Params,
@@ -47,7 +51,7 @@ pub enum Command {
 
 #[derive(Args, Debug)]
 pub struct SetupArgs {
-    /// Scenario file, or the name of a shipped one (exp1, exp2, exp3).
+    /// Scenario file, or the name of a shipped one (exp1, exp2, exp3, excitation).
     #[arg(long)]
     pub scenario: String,
     /// Preset file (default: presets/paper.json, compiled in).
@@ -142,6 +146,65 @@ fn probability(text: &str) -> Result<f64, String> {
 }
 
 #[derive(Args, Debug)]
+pub struct IdentifyArgs {
+    /// The recorded trace, a CSV as `run --csv` writes it (columns: docs/identify.md).
+    #[arg(long)]
+    pub csv: PathBuf,
+    /// The scenario whose plant is the starting point (file or shipped name).
+    #[arg(long)]
+    pub scenario: String,
+    /// A plant field to fit, `KEY[=LO..HI]`, e.g. `moving_mass_kg.x=10..40`; a per-axis field
+    /// without its axis fits all three; bounds default to the field's range (repeatable).
+    #[arg(long = "fit", value_name = "KEY[=LO..HI]", required = true)]
+    pub fit: Vec<String>,
+    /// Write the base scenario with the fitted plant here (atomically).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Write the logged and replayed positions of every sample here as CSV.
+    #[arg(long)]
+    pub replay_csv: Option<PathBuf>,
+    /// Length of a replay segment in seconds (each starts from the logged state); 0 replays the
+    /// whole log in one piece.
+    #[arg(long, default_value_t = 1.0)]
+    pub segment_s: f64,
+    /// Most Nelder–Mead iterations per fit.
+    #[arg(long, default_value_t = 400)]
+    pub max_iterations: u64,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct TuneArgs {
+    #[command(flatten)]
+    pub setup: SetupArgs,
+    /// A controller field to tune, `KEY[=LO..HI]`, e.g. `outer.alpha_transition_per_n.z=0..0.2`;
+    /// bounds default to the spec table's range (repeatable).
+    #[arg(long = "param", value_name = "KEY[=LO..HI]", required = true)]
+    pub param: Vec<String>,
+    /// A grid axis of scenario (or controller) variations, `KEY=V1,V2,...` (repeatable; the
+    /// cost is the worst case over their product).
+    #[arg(long = "grid", value_name = "KEY=V1,V2,...")]
+    pub grid: Vec<String>,
+    /// Weights of the cost terms.
+    #[arg(long, default_value = "drop=1,overshoot=1,settling=1,error=1")]
+    pub objective: String,
+    /// Score the metrics on the controller's estimates (the paper's measure) or the true plant.
+    #[arg(long, default_value = "estimate", value_parser = ["estimate", "truth"])]
+    pub measure: String,
+    /// Most candidate presets to evaluate (each runs every grid point).
+    #[arg(long, default_value_t = 200)]
+    pub budget: u64,
+    /// Write the tuned preset here (atomically).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
 pub struct Table1Args {
     /// Preset file (default: the paper's).
     #[arg(long)]
@@ -182,6 +245,8 @@ pub fn execute(command: Command) -> anyhow::Result<Finished> {
         Command::Table1(args) => table1(args).map(|()| Finished::Done),
         Command::Sweep(args) => sweep(args).map(|()| Finished::Done),
         Command::GantrySim(args) => gantry_sim(args).map(|()| Finished::Done),
+        Command::Identify(args) => crate::cli_fit::identify(args).map(|()| Finished::Done),
+        Command::Tune(args) => crate::cli_fit::tune(args).map(|()| Finished::Done),
         Command::Params => {
             params_table();
             Ok(Finished::Done)
@@ -232,7 +297,7 @@ fn load_preset(path: Option<&Path>) -> anyhow::Result<Preset> {
 }
 
 /// A scenario from a file, or a shipped one by name when no such file exists.
-fn load_scenario(name: &str) -> anyhow::Result<Scenario> {
+pub(crate) fn load_scenario(name: &str) -> anyhow::Result<Scenario> {
     let path = Path::new(name);
     if path.exists() {
         return Ok(Scenario::load(path)?);
@@ -245,10 +310,10 @@ fn load_scenario(name: &str) -> anyhow::Result<Scenario> {
     if SHIPPED.iter().any(|(n, _)| *n == file) {
         return Ok(Scenario::shipped(&file)?);
     }
-    bail!("{name}: cannot read: no such file (shipped scenarios: exp1, exp2, exp3)")
+    bail!("{name}: cannot read: no such file (shipped scenarios: exp1, exp2, exp3, excitation)")
 }
 
-fn load_setup(args: &SetupArgs) -> anyhow::Result<RunSetup> {
+pub(crate) fn load_setup(args: &SetupArgs) -> anyhow::Result<RunSetup> {
     let mut setup = RunSetup {
         preset: load_preset(args.preset.as_deref())?,
         scenario: load_scenario(&args.scenario)?,
@@ -261,7 +326,7 @@ fn load_setup(args: &SetupArgs) -> anyhow::Result<RunSetup> {
 }
 
 /// The input files of a setup (a shipped scenario given by name is none).
-fn input_files(args: &SetupArgs) -> Vec<&Path> {
+pub(crate) fn input_files(args: &SetupArgs) -> Vec<&Path> {
     let scenario = Path::new(&args.scenario);
     args.preset
         .as_deref()
@@ -302,7 +367,7 @@ fn run(args: RunArgs) -> anyhow::Result<Finished> {
     Ok(finished(&outcome.summary.verdict))
 }
 
-fn fmt_opt(value: Option<f64>, digits: usize) -> String {
+pub(crate) fn fmt_opt(value: Option<f64>, digits: usize) -> String {
     value.map_or_else(|| "–".to_string(), |v| format!("{v:.digits$}"))
 }
 

@@ -14,6 +14,8 @@
 //! - [`scenario`], [`experiments`], [`metrics`], [`verdict`], [`record`]: repeatable runs, what they
 //!   measure and whether they stayed stable.
 //! - [`files`]: guarded reading of inputs and atomic writing of outputs.
+//! - [`identify`], [`tune`]: fit the simulated plant to a recorded trace; search gains robust
+//!   over a grid.
 //!
 //! ## Conventions
 //! SI units throughout; every per-axis vector is X, Y, Z in the base frame, Z up, the platform
@@ -27,6 +29,7 @@ pub mod control;
 pub mod control_loop;
 pub mod experiments;
 pub mod files;
+pub mod identify;
 pub mod fixed_text;
 pub mod link_run;
 pub mod metrics;
@@ -39,4 +42,5 @@ pub mod safety;
 pub mod scenario;
 pub mod signals;
 pub mod spec;
+pub mod tune;
 pub mod verdict;

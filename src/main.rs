@@ -6,6 +6,7 @@
 //! 1 the result could not be written to stdout (a closed pipe, a full disk).
 
 mod cli;
+mod cli_fit;
 mod gui;
 mod output;
 

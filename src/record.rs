@@ -60,11 +60,16 @@ pub fn axis_channels(sample: &Sample, axis: usize) -> [Option<f64>; AXIS_COLUMNS
         Some(c.torque_nm[axis]),
         Some(c.adaptive_parameters[axis][0]),
         Some(c.adaptive_parameters[axis][1]),
+        Some(sample.measurement.human_force_n[axis]),
+        Some(sample.measurement.joint_torque_nm[axis]),
     ]
 }
 
 /// Per-axis columns of the CSV: (name, unit).
-pub const AXIS_COLUMNS: [(&str, &str); 15] = [
+/// `F_h_raw` is the F/T reading as the machine reported it (before the controller's filter and
+/// saturation, which `F_h` has been through) and `tau_meas` the torque the drives report having
+/// applied; with `x` and `tau` they are what `handoff identify` replays (docs/identify.md).
+pub const AXIS_COLUMNS: [(&str, &str); 17] = [
     ("x", "m"),
     ("x_true", "m"),
     ("xdot", "m/s"),
@@ -80,6 +85,8 @@ pub const AXIS_COLUMNS: [(&str, &str); 15] = [
     ("tau", "N*m"),
     ("a_hat_1", "joint"),
     ("a_hat_2", "joint"),
+    ("F_h_raw", "N"),
+    ("tau_meas", "N*m"),
 ];
 
 impl Record {

@@ -32,10 +32,12 @@ pub struct Scenario {
 }
 
 /// The scenarios shipped with the tool: (file name, contents).
-pub const SHIPPED: [(&str, &str); 3] = [
+pub const SHIPPED: [(&str, &str); 4] = [
     ("exp1.json", include_str!("../assets/scenarios/exp1.json")),
     ("exp2.json", include_str!("../assets/scenarios/exp2.json")),
     ("exp3.json", include_str!("../assets/scenarios/exp3.json")),
+    // Not one of the paper's: what to record for `handoff identify` (docs/identify.md).
+    ("excitation.json", include_str!("../assets/scenarios/excitation.json")),
 ];
 
 impl Scenario {

@@ -121,6 +121,31 @@ impl Plant {
         &self.truth
     }
 
+    /// Puts the carriage at `position_m` moving at `velocity_m_per_s`, the bristles deflected as
+    /// in steady sliding at that speed (none at rest), with `recent_commands` (newest first) as
+    /// the commands already waiting in the actuation delay line: a log replayed from any of its
+    /// samples (see `identify.rs`) starts where the machine was, not at rest.
+    pub fn set_motion_state(&mut self, position_m: &Axes, velocity_m_per_s: &Axes, recent_commands: &[ActuatorCommand]) {
+        self.position_m = *position_m;
+        self.velocity_m_per_s = *velocity_m_per_s;
+        for axis in 0..3 {
+            let friction = self.params.friction(axis);
+            let v = velocity_m_per_s[axis];
+            self.bristle_m[axis] = if v == 0.0 {
+                0.0
+            } else {
+                v.signum() * friction.sliding_level_n(v, 0.0) / friction.bristle_stiffness_n_per_m
+            };
+        }
+        let delay = self.params.actuation_delay_samples as usize;
+        for (slot, command) in self.pending_commands[1..=delay].iter_mut().zip(recent_commands) {
+            *slot = *command;
+        }
+        self.previous_encoder_rad = self.encoder_reading();
+        self.truth.position_m = *position_m;
+        self.truth.velocity_m_per_s = *velocity_m_per_s;
+    }
+
     /// Shaft angles as the encoder reports them (quantised).
     fn encoder_reading(&self) -> Axes {
         let count_rad = std::f64::consts::TAU / self.params.encoder_counts_per_rev;

@@ -1,0 +1,582 @@
+//! Robust gain tuning (`handoff tune`): controller parameters that make the transition best in
+//! the worst case over a grid of scenario variations.
+//!
+//! A candidate is a preset with the tuned parameters set. Its cost is the worst case, over the
+//! grid points, of the weighted sum of the first switch's transition metrics ([`crate::metrics`],
+//! on the estimate or on the truth):
+//!
+//! ```text
+//! cost(point) = w_drop · force drop [N] + w_overshoot · force overshoot [N]
+//!             + w_settling · settling time [s] + w_error · steady-state error [N]
+//!             + w_position · position overshoot [mm]
+//! ```
+//!
+//! A settling time that never came counts as the whole AutM window. A candidate is infeasible
+//! when any point's verdict is not stable ([`crate::verdict`]), a run stops on a fault, or a
+//! point has no switch to AutM or no contact to measure. The optimiser is argmin's Nelder–Mead
+//! over the parameters normalised to their bounds (the spec table's range unless given),
+//! starting from the base preset; it stops after the evaluation budget or when cancelled, and the
+//! best feasible candidate so far is the result. Grid points are run in parallel (rayon).
+
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+
+use argmin::core::{CostFunction, Executor};
+use argmin::solver::neldermead::NelderMead;
+use serde::Serialize;
+
+use crate::axes::AXIS_NAMES;
+use crate::control::ControllerKind;
+use crate::experiments::{self, RunSummary};
+use crate::metrics::{SignalSource, TransitionMetrics};
+use crate::params::{CONTROLLER_SPECS, ControllerParams, FileError, Preset};
+use crate::scenario::RunSetup;
+
+/// Why a tune could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum TuneError {
+    #[error("--param {key}: {message}")]
+    Param { key: String, message: String },
+    #[error("--grid {axis}: {message}")]
+    Grid { axis: String, message: String },
+    #[error("--objective {0}")]
+    Objective(String),
+    #[error(transparent)]
+    File(#[from] FileError),
+    #[error("optimiser: {0}")]
+    Optimiser(String),
+}
+
+/// One tuned controller parameter: an element of the controller's spec table and its bounds.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TuneParam {
+    /// Element path, e.g. `controller.outer.alpha_transition_per_n.z`.
+    pub key: String,
+    pub lower: f64,
+    pub upper: f64,
+    #[serde(skip)]
+    spec_index: usize,
+    #[serde(skip)]
+    element: usize,
+}
+
+impl TuneParam {
+    fn get(&self, params: &ControllerParams) -> f64 {
+        (CONTROLLER_SPECS[self.spec_index].get)(params)[self.element]
+    }
+
+    fn set(&self, params: &mut ControllerParams, value: f64) {
+        (CONTROLLER_SPECS[self.spec_index].get_mut)(params)[self.element] = value;
+    }
+}
+
+/// Parses `--param KEY[=LO..HI]` (`controller.` optional; a per-axis field without its axis
+/// stands for all three); the bounds default to the spec table's range.
+pub fn parse_param(text: &str, base: &ControllerParams) -> Result<Vec<TuneParam>, TuneError> {
+    let (key, range) = match text.split_once('=') {
+        Some((k, r)) => (k.trim(), Some(r.trim())),
+        None => (text.trim(), None),
+    };
+    let fail = |message: String| TuneError::Param {
+        key: key.into(),
+        message,
+    };
+    let path = key.strip_prefix("controller.").unwrap_or(key);
+    let mut found = Vec::new();
+    if let Some(index) = CONTROLLER_SPECS.iter().position(|s| s.path == path) {
+        let count = (CONTROLLER_SPECS[index].get)(base).len();
+        found.extend((0..count).map(|e| (index, e)));
+    } else if let Some((spec, element)) = crate::spec::find(CONTROLLER_SPECS, base, path) {
+        let index = CONTROLLER_SPECS
+            .iter()
+            .position(|s| std::ptr::eq(s, spec))
+            .expect("from the table");
+        found.push((index, element));
+    } else {
+        return Err(fail(
+            "not a numeric controller field (see `handoff params` for the `controller.` paths)".into(),
+        ));
+    }
+    let spec = &CONTROLLER_SPECS[found[0].0];
+    let (lower, upper) = match range {
+        None => (spec.min, spec.max),
+        Some(range) => {
+            let (lo, hi) = range
+                .split_once("..")
+                .ok_or_else(|| fail(format!("`{range}` is not LO..HI")))?;
+            let parse = |v: &str| {
+                v.trim()
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|v| v.is_finite())
+                    .ok_or_else(|| fail(format!("`{v}` is not a number")))
+            };
+            (parse(lo)?, parse(hi)?)
+        }
+    };
+    if lower >= upper || lower < spec.min || upper > spec.max {
+        return Err(fail(format!(
+            "the bounds {lower} ..{upper} must be increasing and inside the field's range {} ..= {} {}",
+            spec.min, spec.max, spec.unit
+        )));
+    }
+    Ok(found
+        .into_iter()
+        .map(|(spec_index, element)| {
+            let spec = &CONTROLLER_SPECS[spec_index];
+            TuneParam {
+                key: if spec.is_per_axis(base) {
+                    format!("controller.{}.{}", spec.path, AXIS_NAMES[element])
+                } else {
+                    format!("controller.{}", spec.path)
+                },
+                lower,
+                upper,
+                spec_index,
+                element,
+            }
+        })
+        .collect())
+}
+
+/// The weights of the cost; see the module documentation.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Objective {
+    pub drop: f64,
+    pub overshoot: f64,
+    pub settling: f64,
+    pub error: f64,
+    pub position: f64,
+}
+
+impl Default for Objective {
+    fn default() -> Self {
+        Self {
+            drop: 1.0,
+            overshoot: 1.0,
+            settling: 1.0,
+            error: 1.0,
+            position: 0.0,
+        }
+    }
+}
+
+impl Objective {
+    /// Parses `drop=1,overshoot=1,settling=1,error=1[,position=0]`; unnamed weights are 0.
+    pub fn parse(text: &str) -> Result<Self, TuneError> {
+        let mut objective = Objective {
+            drop: 0.0,
+            overshoot: 0.0,
+            settling: 0.0,
+            error: 0.0,
+            position: 0.0,
+        };
+        for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+            let (name, value) = part
+                .split_once('=')
+                .ok_or_else(|| TuneError::Objective(format!("`{part}` is not NAME=WEIGHT")))?;
+            let weight: f64 = value
+                .trim()
+                .parse()
+                .ok()
+                .filter(|w: &f64| w.is_finite() && *w >= 0.0)
+                .ok_or_else(|| TuneError::Objective(format!("`{value}` is not a weight ≥ 0")))?;
+            let slot = match name.trim() {
+                "drop" => &mut objective.drop,
+                "overshoot" => &mut objective.overshoot,
+                "settling" => &mut objective.settling,
+                "error" => &mut objective.error,
+                "position" => &mut objective.position,
+                other => {
+                    return Err(TuneError::Objective(format!(
+                        "unknown term `{other}` (drop, overshoot, settling, error, position)"
+                    )));
+                }
+            };
+            *slot = weight;
+        }
+        if objective.drop + objective.overshoot + objective.settling + objective.error + objective.position <= 0.0 {
+            return Err(TuneError::Objective("every weight is 0: nothing to minimise".into()));
+        }
+        Ok(objective)
+    }
+
+    /// The weighted sum of one transition's metrics, or why it cannot be scored.
+    pub fn score(&self, m: &TransitionMetrics) -> Result<f64, String> {
+        let drop = m.force_drop_n.ok_or("no contact force to measure at the switch")?;
+        let overshoot = m.force_overshoot_n.ok_or("no force overshoot measured")?;
+        let error = m.steady_state_error_n.ok_or("no steady-state error measured")?;
+        let settling = m.settling_time_s.unwrap_or(m.window_s);
+        Ok(self.drop * drop
+            + self.overshoot * overshoot
+            + self.settling * settling
+            + self.error * error
+            + self.position * m.position_overshoot_mm)
+    }
+}
+
+/// The product of the `--grid KEY=V1,V2,...` axes (scenario or controller paths, as `--set`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Grid {
+    pub axes: Vec<(String, Vec<String>)>,
+}
+
+/// Most points a tuning grid may have: every candidate runs all of them.
+pub const MAX_TUNE_GRID_POINTS: usize = 256;
+
+impl Grid {
+    pub fn parse(axes: &[String], base: &RunSetup) -> Result<Self, TuneError> {
+        let mut grid = Grid::default();
+        for axis in axes {
+            let fail = |message: String| TuneError::Grid {
+                axis: axis.clone(),
+                message,
+            };
+            let (key, values) = axis
+                .split_once('=')
+                .ok_or_else(|| fail("not KEY=V1,V2,...".into()))?;
+            let values: Vec<String> = values
+                .split(',')
+                .map(str::trim)
+                .filter(|v| !v.is_empty())
+                .map(String::from)
+                .collect();
+            if values.is_empty() {
+                return Err(fail("no values".into()));
+            }
+            if grid.axes.iter().any(|(k, _)| k == key.trim()) {
+                return Err(fail("the key is given twice".into()));
+            }
+            for value in &values {
+                base.clone().set_by("--grid", &format!("{}={value}", key.trim()))?;
+            }
+            grid.axes.push((key.trim().to_string(), values));
+        }
+        if grid.len() > MAX_TUNE_GRID_POINTS {
+            return Err(TuneError::Grid {
+                axis: axes.join(" "),
+                message: format!("{} points, more than {MAX_TUNE_GRID_POINTS}", grid.len()),
+            });
+        }
+        Ok(grid)
+    }
+
+    /// Number of points (1 for an empty grid: the base scenario alone).
+    pub fn len(&self) -> usize {
+        self.axes.iter().map(|(_, v)| v.len()).product()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// Point `index`, first axis slowest: the `KEY=VALUE` assignments.
+    pub fn point(&self, mut index: usize) -> Vec<String> {
+        let mut point = vec![String::new(); self.axes.len()];
+        for (slot, (key, values)) in point.iter_mut().zip(&self.axes).rev() {
+            *slot = format!("{key}={}", values[index % values.len()]);
+            index /= values.len();
+        }
+        point
+    }
+}
+
+/// The outcome of one grid point for one preset.
+#[derive(Clone, Debug, Serialize)]
+pub struct PointResult {
+    pub point: Vec<String>,
+    /// The weighted cost, `None` when the point is infeasible.
+    pub cost: Option<f64>,
+    pub stable: bool,
+    /// Why the point is infeasible, in words.
+    pub infeasible: Option<String>,
+    pub metrics: Option<TransitionMetrics>,
+}
+
+/// A candidate preset over the whole grid.
+#[derive(Clone, Debug, Serialize)]
+pub struct GridResult {
+    /// Worst case over the points, `None` when any point is infeasible.
+    pub worst_cost: Option<f64>,
+    pub points: Vec<PointResult>,
+}
+
+/// What to tune, against what.
+#[derive(Clone, Debug)]
+pub struct TuneSpec {
+    pub base: RunSetup,
+    pub params: Vec<TuneParam>,
+    pub grid: Grid,
+    pub objective: Objective,
+    pub measure: SignalSource,
+    /// Most candidate evaluations (each runs every grid point).
+    pub budget: u64,
+}
+
+/// Runs `preset` on every grid point of `spec` (in parallel) and scores it.
+pub fn evaluate(spec: &TuneSpec, controller: &ControllerParams) -> GridResult {
+    use rayon::prelude::*;
+    let points: Vec<PointResult> = (0..spec.grid.len())
+        .into_par_iter()
+        .map(|index| evaluate_point(spec, controller, spec.grid.point(index)))
+        .collect();
+    let worst_cost = points
+        .iter()
+        .try_fold(f64::NEG_INFINITY, |worst, p| p.cost.map(|c| worst.max(c)));
+    GridResult { worst_cost, points }
+}
+
+fn evaluate_point(spec: &TuneSpec, controller: &ControllerParams, point: Vec<String>) -> PointResult {
+    let infeasible = |why: String, stable: bool, metrics: Option<TransitionMetrics>| PointResult {
+        point: point.clone(),
+        cost: None,
+        stable,
+        infeasible: Some(why),
+        metrics,
+    };
+    let mut setup = spec.base.clone();
+    setup.preset.controller = *controller;
+    for assignment in &point {
+        if let Err(error) = setup.set_by("--grid", assignment) {
+            return infeasible(error.to_string(), false, None);
+        }
+    }
+    if let Err(error) = setup.preset.controller.validate() {
+        return infeasible(error.to_string(), false, None);
+    }
+    let summary: RunSummary = match experiments::run(&setup, ControllerKind::Proposed) {
+        Ok(outcome) => outcome.summary,
+        Err(fault) => return infeasible(format!("run stopped: {fault}"), false, None),
+    };
+    let metrics = summary.first_on(spec.measure).cloned();
+    if !summary.verdict.stable {
+        return infeasible(format!("not stable: {}", summary.verdict.summary()), false, metrics);
+    }
+    let Some(m) = metrics else {
+        return infeasible("no switch to AutM".into(), true, None);
+    };
+    match spec.objective.score(&m) {
+        Ok(cost) => PointResult {
+            point,
+            cost: Some(cost),
+            stable: true,
+            infeasible: None,
+            metrics: Some(m),
+        },
+        Err(why) => infeasible(why, true, Some(m)),
+    }
+}
+
+/// Progress of a running tune, for a progress bar.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Progress {
+    pub evaluations: u64,
+    pub budget: u64,
+    /// Best feasible worst-case cost so far.
+    pub best_cost: Option<f64>,
+}
+
+/// What `tune` gives.
+#[derive(Clone, Debug, Serialize)]
+pub struct TuneResult {
+    pub params: Vec<TunedValue>,
+    pub before: GridResult,
+    pub after: GridResult,
+    pub evaluations: u64,
+    pub infeasible_evaluations: u64,
+    /// True when Ctrl+C (the cancel flag) ended the search before its budget.
+    pub cancelled: bool,
+    pub measure: SignalSource,
+    pub objective: Objective,
+    #[serde(skip)]
+    pub preset: Preset,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TunedValue {
+    pub key: String,
+    pub before: f64,
+    pub after: f64,
+    pub lower: f64,
+    pub upper: f64,
+}
+
+struct Best {
+    cost: f64,
+    controller: ControllerParams,
+    result: Option<GridResult>,
+}
+
+struct Search<'a> {
+    spec: &'a TuneSpec,
+    cancel: &'a AtomicBool,
+    evaluations: &'a AtomicU64,
+    infeasible: &'a AtomicU64,
+    best: &'a Mutex<Best>,
+    on_progress: &'a (dyn Fn(Progress) + Sync),
+}
+
+/// Cost of an infeasible candidate for the simplex: worse than any feasible one.
+const INFEASIBLE_COST: f64 = 1e12;
+
+impl Search<'_> {
+    fn controller_at(&self, coordinates: &[f64]) -> (ControllerParams, f64) {
+        let mut controller = self.spec.base.preset.controller;
+        let mut outside = 0.0;
+        for (param, u) in self.spec.params.iter().zip(coordinates) {
+            outside += (-u).max(0.0) + (u - 1.0).max(0.0);
+            let value = param.lower + (param.upper - param.lower) * u.clamp(0.0, 1.0);
+            param.set(&mut controller, value);
+        }
+        (controller, outside)
+    }
+}
+
+impl CostFunction for Search<'_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+
+    fn cost(&self, coordinates: &Self::Param) -> Result<f64, argmin::core::Error> {
+        if self.cancel.load(Ordering::Relaxed) {
+            return Err(argmin::core::Error::msg("cancelled"));
+        }
+        if self.evaluations.load(Ordering::Relaxed) >= self.spec.budget {
+            return Err(argmin::core::Error::msg("budget spent"));
+        }
+        let (controller, outside) = self.controller_at(coordinates);
+        let result = evaluate(self.spec, &controller);
+        let evaluations = self.evaluations.fetch_add(1, Ordering::Relaxed) + 1;
+        let cost = match result.worst_cost {
+            Some(cost) => {
+                let mut best = self.best.lock().unwrap_or_else(|p| p.into_inner());
+                if cost < best.cost && outside == 0.0 {
+                    *best = Best {
+                        cost,
+                        controller,
+                        result: Some(result),
+                    };
+                }
+                cost * (1.0 + outside)
+            }
+            None => {
+                self.infeasible.fetch_add(1, Ordering::Relaxed);
+                INFEASIBLE_COST * (1.0 + outside)
+            }
+        };
+        let best_cost = {
+            let best = self.best.lock().unwrap_or_else(|p| p.into_inner());
+            best.result.as_ref().map(|_| best.cost)
+        };
+        (self.on_progress)(Progress {
+            evaluations,
+            budget: self.spec.budget,
+            best_cost,
+        });
+        Ok(cost)
+    }
+}
+
+/// Searches the parameters of `spec`. The base preset is the first candidate (so the result is
+/// never worse than it, when it is feasible); `cancel` stops the search and keeps the best so far.
+pub fn tune(
+    spec: &TuneSpec,
+    cancel: &AtomicBool,
+    on_progress: &(dyn Fn(Progress) + Sync),
+) -> Result<TuneResult, TuneError> {
+    if spec.params.is_empty() {
+        return Err(TuneError::Param {
+            key: String::new(),
+            message: "nothing to tune: give at least one --param KEY".into(),
+        });
+    }
+    let base = spec.base.preset.controller;
+    let start: Vec<f64> = spec
+        .params
+        .iter()
+        .map(|p| ((p.get(&base) - p.lower) / (p.upper - p.lower)).clamp(0.0, 1.0))
+        .collect();
+    // The first simplex: the base, and each parameter moved by 25 % of its value (5 % of its
+    // range when it is 0), toward the inside of its bounds.
+    let mut simplex = vec![start.clone()];
+    for (i, p) in spec.params.iter().enumerate() {
+        let value = p.get(&base);
+        let step = if value != 0.0 {
+            0.25 * value.abs() / (p.upper - p.lower)
+        } else {
+            0.05
+        };
+        let mut vertex = start.clone();
+        vertex[i] = if start[i] + step <= 1.0 {
+            start[i] + step
+        } else {
+            start[i] - step
+        };
+        simplex.push(vertex);
+    }
+    let evaluations = AtomicU64::new(0);
+    let infeasible = AtomicU64::new(0);
+    let best = Mutex::new(Best {
+        cost: f64::INFINITY,
+        controller: base,
+        result: None,
+    });
+    let search = Search {
+        spec,
+        cancel,
+        evaluations: &evaluations,
+        infeasible: &infeasible,
+        best: &best,
+        on_progress,
+    };
+    let solver = NelderMead::new(simplex)
+        .with_sd_tolerance(1e-6)
+        .map_err(|e| TuneError::Optimiser(e.to_string()))?;
+    // The budget and the cancel flag end the run through the cost function's error; what
+    // counts is the best candidate kept on the way, so that error is not one.
+    let _ = Executor::new(search, solver)
+        .configure(|state| state.max_iters(spec.budget.max(1)))
+        .run();
+    let before = evaluate(spec, &base);
+    let best = best.into_inner().unwrap_or_else(|p| p.into_inner());
+    let (controller, after) = match best.result {
+        Some(result) => (best.controller, result),
+        None => (base, before.clone()),
+    };
+    let mut preset = spec.base.preset.clone();
+    preset.controller = controller;
+    preset.name = format!("{}-tuned", spec.base.preset.name);
+    preset.description = format!(
+        "{} Tuned by `handoff tune` on {} over {} grid point(s) ({}): {}.",
+        spec.base.preset.description,
+        spec.base.scenario.name,
+        spec.grid.len(),
+        match spec.measure {
+            SignalSource::Estimate => "estimate measure",
+            SignalSource::Truth => "true plant signals",
+        },
+        spec.params.iter().map(|p| p.key.as_str()).collect::<Vec<_>>().join(", ")
+    );
+    // Round-trip through the file format: the output is a preset `run --preset` loads.
+    let preset = Preset::from_json(&preset.to_json(), "the tuned preset")?;
+    Ok(TuneResult {
+        params: spec
+            .params
+            .iter()
+            .map(|p| TunedValue {
+                key: p.key.clone(),
+                before: p.get(&base),
+                after: p.get(&controller),
+                lower: p.lower,
+                upper: p.upper,
+            })
+            .collect(),
+        before,
+        after,
+        evaluations: evaluations.load(Ordering::Relaxed),
+        infeasible_evaluations: infeasible.load(Ordering::Relaxed),
+        cancelled: cancel.load(Ordering::Relaxed),
+        measure: spec.measure,
+        objective: spec.objective,
+        preset,
+    })
+}

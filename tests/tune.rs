@@ -1,0 +1,122 @@
+//! `tune` on a small Exp2 grid returns a preset whose worst-case cost is lower than the paper
+//! preset's with every grid point stable, checked by re-running the grid here, from the preset
+//! file the tuner wrote, without the tuner's own numbers.
+//!
+//! Print the figures with `cargo test --test tune -- --nocapture`; the larger run is
+//! `cargo test --release --test tune -- --ignored --nocapture`.
+
+use std::sync::atomic::AtomicBool;
+
+use handoff::control::ControllerKind;
+use handoff::experiments;
+use handoff::metrics::SignalSource;
+use handoff::params::Preset;
+use handoff::scenario::{RunSetup, Scenario};
+use handoff::tune::{self, Grid, Objective, TuneSpec};
+
+fn exp2() -> RunSetup {
+    RunSetup {
+        preset: Preset::paper(),
+        scenario: Scenario::shipped("exp2.json").unwrap(),
+    }
+}
+
+/// The cost the README defines, written out here from the metrics of a fresh run.
+fn worst_case_from_fresh_runs(preset: &Preset, grid: &[Vec<String>]) -> f64 {
+    let mut worst = f64::NEG_INFINITY;
+    for point in grid {
+        let mut setup = exp2();
+        setup.preset = preset.clone();
+        for assignment in point {
+            setup.set(assignment).unwrap();
+        }
+        let summary = experiments::run(&setup, ControllerKind::Proposed).unwrap().summary;
+        assert!(
+            summary.verdict.stable,
+            "{} at {point:?}: {:?}",
+            preset.name, summary.verdict.reasons
+        );
+        let m = summary.first_estimated().expect("a switch to AutM");
+        let cost = m.force_drop_n.unwrap()
+            + m.force_overshoot_n.unwrap()
+            + m.settling_time_s.unwrap_or(m.window_s)
+            + m.steady_state_error_n.unwrap();
+        println!("{} at {point:?}: cost {cost:.4}", preset.name);
+        worst = worst.max(cost);
+    }
+    worst
+}
+
+fn tune_and_check(grid_axes: &[&str], params: &[&str], budget: u64) {
+    let base = exp2();
+    let grid_axes: Vec<String> = grid_axes.iter().map(|s| s.to_string()).collect();
+    let spec = TuneSpec {
+        grid: Grid::parse(&grid_axes, &base).unwrap(),
+        params: params
+            .iter()
+            .flat_map(|p| tune::parse_param(p, &base.preset.controller).unwrap())
+            .collect(),
+        base,
+        objective: Objective::default(),
+        measure: SignalSource::Estimate,
+        budget,
+    };
+    let started = std::time::Instant::now();
+    let result = tune::tune(&spec, &AtomicBool::new(false), &|_| {}).unwrap();
+    println!(
+        "tune: {} evaluations ({} infeasible) in {:.1} s; worst case {:?} -> {:?}; {:?}",
+        result.evaluations,
+        result.infeasible_evaluations,
+        started.elapsed().as_secs_f64(),
+        result.before.worst_cost,
+        result.after.worst_cost,
+        result.params
+    );
+    assert!(result.evaluations <= budget);
+    // The preset as a file, loaded as `run --preset` loads it.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("tuned.json");
+    result.preset.save(&path).unwrap();
+    let tuned = Preset::load(&path).unwrap();
+    let points: Vec<Vec<String>> = (0..spec.grid.len()).map(|i| spec.grid.point(i)).collect();
+    let paper = worst_case_from_fresh_runs(&Preset::paper(), &points);
+    let after = worst_case_from_fresh_runs(&tuned, &points);
+    println!("worst-case cost re-run: paper {paper:.4}, tuned {after:.4}");
+    assert!(
+        after < paper,
+        "the tuned preset's worst case {after} is lower than the paper's {paper}"
+    );
+    let reported = result.after.worst_cost.unwrap();
+    assert!(
+        (reported - after).abs() <= 1e-9 * after.abs(),
+        "the tuner reported {reported}, the re-run gives {after}"
+    );
+}
+
+#[test]
+fn tuning_two_gains_on_a_two_point_exp2_grid_lowers_the_worst_case_and_keeps_every_point_stable() {
+    tune_and_check(
+        &["plant.platform.stiffness_n_per_m=3e4,8e4"],
+        &["outer.alpha_transition_per_n.z=0..0.2", "transition.duration_s=0.05..1"],
+        8,
+    );
+}
+
+/// The larger run of the README: three gains over a 3 × 3 grid of platform stiffness and press
+/// force.
+#[test]
+#[ignore = "minutes in release; run with --release -- --ignored"]
+fn tuning_three_gains_on_a_three_by_three_exp2_grid_lowers_the_worst_case() {
+    tune_and_check(
+        &[
+            "plant.platform.stiffness_n_per_m=2e4,5e4,1e5",
+            "operator.actions.1.force_n=14,18.5,23",
+        ],
+        &[
+            "outer.alpha_transition_per_n.z=0..0.2",
+            "transition.duration_s=0.05..1",
+            "outer.damping_base_ns_per_m.z=50..600",
+        ],
+        150,
+    );
+}
