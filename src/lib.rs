@@ -16,6 +16,8 @@
 //! - [`experiments`], [`metrics`], [`verdict`], [`record`]: repeatable runs, what they measure and
 //!   whether they stayed stable.
 //! - [`files`]: guarded reading of inputs, versioned JSON and atomic writing of outputs.
+//! - [`identify`], [`tune`]: fit the simulated plant to a recorded trace; search gains robust
+//!   over a grid.
 //!
 //! Every module depends only on modules below it in this list's sense; `tests/architecture.rs`
 //! checks that no two sibling modules depend on each other at any level.
@@ -35,6 +37,7 @@ pub mod experiments;
 pub mod files;
 pub mod fixed_text;
 pub mod history;
+pub mod identify;
 pub mod link_run;
 pub mod metrics;
 pub mod params;
@@ -44,4 +47,5 @@ pub mod safety;
 pub mod signals;
 pub mod sim;
 pub mod spec;
+pub mod tune;
 pub mod verdict;

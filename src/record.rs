@@ -58,11 +58,16 @@ pub enum AxisChannel {
     Torque,
     Adaptive1,
     Adaptive2,
+    /// The F/T reading as the machine reported it, before the controller's filter and
+    /// saturation (which `HumanForce` has been through).
+    RawHumanForce,
+    /// The torque the drives report having applied.
+    MeasuredTorque,
 }
 
 impl AxisChannel {
     /// Every channel, in declaration (and column) order: `ALL[c as usize] == c`.
-    pub const ALL: [AxisChannel; 15] = [
+    pub const ALL: [AxisChannel; 17] = [
         AxisChannel::Position,
         AxisChannel::TruePosition,
         AxisChannel::Velocity,
@@ -78,6 +83,8 @@ impl AxisChannel {
         AxisChannel::Torque,
         AxisChannel::Adaptive1,
         AxisChannel::Adaptive2,
+        AxisChannel::RawHumanForce,
+        AxisChannel::MeasuredTorque,
     ];
 
     /// The CSV column's name (suffixed `_x`, `_y`, `_z`) and unit.
@@ -98,6 +105,8 @@ impl AxisChannel {
             AxisChannel::Torque => ("tau", "N*m"),
             AxisChannel::Adaptive1 => ("a_hat_1", "joint"),
             AxisChannel::Adaptive2 => ("a_hat_2", "joint"),
+            AxisChannel::RawHumanForce => ("F_h_raw", "N"),
+            AxisChannel::MeasuredTorque => ("tau_meas", "N*m"),
         }
     }
 
@@ -121,6 +130,8 @@ impl AxisChannel {
             AxisChannel::Torque => Some(c.torque_nm[axis]),
             AxisChannel::Adaptive1 => Some(c.adaptive_parameters[axis][0]),
             AxisChannel::Adaptive2 => Some(c.adaptive_parameters[axis][1]),
+            AxisChannel::RawHumanForce => Some(sample.measurement.human_force_n[axis]),
+            AxisChannel::MeasuredTorque => Some(sample.measurement.joint_torque_nm[axis]),
         }
     }
 }
@@ -140,9 +151,10 @@ pub fn axis_channels(sample: &Sample, axis: usize) -> [Option<f64>; AXIS_COLUMNS
     AxisChannel::ALL.map(|channel| channel.of(sample, axis))
 }
 
-/// Per-axis columns of the CSV: (name, unit), one per [`AxisChannel`].
-pub const AXIS_COLUMNS: [(&str, &str); 15] = {
-    let mut columns = [("", ""); 15];
+/// Per-axis columns of the CSV: (name, unit), one per [`AxisChannel`]. With `x` and `tau`,
+/// `F_h_raw` and `tau_meas` are what `handoff identify` replays (docs/identify.md).
+pub const AXIS_COLUMNS: [(&str, &str); 17] = {
+    let mut columns = [("", ""); 17];
     let mut i = 0;
     while i < columns.len() {
         columns[i] = AxisChannel::ALL[i].column();

@@ -502,7 +502,11 @@ fn names_outside(tree: &CrateTree, room: &str, allowed: &[&str]) -> Vec<String> 
 #[test]
 fn a_backend_never_depends_on_what_drives_it() {
     let (library, _) = crate_trees();
-    let wrong = names_outside(&library, "backend", &["axes", "signals", "safety", "fixed_text", "files"]);
+    let wrong = names_outside(
+        &library,
+        "backend",
+        &["axes", "signals", "safety", "fixed_text", "files"],
+    );
     assert!(wrong.is_empty(), "backend depends upward:\n{}", wrong.join("\n"));
 }
 
