@@ -12,7 +12,7 @@ use serde::Serialize;
 use handoff::files::{check_output_path, write_atomically};
 use handoff::identify::{self, FitOptions, Trace};
 use handoff::metrics::SignalSource;
-use handoff::tune::{self, GridResult, Grid, Objective, TuneSpec};
+use handoff::tune::{self, Grid, GridResult, Objective, TuneSpec};
 
 use crate::cli::{IdentifyArgs, TuneArgs, fmt_opt, input_files, load_scenario, load_setup};
 use crate::output::outln;
@@ -46,7 +46,8 @@ pub fn identify(args: IdentifyArgs) -> anyhow::Result<()> {
     let wall_time_s = started.elapsed().as_secs_f64();
     if let Some(path) = &args.out {
         let fitted = identify::fitted_scenario(&base, &result, &source_name);
-        write_atomically(path, fitted.to_json().as_bytes()).with_context(|| format!("{}: cannot write", path.display()))?;
+        write_atomically(path, fitted.to_json().as_bytes())
+            .with_context(|| format!("{}: cannot write", path.display()))?;
     }
     if let Some(path) = &args.replay_csv {
         let replayed = identify::replay(&result.fitted_plant, &trace, options.segment_s);
@@ -60,7 +61,13 @@ pub fn identify(args: IdentifyArgs) -> anyhow::Result<()> {
             result: &'a identify::Identification,
             wall_time_s: f64,
         }
-        outln!("{}", serde_json::to_string_pretty(&Json { result: &result, wall_time_s })?);
+        outln!(
+            "{}",
+            serde_json::to_string_pretty(&Json {
+                result: &result,
+                wall_time_s
+            })?
+        );
         return Ok(());
     }
     outln!(
@@ -133,9 +140,11 @@ pub fn tune(args: TuneArgs) -> anyhow::Result<()> {
     }
     let bar = indicatif::ProgressBar::with_draw_target(Some(spec.budget), indicatif::ProgressDrawTarget::stderr());
     bar.set_style(
-        indicatif::ProgressStyle::with_template("tune [{bar:30}] {pos}/{len} candidates, best {msg}, {elapsed} elapsed, ETA {eta}")
-            .expect("a valid template")
-            .progress_chars("=> "),
+        indicatif::ProgressStyle::with_template(
+            "tune [{bar:30}] {pos}/{len} candidates, best {msg}, {elapsed} elapsed, ETA {eta}",
+        )
+        .expect("a valid template")
+        .progress_chars("=> "),
     );
     bar.set_message("–");
     let started = Instant::now();
@@ -179,7 +188,11 @@ pub fn tune(args: TuneArgs) -> anyhow::Result<()> {
         result.infeasible_evaluations,
         spec.grid.len(),
         spec.base.scenario.name,
-        if result.cancelled { ", stopped by Ctrl+C (best so far kept)" } else { "" }
+        if result.cancelled {
+            ", stopped by Ctrl+C (best so far kept)"
+        } else {
+            ""
+        }
     );
     outln!(
         "worst-case cost: {} before, {} after",
@@ -189,7 +202,14 @@ pub fn tune(args: TuneArgs) -> anyhow::Result<()> {
     outln!("| parameter | before | after | bounds |");
     outln!("|---|---|---|---|");
     for v in &result.params {
-        outln!("| `{}` | {} | {:.6} | {} ..= {} |", v.key, v.before, v.after, v.lower, v.upper);
+        outln!(
+            "| `{}` | {} | {:.6} | {} ..= {} |",
+            v.key,
+            v.before,
+            v.after,
+            v.lower,
+            v.upper
+        );
     }
     print_grid("before", &result.before);
     print_grid("after", &result.after);
@@ -205,7 +225,11 @@ fn print_grid(label: &str, grid: &GridResult) {
         let m = p.metrics.as_ref();
         outln!(
             "  | {} | {} | {} | {} | {} | {} | {} |",
-            if p.point.is_empty() { "base".to_string() } else { p.point.join(" ") },
+            if p.point.is_empty() {
+                "base".to_string()
+            } else {
+                p.point.join(" ")
+            },
             fmt_opt(p.cost, 4),
             fmt_opt(m.and_then(|m| m.force_drop_n), 2),
             fmt_opt(m.and_then(|m| m.force_overshoot_n), 2),

@@ -92,10 +92,11 @@ impl Trace {
             .map(|f| f.split(" [").next().unwrap_or(f).trim())
             .collect();
         let column = |name: &str| {
-            names
-                .iter()
-                .position(|n| *n == name)
-                .ok_or_else(|| error(format!("no column `{name}` (see docs/identify.md for the columns a log needs)")))
+            names.iter().position(|n| *n == name).ok_or_else(|| {
+                error(format!(
+                    "no column `{name}` (see docs/identify.md for the columns a log needs)"
+                ))
+            })
         };
         let time = column("time")?;
         let mut axis_columns = BTreeMap::new();
@@ -232,10 +233,15 @@ pub fn parse_fit(text: &str, base: &PlantParams) -> Result<Vec<FitParam>, Identi
             found.push((index, (count > 1).then_some(axis)));
         }
     } else if let Some((spec, axis)) = crate::spec::find(PLANT_SPECS, base, path) {
-        let index = PLANT_SPECS.iter().position(|s| std::ptr::eq(s, spec)).expect("from the table");
+        let index = PLANT_SPECS
+            .iter()
+            .position(|s| std::ptr::eq(s, spec))
+            .expect("from the table");
         found.push((index, Some(axis)));
     } else {
-        return Err(fail("not a numeric plant field (see `handoff params` for the `plant.` paths)".into()));
+        return Err(fail(
+            "not a numeric plant field (see `handoff params` for the `plant.` paths)".into(),
+        ));
     }
     let spec = &PLANT_SPECS[found[0].0];
     let (lower, upper) = match range {
@@ -620,12 +626,17 @@ fn fit_group(
         .zip(&best_values)
         .enumerate()
         .map(|(i, (p, v))| {
-            let at_bound = (*v - p.lower).abs() <= 1e-9 * (p.upper - p.lower) || (*v - p.upper).abs() <= 1e-9 * (p.upper - p.lower);
+            let at_bound = (*v - p.lower).abs() <= 1e-9 * (p.upper - p.lower)
+                || (*v - p.upper).abs() <= 1e-9 * (p.upper - p.lower);
             FittedValue {
                 key: p.key.clone(),
                 initial: initial[i],
                 fitted: *v,
-                uncertainty: if at_bound { None } else { uncertainty.as_ref().map(|u| u[i]) },
+                uncertainty: if at_bound {
+                    None
+                } else {
+                    uncertainty.as_ref().map(|u| u[i])
+                },
                 lower: p.lower,
                 upper: p.upper,
                 at_bound,
@@ -669,7 +680,11 @@ fn curvature_uncertainty(problem: &GroupCost, at: &[f64], samples: usize) -> Opt
     let dof = samples.saturating_sub(p).max(1) as f64;
     let variance = center / dof;
     let inverse = hessian.cholesky()?.inverse();
-    Some((0..p).map(|i| (2.0 * variance * inverse[(i, i)]).max(0.0).sqrt()).collect())
+    Some(
+        (0..p)
+            .map(|i| (2.0 * variance * inverse[(i, i)]).max(0.0).sqrt())
+            .collect(),
+    )
 }
 
 /// The logged and replayed positions of every sample as CSV text, `time [s],x_log_x [m],

@@ -232,9 +232,7 @@ impl Grid {
                 axis: axis.clone(),
                 message,
             };
-            let (key, values) = axis
-                .split_once('=')
-                .ok_or_else(|| fail("not KEY=V1,V2,...".into()))?;
+            let (key, values) = axis.split_once('=').ok_or_else(|| fail("not KEY=V1,V2,...".into()))?;
             let values: Vec<String> = values
                 .split(',')
                 .map(str::trim)
@@ -554,7 +552,11 @@ pub fn tune(
             SignalSource::Estimate => "estimate measure",
             SignalSource::Truth => "true plant signals",
         },
-        spec.params.iter().map(|p| p.key.as_str()).collect::<Vec<_>>().join(", ")
+        spec.params
+            .iter()
+            .map(|p| p.key.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
     );
     // Round-trip through the file format: the output is a preset `run --preset` loads.
     let preset = Preset::from_json(&preset.to_json(), "the tuned preset")?;

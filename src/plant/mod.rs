@@ -125,7 +125,12 @@ impl Plant {
     /// in steady sliding at that speed (none at rest), with `recent_commands` (newest first) as
     /// the commands already waiting in the actuation delay line: a log replayed from any of its
     /// samples (see `identify.rs`) starts where the machine was, not at rest.
-    pub fn set_motion_state(&mut self, position_m: &Axes, velocity_m_per_s: &Axes, recent_commands: &[ActuatorCommand]) {
+    pub fn set_motion_state(
+        &mut self,
+        position_m: &Axes,
+        velocity_m_per_s: &Axes,
+        recent_commands: &[ActuatorCommand],
+    ) {
         self.position_m = *position_m;
         self.velocity_m_per_s = *velocity_m_per_s;
         for axis in 0..3 {
