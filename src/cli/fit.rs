@@ -14,7 +14,7 @@ use handoff::identify::{self, FitOptions, Trace};
 use handoff::metrics::SignalSource;
 use handoff::tune::{self, Grid, GridResult, Objective, TuneSpec};
 
-use crate::cli::{IdentifyArgs, TuneArgs, fmt_opt, input_files, load_scenario, load_setup};
+use super::{IdentifyArgs, TuneArgs, fmt_opt, input_files, load_scenario, load_setup};
 use crate::output::outln;
 
 pub fn identify(args: IdentifyArgs) -> anyhow::Result<()> {

@@ -1,5 +1,7 @@
 //! The command line: `run`, `table1`, `sweep` (and, with no subcommand, the GUI).
 
+mod fit;
+
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
@@ -332,8 +334,8 @@ pub fn execute(command: Command) -> anyhow::Result<Finished> {
         Command::Sweep(args) => sweep(args).map(|()| Finished::Done),
         Command::Ablation(args) => ablation(args).map(|()| Finished::Done),
         Command::GantrySim(args) => gantry_sim(args).map(|()| Finished::Done),
-        Command::Identify(args) => crate::cli_fit::identify(args).map(|()| Finished::Done),
-        Command::Tune(args) => crate::cli_fit::tune(args).map(|()| Finished::Done),
+        Command::Identify(args) => fit::identify(args).map(|()| Finished::Done),
+        Command::Tune(args) => fit::tune(args).map(|()| Finished::Done),
         Command::Params => {
             params_table();
             Ok(Finished::Done)
