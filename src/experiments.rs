@@ -39,6 +39,9 @@ pub struct RunSummary {
     pub truth_available: bool,
     pub sim_time_s: f64,
     pub wall_time_s: f64,
+    /// CPU time of the run's thread over the same loop (Linux; `None` elsewhere and over the
+    /// link): `sim_time_s / cpu_time_s` is the speed on one core, whatever else the machine runs.
+    pub cpu_time_s: Option<f64>,
     /// Metrics of each switch to AutM from the true plant signals (empty without truth).
     pub transitions: Vec<TransitionMetrics>,
     /// The same, from the controller's estimates (measured position, F̂_en): what the paper's
@@ -75,12 +78,32 @@ pub fn run(setup: &RunSetup, kind: ControllerKind) -> Result<RunOutcome, Backend
     let steps = (setup.scenario.duration_s / dt).round() as usize;
     let mut record = Record::with_capacity(steps);
     let started = Instant::now();
+    let cpu_started = thread_cpu_time_s();
     for _ in 0..steps {
         record.samples.push(control.step()?);
     }
     record.events = Event::all_of(control.events());
     let wall_time_s = started.elapsed().as_secs_f64();
-    Ok(summarize(setup, kind, record, wall_time_s, None))
+    let cpu_time_s = thread_cpu_time_s().zip(cpu_started).map(|(end, start)| end - start);
+    let mut outcome = summarize(setup, kind, record, wall_time_s, None);
+    outcome.summary.cpu_time_s = cpu_time_s;
+    Ok(outcome)
+}
+
+/// CPU time of the calling thread: on a shared, loaded machine the speed of a run on one core,
+/// where the wall time also counts the time the thread waited for a core.
+fn thread_cpu_time_s() -> Option<f64> {
+    #[cfg(target_os = "linux")]
+    {
+        let mut now = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+        // SAFETY: `now` is a valid, writable timespec; the call only writes it.
+        let status = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut now) };
+        (status == 0).then(|| now.tv_sec as f64 + now.tv_nsec as f64 * 1e-9)
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        None
+    }
 }
 
 /// What a scenario's script expects of the loop, for the verdict.
@@ -121,6 +144,7 @@ pub fn summarize(
         truth_available,
         sim_time_s: record.samples.len() as f64 * params.sample_time_s,
         wall_time_s,
+        cpu_time_s: None,
         transitions: if truth_available {
             metrics::transitions(&record.samples, &params, SignalSource::Truth)
         } else {

@@ -66,12 +66,6 @@ impl LugreParams {
         (-ratio * ratio).exp()
     }
 
-    /// σ1(v) = σ1 exp(−(v / v_d)²).
-    fn bristle_damping_at(&self, velocity_m_per_s: f64) -> f64 {
-        let ratio = velocity_m_per_s / self.damping_fade_speed_m_per_s;
-        self.bristle_damping_ns_per_m * (-ratio * ratio).exp()
-    }
-
     /// g(v) with `extra_coulomb_n` added: the dry friction a carriage sliding steadily at `v` feels.
     pub fn sliding_level_n(&self, velocity_m_per_s: f64, extra_coulomb_n: f64) -> f64 {
         self.coulomb_n + extra_coulomb_n + (self.static_n - self.coulomb_n) * self.stribeck_weight(velocity_m_per_s)
@@ -91,24 +85,129 @@ impl LugreParams {
     /// `velocity_m_per_s` (held constant over the step) and returns the friction over the step.
     /// `extra_coulomb_n` ≥ 0 is added to F_c and F_s (platform friction, brake).
     pub fn step(&self, bristle_m: f64, velocity_m_per_s: f64, extra_coulomb_n: f64, step_s: f64) -> FrictionStep {
+        LugreStepper::new(self, step_s)
+            .step(bristle_m, velocity_m_per_s, extra_coulomb_n)
+            .0
+    }
+}
+
+/// [`LugreParams::step`] for one fixed step length, with the constants it needs (reciprocals,
+/// σ0 h, whether there is a Stribeck bump at all) worked out once: the plant builds one per axis
+/// and control sample and runs its sub-steps through it. The same arithmetic as the exact bristle
+/// update above, up to the rounding of a product by a reciprocal instead of a quotient.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LugreStepper {
+    coulomb_n: f64,
+    /// F_s − F_c; at 0 the Stribeck curve is flat and its exponential is skipped.
+    stribeck_rise_n: f64,
+    inverse_stribeck_speed_s_per_m: f64,
+    bristle_stiffness_n_per_m: f64,
+    inverse_bristle_stiffness_m_per_n: f64,
+    /// σ0 h.
+    stiffness_step_n_s_per_m: f64,
+    bristle_damping_ns_per_m: f64,
+    inverse_fade_speed_s_per_m: f64,
+    viscous_ns_per_m: f64,
+    inverse_step_per_s: f64,
+}
+
+impl LugreStepper {
+    pub fn new(p: &LugreParams, step_s: f64) -> Self {
+        Self {
+            coulomb_n: p.coulomb_n,
+            stribeck_rise_n: p.static_n - p.coulomb_n,
+            inverse_stribeck_speed_s_per_m: 1.0 / p.stribeck_speed_m_per_s,
+            bristle_stiffness_n_per_m: p.bristle_stiffness_n_per_m,
+            inverse_bristle_stiffness_m_per_n: 1.0 / p.bristle_stiffness_n_per_m,
+            stiffness_step_n_s_per_m: p.bristle_stiffness_n_per_m * step_s,
+            bristle_damping_ns_per_m: p.bristle_damping_ns_per_m,
+            inverse_fade_speed_s_per_m: 1.0 / p.damping_fade_speed_m_per_s,
+            viscous_ns_per_m: p.viscous_ns_per_m,
+            inverse_step_per_s: 1.0 / step_s,
+        }
+    }
+
+    /// g(v) with `extra_coulomb_n` added, as [`LugreParams::sliding_level_n`].
+    #[inline]
+    pub fn sliding_level_n(&self, velocity_m_per_s: f64, extra_coulomb_n: f64) -> f64 {
+        let dry = self.coulomb_n + extra_coulomb_n;
+        if self.stribeck_rise_n == 0.0 {
+            return dry;
+        }
+        let ratio = velocity_m_per_s * self.inverse_stribeck_speed_s_per_m;
+        dry + self.stribeck_rise_n * exp_neg(ratio * ratio)
+    }
+
+    /// Whether g(v) is the same at every speed (F_s = F_c, no Stribeck bump): then a caller with
+    /// a fixed extra load can work out g and 1/g once for many steps.
+    pub fn is_flat(&self) -> bool {
+        self.stribeck_rise_n == 0.0
+    }
+
+    /// One step from `bristle_m` at `velocity_m_per_s`; also returns the sliding level g(v) it
+    /// used, so a caller that shares the dry friction out need not work it out again.
+    #[inline]
+    pub fn step(&self, bristle_m: f64, velocity_m_per_s: f64, extra_coulomb_n: f64) -> (FrictionStep, f64) {
         let level = self.sliding_level_n(velocity_m_per_s, extra_coulomb_n);
-        let sigma0 = self.bristle_stiffness_n_per_m;
+        (
+            self.step_at_level(bristle_m, velocity_m_per_s, level, 1.0 / level),
+            level,
+        )
+    }
+
+    /// One step with the sliding level g(v) = `level_n` (and its reciprocal) already known.
+    #[inline]
+    pub fn step_at_level(
+        &self,
+        bristle_m: f64,
+        velocity_m_per_s: f64,
+        level_n: f64,
+        inverse_level_per_n: f64,
+    ) -> FrictionStep {
         // Without any dry friction the bristle carries no force and relaxes at once.
-        let next = if level <= 0.0 {
+        let next = if level_n <= 0.0 {
             0.0
         } else {
-            let rate = sigma0 * velocity_m_per_s.abs() * step_s / level;
-            let steady = velocity_m_per_s.signum() * level / sigma0;
-            // z₁ = z₀ + (z_ss − z₀)(1 − e^(−a)); exp_m1 keeps v h exact when a is tiny.
-            bristle_m + (steady - bristle_m) * -(-rate).exp_m1()
+            let rate = self.stiffness_step_n_s_per_m * velocity_m_per_s.abs() * inverse_level_per_n;
+            let steady = velocity_m_per_s.signum() * level_n * self.inverse_bristle_stiffness_m_per_n;
+            // z₁ = z₀ + (z_ss − z₀)(1 − e^(−a)).
+            bristle_m + (steady - bristle_m) * one_minus_exp_neg(rate)
         };
-        let rate_m_per_s = (next - bristle_m) / step_s;
-        let dry = sigma0 * next + self.bristle_damping_at(velocity_m_per_s) * rate_m_per_s;
+        let rate_m_per_s = (next - bristle_m) * self.inverse_step_per_s;
+        // σ1(v) = σ1 exp(−(v / v_d)²).
+        let fade = velocity_m_per_s * self.inverse_fade_speed_s_per_m;
+        let damping = self.bristle_damping_ns_per_m * exp_neg(fade * fade);
+        let dry = self.bristle_stiffness_n_per_m * next + damping * rate_m_per_s;
         FrictionStep {
             bristle_m: next,
             dry_n: dry,
             total_n: dry + self.viscous_ns_per_m * velocity_m_per_s,
         }
+    }
+}
+
+/// Below this argument the two exponentials of the step are summed as Taylor series: a carriage
+/// at rest or creeping (most of a run) then costs a few multiplications instead of two libm calls.
+const SERIES_BELOW: f64 = 1.0e-3;
+
+/// 1 − e^(−a) for a ≥ 0. Below 10⁻³ the series to a⁵, whose relative error a⁵/720 < 2·10⁻¹⁸
+/// lies under f64 rounding; above, `exp_m1` (which keeps v h exact for small a as well).
+#[inline]
+fn one_minus_exp_neg(a: f64) -> f64 {
+    if a < SERIES_BELOW {
+        a * (1.0 - a * (0.5 - a * (1.0 / 6.0 - a * (1.0 / 24.0 - a * (1.0 / 120.0)))))
+    } else {
+        -(-a).exp_m1()
+    }
+}
+
+/// e^(−q) for q ≥ 0. Below 10⁻³ the series to q⁴ (error q⁵/120 < 10⁻¹⁷, under f64 rounding).
+#[inline]
+fn exp_neg(q: f64) -> f64 {
+    if q < SERIES_BELOW {
+        1.0 - q * (1.0 - q * (0.5 - q * (1.0 / 6.0 - q * (1.0 / 24.0))))
+    } else {
+        (-q).exp()
     }
 }
 
@@ -170,6 +269,52 @@ mod tests {
         fn hold(&mut self, force_n: f64, duration_s: f64) {
             for _ in 0..(duration_s / STEP_S).round() as usize {
                 self.advance(force_n);
+            }
+        }
+    }
+
+    /// The step as first written: libm's exponentials, quotients rather than reciprocals.
+    fn reference_step(p: &LugreParams, z: f64, v: f64, extra: f64, h: f64) -> FrictionStep {
+        let level = p.coulomb_n + extra + (p.static_n - p.coulomb_n) * (-(v / p.stribeck_speed_m_per_s).powi(2)).exp();
+        let sigma0 = p.bristle_stiffness_n_per_m;
+        let next = if level <= 0.0 {
+            0.0
+        } else {
+            let rate = sigma0 * v.abs() * h / level;
+            z + (v.signum() * level / sigma0 - z) * -(-rate).exp_m1()
+        };
+        let damping = p.bristle_damping_ns_per_m * (-(v / p.damping_fade_speed_m_per_s).powi(2)).exp();
+        let dry = sigma0 * next + damping * (next - z) / h;
+        FrictionStep {
+            bristle_m: next,
+            dry_n: dry,
+            total_n: dry + p.viscous_ns_per_m * v,
+        }
+    }
+
+    #[test]
+    fn the_precomputed_step_with_its_short_series_agrees_with_the_libm_formulas_to_rounding() {
+        // Both sides of the series' threshold (a = 1e-3 near 8e-5 m/s here), with and without a
+        // Stribeck bump and an extra load, from rest and from a loaded bristle.
+        for p in [
+            params(),
+            LugreParams {
+                static_n: 4.0,
+                ..params()
+            },
+        ] {
+            for v in [
+                0.0, 1e-9, -3e-7, 1e-6, 7.9e-5, -8.1e-5, 4e-4, 1e-3, -0.0015, 0.02, 0.05, -0.3, 2.0,
+            ] {
+                for (z, extra) in [(0.0, 0.0), (3e-6, 0.0), (-4e-6, 300.0), (1e-6, 2.5)] {
+                    let fast = p.step(z, v, extra, STEP_S);
+                    let slow = reference_step(&p, z, v, extra, STEP_S);
+                    let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * a.abs().max(b.abs()) + 1e-18;
+                    assert!(
+                        close(fast.bristle_m, slow.bristle_m) && close(fast.total_n, slow.total_n),
+                        "v = {v}, z = {z}, extra = {extra}: {fast:?} vs {slow:?}"
+                    );
+                }
             }
         }
     }

@@ -16,6 +16,7 @@ use rand_distr::{Distribution, Normal};
 
 use crate::axes::{Axes, VERTICAL_AXIS};
 use crate::signals::{ActuatorCommand, Measurement};
+use friction::LugreStepper;
 use params::MAX_ACTUATION_DELAY_SAMPLES;
 pub use params::{ForceSensorParams, PlantParams, PlatformParams};
 
@@ -82,6 +83,10 @@ pub struct PlantTruth {
     /// Latched once any axis has touched an end stop.
     pub end_stop_hit: bool,
 }
+
+/// A filtered force below this is exactly 0: far under anything the plant resolves (the sensor's
+/// noise is 0.05 N) and far above the subnormal range (2.2e-308) that is slow to compute with.
+const NEGLIGIBLE_FORCE_N: f64 = 1.0e-200;
 
 /// The simulated gantry.
 #[derive(Clone, Debug)]
@@ -167,47 +172,75 @@ impl Plant {
         let steps = (sample_time_s / p.substep_s).ceil().max(1.0);
         let h = sample_time_s / steps;
         let sensor_smoothing = 1.0 - (-std::f64::consts::TAU * p.sensor.filter_cutoff_hz * h).exp();
-        let masses = Axes::from_fn(|axis, _| p.effective_mass_kg(axis));
+        // Everything that is constant over the sample, worked out once rather than per sub-step.
         let weight = (p.moving_mass_kg[VERTICAL_AXIS] + p.payload_kg) * p.gravity_m_per_s2;
+        let step_over_mass: [f64; 3] = std::array::from_fn(|axis| h / p.effective_mass_kg(axis));
+        let friction: [LugreStepper; 3] = std::array::from_fn(|axis| LugreStepper::new(&p.friction(axis), h));
+        let mut constant_force = motor_force;
+        constant_force[VERTICAL_AXIS] -= weight;
+        let brake = if applied.enable { 0.0 } else { p.brake_force_n };
+        // Off the platform (and always on Z) a flat Stribeck curve makes g(v) the same at every
+        // sub-step: g and 1/g once per sample instead of a division per sub-step.
+        let fixed_level: [Option<(f64, f64)>; 3] = std::array::from_fn(|axis| {
+            let stepper = &friction[axis];
+            stepper.is_flat().then(|| {
+                let level = stepper.sliding_level_n(0.0, brake);
+                (level, 1.0 / level)
+            })
+        });
         let mut in_contact = false;
+        let mut end_stop_hit = false;
         let mut hand_force = Axes::zeros();
         let mut contact_force = Axes::zeros();
+        // The state in locals over the sub-steps, so it stays in registers.
+        let (mut x, mut v, mut bristle) = (self.position_m, self.velocity_m_per_s, self.bristle_m);
+        let mut sensor = self.sensor_filtered_n;
         for _ in 0..steps as usize {
-            let (x, v) = (self.position_m, self.velocity_m_per_s);
             hand_force = hand.force_on_holder(&x, &v);
             let normal = contact::hunt_crossley_normal_force(&p.platform, x[0], x[1], x[2], v[2]);
             in_contact |= normal > 0.0;
             contact_force = Axes::new(0.0, 0.0, normal);
+            // The tool's friction on the part loads the X and Y carriages.
+            let platform_friction = p.platform.friction_coefficient * normal;
             for axis in 0..3 {
-                let mut driving = motor_force[axis] + hand_force[axis] + contact_force[axis];
-                if axis == VERTICAL_AXIS {
-                    driving -= weight;
-                }
-                driving += end_stop_force(p, axis, x[axis], v[axis]);
+                let driving = constant_force[axis]
+                    + hand_force[axis]
+                    + contact_force[axis]
+                    + end_stop_force(p, axis, x[axis], v[axis]);
                 // The tool's friction on the part and the brake load the same carriage: they add
                 // to its Coulomb and static levels (see friction.rs).
-                let platform_friction = if axis != VERTICAL_AXIS {
-                    p.platform.friction_coefficient * normal
-                } else {
-                    0.0
+                let lateral = axis != VERTICAL_AXIS && platform_friction > 0.0;
+                let extra = if lateral { platform_friction + brake } else { brake };
+                let (step, level) = match fixed_level[axis] {
+                    Some((level, inverse)) if !lateral => (
+                        friction[axis].step_at_level(bristle[axis], v[axis], level, inverse),
+                        level,
+                    ),
+                    _ => friction[axis].step(bristle[axis], v[axis], extra),
                 };
-                let brake = if applied.enable { 0.0 } else { p.brake_force_n };
-                let extra = platform_friction + brake;
-                let friction = p.friction(axis);
-                let step = friction.step(self.bristle_m[axis], v[axis], extra, h);
-                self.bristle_m[axis] = step.bristle_m;
-                if platform_friction > 0.0 {
+                bristle[axis] = step.bristle_m;
+                if lateral {
                     // The bristle force is shared in proportion to the dry levels.
-                    let share = platform_friction / friction.sliding_level_n(v[axis], extra);
-                    contact_force[axis] = -step.dry_n * share;
+                    contact_force[axis] = -step.dry_n * (platform_friction / level);
                 }
-                self.velocity_m_per_s[axis] += h * (driving - step.total_n) / masses[axis];
+                v[axis] += (driving - step.total_n) * step_over_mass[axis];
             }
-            self.position_m += self.velocity_m_per_s * h;
-            self.sensor_filtered_n += (hand_force - self.sensor_filtered_n) * sensor_smoothing;
-            self.truth.end_stop_hit |=
-                (0..3).any(|a| self.position_m[a] < p.travel_min_m[a] || self.position_m[a] > p.travel_max_m[a]);
+            x += v * h;
+            sensor += (hand_force - sensor) * sensor_smoothing;
+            // A released hand leaves the filter decaying toward 0, and a geometric decay ends
+            // stuck on a subnormal (the smallest one times the smoothing rounds to nothing):
+            // every later sub-step then pays the CPU's slow path for subnormals (it was half
+            // the plant's time in Exp3). Below 1e-200 N the reading is 0.
+            sensor.apply(|f| {
+                if f.abs() < NEGLIGIBLE_FORCE_N {
+                    *f = 0.0;
+                }
+            });
+            end_stop_hit |= (0..3).any(|a| x[a] < p.travel_min_m[a] || x[a] > p.travel_max_m[a]);
         }
+        (self.position_m, self.velocity_m_per_s, self.bristle_m) = (x, v, bristle);
+        self.sensor_filtered_n = sensor;
+        self.truth.end_stop_hit |= end_stop_hit;
         self.truth.position_m = self.position_m;
         self.truth.velocity_m_per_s = self.velocity_m_per_s;
         self.truth.human_force_n = hand_force;
