@@ -358,6 +358,29 @@ mod tests {
     }
 
     #[test]
+    fn after_the_hand_lets_go_the_filtered_force_decays_to_exactly_zero_not_to_a_subnormal() {
+        let params = PlantParams::default();
+        let start = Axes::new(0.4, 0.3, 0.2);
+        let mut plant = Plant::new(params, start, 1);
+        let hold = ActuatorCommand {
+            joint_torque_nm: Axes::zeros(),
+            enable: false,
+        };
+        let hand = HandInput {
+            reference_position_m: start + Axes::new(0.01, -0.01, 0.01),
+            engagement: 1.0,
+            stiffness_n_per_m: 1000.0,
+            max_force_n: 100.0,
+            ..HandInput::RELEASED
+        };
+        run(&mut plant, &hold, &hand, 0.1);
+        assert!(plant.sensor_filtered_n.norm() > 1.0);
+        run(&mut plant, &hold, &HandInput::RELEASED, 1.0);
+        // A subnormal state would make every later sub-step take the CPU's slow path.
+        assert_eq!(plant.sensor_filtered_n, Axes::zeros());
+    }
+
+    #[test]
     fn the_hand_force_is_capped_in_magnitude() {
         let hand = HandInput {
             reference_position_m: Axes::new(1.0, 0.0, 0.0),
