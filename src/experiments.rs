@@ -178,7 +178,7 @@ fn thread_cpu_time_s() -> Option<f64> {
         let mut now = libc::timespec { tv_sec: 0, tv_nsec: 0 };
         // SAFETY: `now` is a valid, writable timespec; the call only writes it.
         let status = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut now) };
-        (status == 0).then(|| now.tv_sec as f64 + now.tv_nsec as f64 * 1e-9)
+        (status == 0).then_some(now.tv_sec as f64 + now.tv_nsec as f64 * 1e-9)
     }
     #[cfg(not(target_os = "linux"))]
     {

@@ -245,28 +245,7 @@ pub fn parse_fit(text: &str, base: &PlantParams) -> Result<Vec<FitParam>, Identi
         ));
     }
     let spec = &PLANT_SPECS[found[0].0];
-    let (lower, upper) = match range {
-        None => (spec.min, spec.max),
-        Some(range) => {
-            let (lo, hi) = range
-                .split_once("..")
-                .ok_or_else(|| fail(format!("`{range}` is not LO..HI")))?;
-            let parse = |v: &str| {
-                v.trim()
-                    .parse::<f64>()
-                    .ok()
-                    .filter(|v| v.is_finite())
-                    .ok_or_else(|| fail(format!("`{v}` is not a number")))
-            };
-            (parse(lo)?, parse(hi)?)
-        }
-    };
-    if lower >= upper || lower < spec.min || upper > spec.max {
-        return Err(fail(format!(
-            "the bounds {lower} ..{upper} must be increasing and inside the field's range {} ..= {} {}",
-            spec.min, spec.max, spec.unit
-        )));
-    }
+    let (lower, upper) = spec.search_bounds(range).map_err(fail)?;
     Ok(found
         .into_iter()
         .map(|(spec_index, axis)| FitParam {

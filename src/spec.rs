@@ -45,6 +45,33 @@ impl<T> ParamSpec<T> {
         }
     }
 
+    /// The bounds of a search over this field (`handoff identify --fit`, `handoff tune
+    /// --param`): `LO..HI` inside the declared domain, or the whole domain when none is given.
+    /// The error is the reason, for the caller to prefix with the field.
+    pub fn search_bounds(&self, range: Option<&str>) -> Result<(f64, f64), String> {
+        let Some(range) = range else {
+            return Ok((self.min, self.max));
+        };
+        let (lo, hi) = range
+            .split_once("..")
+            .ok_or_else(|| format!("`{range}` is not LO..HI"))?;
+        let parse = |v: &str| {
+            v.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| format!("`{v}` is not a number"))
+        };
+        let (lower, upper) = (parse(lo)?, parse(hi)?);
+        if lower >= upper || lower < self.min || upper > self.max {
+            return Err(format!(
+                "the bounds {lower} ..{upper} must be increasing and inside the field's range {} ..= {} {}",
+                self.min, self.max, self.unit
+            ));
+        }
+        Ok((lower, upper))
+    }
+
     /// Checks one candidate value against the domain.
     pub fn check(&self, element_path: &str, value: f64) -> Result<(), RangeError> {
         if !value.is_finite() || value < self.min || value > self.max {

@@ -99,28 +99,7 @@ pub fn parse_param(text: &str, base: &ControllerParams) -> Result<Vec<TuneParam>
         ));
     }
     let spec = &CONTROLLER_SPECS[found[0].0];
-    let (lower, upper) = match range {
-        None => (spec.min, spec.max),
-        Some(range) => {
-            let (lo, hi) = range
-                .split_once("..")
-                .ok_or_else(|| fail(format!("`{range}` is not LO..HI")))?;
-            let parse = |v: &str| {
-                v.trim()
-                    .parse::<f64>()
-                    .ok()
-                    .filter(|v| v.is_finite())
-                    .ok_or_else(|| fail(format!("`{v}` is not a number")))
-            };
-            (parse(lo)?, parse(hi)?)
-        }
-    };
-    if lower >= upper || lower < spec.min || upper > spec.max {
-        return Err(fail(format!(
-            "the bounds {lower} ..{upper} must be increasing and inside the field's range {} ..= {} {}",
-            spec.min, spec.max, spec.unit
-        )));
-    }
+    let (lower, upper) = spec.search_bounds(range).map_err(fail)?;
     Ok(found
         .into_iter()
         .map(|(spec_index, element)| {
@@ -233,16 +212,8 @@ impl Grid {
                 axis: axis.clone(),
                 message,
             };
-            let (key, values) = axis.split_once('=').ok_or_else(|| fail("not KEY=V1,V2,...".into()))?;
-            let values: Vec<String> = values
-                .split(',')
-                .map(str::trim)
-                .filter(|v| !v.is_empty())
-                .map(String::from)
-                .collect();
-            if values.is_empty() {
-                return Err(fail("no values".into()));
-            }
+            let (key, values) = crate::sim::scenario::parse_grid_axis(axis).map_err(|m| fail(m.into()))?;
+            let key = key.as_str();
             if grid.axes.iter().any(|(k, _)| k == key.trim()) {
                 return Err(fail("the key is given twice".into()));
             }

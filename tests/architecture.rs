@@ -232,11 +232,10 @@ fn prev(chars: &[char], i: usize) -> char {
 
 /// Tells a char literal (`'a'`, `'\n'`) from a lifetime (`'a`).
 fn is_char_literal(chars: &[char], i: usize) -> bool {
-    match (chars.get(i + 1), chars.get(i + 2)) {
-        (Some('\\'), _) => true,
-        (Some(_), Some('\'')) => true,
-        _ => false,
-    }
+    matches!(
+        (chars.get(i + 1), chars.get(i + 2)),
+        (Some('\\'), _) | (Some(_), Some('\''))
+    )
 }
 
 fn is_ident_char(c: char) -> bool {
@@ -379,10 +378,10 @@ fn dependencies(tree: &CrateTree) -> BTreeMap<ModulePath, BTreeSet<ModulePath>> 
     for file in &tree.files {
         let tokens = tokenize(&file.text);
         for path in named_paths(&tokens) {
-            if let Some(target) = resolve(tree, file, &path) {
-                if target != file.module {
-                    deps.entry(file.module.clone()).or_default().insert(target);
-                }
+            if let Some(target) = resolve(tree, file, &path)
+                && target != file.module
+            {
+                deps.entry(file.module.clone()).or_default().insert(target);
             }
         }
     }
@@ -407,10 +406,10 @@ fn sibling_graph(
     for (from, targets) in deps {
         let Some(from_child) = child_of(from) else { continue };
         for target in targets {
-            if let Some(to_child) = child_of(target) {
-                if to_child != from_child {
-                    graph.get_mut(&from_child).unwrap().insert(to_child);
-                }
+            if let Some(to_child) = child_of(target)
+                && to_child != from_child
+            {
+                graph.get_mut(&from_child).unwrap().insert(to_child);
             }
         }
     }

@@ -69,7 +69,7 @@ impl LinkKey {
             reason,
         };
         let digits: Vec<u8> = text.bytes().filter(|b| !b.is_ascii_whitespace()).collect();
-        if digits.len() % 2 != 0 {
+        if !digits.len().is_multiple_of(2) {
             return Err(invalid(format!(
                 "an odd number of hex digits ({}); the key is written as hex bytes",
                 digits.len()

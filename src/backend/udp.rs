@@ -287,6 +287,23 @@ impl UdpBackend {
 
     /// The packet inside a datagram from the machine: the datagram itself, or with a key the
     /// part whose MAC matched (`None`, counted, when it did not).
+    /// A datagram's state packet if it came from the machine, carries a valid tag (with a key)
+    /// and decodes; anything else is counted (foreign, failed tag, malformed) and gives `None`.
+    fn accept_state(&mut self, from: SocketAddr, datagram: &[u8]) -> Option<StatePacket> {
+        if from != self.config.machine {
+            self.health.packets_foreign += 1;
+            return None;
+        }
+        let bytes = Self::authenticated(self.key.as_ref(), &mut self.health, datagram)?;
+        match protocol::decode_state(bytes) {
+            Ok(state) => Some(state),
+            Err(_) => {
+                self.health.packets_malformed += 1;
+                None
+            }
+        }
+    }
+
     fn authenticated<'a>(key: Option<&LinkKey>, health: &mut LinkHealth, datagram: &'a [u8]) -> Option<&'a [u8]> {
         match key {
             None => Some(datagram),
@@ -359,21 +376,9 @@ impl UdpBackend {
                 }
                 Err(e) => return Err(BackendFault::Link(FaultText::from_fmt(format_args!("receive: {e}")))),
             };
-            if from != self.config.machine {
-                self.health.packets_foreign += 1;
-                continue;
-            }
             // `buf` is one byte longer than a packet, so an oversized datagram shows as too long.
-            let Some(bytes) = Self::authenticated(self.key.as_ref(), &mut self.health, &buf[..len.min(buf.len())])
-            else {
+            let Some(state) = self.accept_state(from, &buf[..len.min(buf.len())]) else {
                 continue;
-            };
-            let state = match protocol::decode_state(bytes) {
-                Ok(state) => state,
-                Err(_) => {
-                    self.health.packets_malformed += 1;
-                    continue;
-                }
             };
             if self.session.is_some_and(|session| session != state.session_id) {
                 return Ok(state);
@@ -407,19 +412,10 @@ impl UdpBackend {
                 break;
             };
             taken += 1;
-            if from != self.config.machine {
-                self.health.packets_foreign += 1;
-                continue;
-            }
-            let Some(bytes) = Self::authenticated(self.key.as_ref(), &mut self.health, &buf[..len.min(buf.len())])
-            else {
-                continue;
-            };
-            match protocol::decode_state(bytes) {
-                Ok(state) if state.session_id != newest.session_id => self.health.packets_late += 1,
-                Ok(state) if protocol::sequence_is_newer(state.sequence, newest.sequence) => newest = state,
-                Ok(_) => {}
-                Err(_) => self.health.packets_malformed += 1,
+            match self.accept_state(from, &buf[..len.min(buf.len())]) {
+                Some(state) if state.session_id != newest.session_id => self.health.packets_late += 1,
+                Some(state) if protocol::sequence_is_newer(state.sequence, newest.sequence) => newest = state,
+                Some(_) | None => {}
             }
         }
         let _ = self.socket.set_nonblocking(false);

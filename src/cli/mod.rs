@@ -690,23 +690,12 @@ impl Grid {
     fn parse(grid: &[String]) -> anyhow::Result<Self> {
         let mut axes: Vec<(String, Vec<String>)> = Vec::new();
         for axis in grid {
-            let (key, values) = axis
-                .split_once('=')
-                .with_context(|| format!("--grid `{axis}` is not KEY=V1,V2,..."))?;
-            let key = key.trim();
-            if axes.iter().any(|(k, _)| k == key) {
+            let (key, values) = handoff::sim::scenario::parse_grid_axis(axis)
+                .map_err(|reason| anyhow::anyhow!("--grid `{axis}`: {reason}"))?;
+            if axes.iter().any(|(k, _)| *k == key) {
                 bail!("--grid {key}: the key is given twice (give all its values in one --grid {key}=V1,V2,...)");
             }
-            let values: Vec<String> = values
-                .split(',')
-                .map(str::trim)
-                .filter(|v| !v.is_empty())
-                .map(String::from)
-                .collect();
-            if values.is_empty() {
-                bail!("--grid `{axis}` has no values");
-            }
-            axes.push((key.to_string(), values));
+            axes.push((key, values));
         }
         let len = axes
             .iter()

@@ -277,3 +277,19 @@ fn kind_name(value: &serde_json::Value) -> &'static str {
         serde_json::Value::Object(_) => "an object",
     }
 }
+
+/// One axis of a sweep or tuning grid, `KEY=V1,V2,...`: the key and its values (trimmed, empty
+/// ones dropped). The error says what is wrong with the text.
+pub fn parse_grid_axis(text: &str) -> Result<(String, Vec<String>), &'static str> {
+    let (key, values) = text.split_once('=').ok_or("not KEY=V1,V2,...")?;
+    let values: Vec<String> = values
+        .split(',')
+        .map(str::trim)
+        .filter(|v| !v.is_empty())
+        .map(String::from)
+        .collect();
+    if values.is_empty() {
+        return Err("no values");
+    }
+    Ok((key.trim().to_string(), values))
+}

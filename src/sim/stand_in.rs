@@ -22,10 +22,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread;
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, bail};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
+use thiserror::Error;
 
 use super::gantry::SimulatedGantry;
 use crate::axes::Axes;
@@ -203,24 +203,58 @@ const BRAKED: ActuatorCommand = ActuatorCommand {
 
 /// Runs the stand-in until the scenario (plus `linger_s`) is over, `stop` is set, or no host
 /// answers within `wait_for_host_s`.
-pub fn serve(options: GantrySimOptions) -> anyhow::Result<GantrySimReport> {
+/// Why the stand-in refused to start or stopped.
+#[derive(Debug, Error)]
+pub enum StandInError {
+    /// An option outside its domain (named in the text).
+    #[error("{0}")]
+    Option(String),
+    #[error("{what}: {error}")]
+    Io { what: String, error: std::io::Error },
+    #[error("no command from {peer} within {limit_s} s")]
+    NoHost { peer: SocketAddr, limit_s: f64 },
+    #[error("simulated gantry: {0}")]
+    Gantry(Box<crate::backend::BackendFault>),
+}
+
+impl From<crate::backend::BackendFault> for StandInError {
+    fn from(fault: crate::backend::BackendFault) -> Self {
+        StandInError::Gantry(Box::new(fault))
+    }
+}
+
+fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> StandInError {
+    let what = what.into();
+    move |error| StandInError::Io { what, error }
+}
+
+pub fn serve(options: GantrySimOptions) -> Result<GantrySimReport, StandInError> {
+    let refuse = |text: String| Err(StandInError::Option(text));
     if !(options.speed.is_finite() && options.speed > 0.0 && options.speed <= 100.0) {
-        bail!("speed {} must lie in (0, 100]", options.speed);
+        return refuse(format!("speed {} must lie in (0, 100]", options.speed));
     }
     if !(0.0..=1.0).contains(&options.drop_probability) {
-        bail!("drop probability {} must lie in [0, 1]", options.drop_probability);
+        return refuse(format!(
+            "drop probability {} must lie in [0, 1]",
+            options.drop_probability
+        ));
     }
     if !(options.sample_time_s.is_finite() && options.sample_time_s > 0.0) {
-        bail!("sample time {} must be > 0", options.sample_time_s);
+        return refuse(format!("sample time {} must be > 0", options.sample_time_s));
     }
     if options.listen.ip().is_unspecified() {
-        bail!("--listen must be an explicit address, not {}", options.listen.ip());
+        return refuse(format!(
+            "--listen must be an explicit address, not {}",
+            options.listen.ip()
+        ));
     }
     if options.session_id == protocol::SESSION_UNKNOWN {
-        bail!("session id 0 means `unknown`; give a non-zero one");
+        return refuse("session id 0 means `unknown`; give a non-zero one".into());
     }
-    let socket = UdpSocket::bind(options.listen).with_context(|| format!("bind {}", options.listen))?;
-    socket.set_nonblocking(true)?;
+    let socket = UdpSocket::bind(options.listen).map_err(io(format!("bind {}", options.listen)))?;
+    socket
+        .set_nonblocking(true)
+        .map_err(io("set the socket non-blocking"))?;
     let mut sim = SimulatedGantry::from_scenario(&options.scenario, options.sample_time_s);
     let mut rng = ChaCha8Rng::seed_from_u64(options.drop_seed);
     let period = Duration::from_secs_f64(options.sample_time_s / options.speed);
@@ -274,18 +308,21 @@ pub fn serve(options: GantrySimOptions) -> anyhow::Result<GantrySimReport> {
             if !applied.enable {
                 report.safe_state_samples += 1;
             }
-            sim.write(&applied).map_err(|e| anyhow::anyhow!("{e}"))?;
+            sim.write(&applied)?;
             if sim.time_s() >= end_s {
                 break;
             }
         } else if let Some(limit) = options.wait_for_host_s
             && clock.elapsed().as_secs_f64() > limit
         {
-            bail!("no command from {} within {limit} s", options.peer);
+            return Err(StandInError::NoHost {
+                peer: options.peer,
+                limit_s: limit,
+            });
         }
 
         // 3. Send the state of this sample.
-        let measurement = sim.read().map_err(|e| anyhow::anyhow!("{e}"))?;
+        let measurement = sim.read()?;
         if report.started
             && options.record_truth
             && let Some(truth) = sim.truth()
@@ -401,7 +438,7 @@ pub fn serve(options: GantrySimOptions) -> anyhow::Result<GantrySimReport> {
                     thread::sleep(remaining.min(POLL_INTERVAL));
                     continue;
                 }
-                Err(e) => return Err(e).context("receive"),
+                Err(e) => return Err(io("receive")(e)),
             };
             taken += 1;
             if from != options.peer {
