@@ -144,39 +144,32 @@ fn ghosted(channel: Channel) -> bool {
 /// Which lines a plot shows: (legend name, channel, color, scale).
 type Trace = (&'static str, Channel, Color32, f64);
 
-const FORCES: [Trace; 4] = [
-    (
-        "F_h (filtered)",
-        Channel::Axis(AxisChannel::HumanForce),
-        Color32::from_rgb(90, 170, 255),
-        1.0,
-    ),
-    (
-        // The hat of F̂_en: the window's fonts drop the combining circumflex (U+0302).
-        ESTIMATE_SYMBOL,
-        Channel::Axis(AxisChannel::EnvironmentForceEstimate),
-        Color32::from_rgb(255, 170, 40),
-        1.0,
-    ),
-    (
-        "contact force (true)",
-        Channel::Axis(AxisChannel::TrueContactForce),
-        Color32::from_rgb(240, 90, 80),
-        1.0,
-    ),
-    (
-        "F_d",
-        Channel::Axis(AxisChannel::DesiredForce),
-        Color32::from_rgb(150, 220, 120),
-        1.0,
-    ),
-];
+/// A per-axis channel's line.
+const fn trace(name: &'static str, channel: AxisChannel, color: Color32, scale: f64) -> Trace {
+    (name, Channel::Axis(channel), color, scale)
+}
+
+const BLUE: Color32 = Color32::from_rgb(90, 170, 255);
+const ORANGE: Color32 = Color32::from_rgb(255, 170, 40);
+const RED: Color32 = Color32::from_rgb(240, 90, 80);
+const GREEN: Color32 = Color32::from_rgb(150, 220, 120);
+const GREY: Color32 = Color32::from_rgb(220, 220, 220);
+const VIOLET: Color32 = Color32::from_rgb(200, 140, 255);
+const TARGET_COLOR: Color32 = GREEN;
+const PHI_COLOR: Color32 = Color32::from_rgb(255, 220, 90);
+/// Plots positions in mm.
+const MM: f64 = 1000.0;
 
 /// F̂_en: the window's fonts (egui's Ubuntu-Light and Hack) have no combining circumflex (U+0302)
 /// and Unicode has no precomposed F̂, so the estimate says so in its name.
 const ESTIMATE_SYMBOL: &str = "F_en (est.)";
 
-const TARGET_COLOR: Color32 = Color32::from_rgb(150, 220, 120);
+const FORCES: [Trace; 4] = [
+    trace("F_h (filtered)", AxisChannel::HumanForce, BLUE, 1.0),
+    trace(ESTIMATE_SYMBOL, AxisChannel::EnvironmentForceEstimate, ORANGE, 1.0),
+    trace("contact force (true)", AxisChannel::TrueContactForce, RED, 1.0),
+    trace("F_d", AxisChannel::DesiredForce, GREEN, 1.0),
+];
 
 /// The force view of a contacting axis, in one sign convention: the force on the robot along
 /// the axis, in which on Z (the platform below the tool) the pressing force is positive. The
@@ -188,61 +181,25 @@ const PRESSING: [Trace; 3] = [
         TARGET_COLOR,
         1.0,
     ),
-    (
-        "contact force",
-        Channel::Axis(AxisChannel::TrueContactForce),
-        Color32::from_rgb(240, 90, 80),
-        1.0,
-    ),
-    (
-        ESTIMATE_SYMBOL,
-        Channel::Axis(AxisChannel::EnvironmentForceEstimate),
-        Color32::from_rgb(255, 170, 40),
-        1.0,
-    ),
+    trace("contact force", AxisChannel::TrueContactForce, RED, 1.0),
+    trace(ESTIMATE_SYMBOL, AxisChannel::EnvironmentForceEstimate, ORANGE, 1.0),
 ];
 
 /// The hand's force on a contacting axis, in the same sign as [`PRESSING`] (pressing down on Z
 /// is positive): its own plot, so the contact view's fit is not stretched down to 0 N.
-const HAND: [Trace; 1] = [(
-    "−F_h (hand, filtered)",
-    Channel::Axis(AxisChannel::HumanForce),
-    Color32::from_rgb(90, 170, 255),
-    -1.0,
-)];
+const HAND: [Trace; 1] = [trace("−F_h (hand, filtered)", AxisChannel::HumanForce, BLUE, -1.0)];
 
 const POSITIONS: [Trace; 3] = [
-    (
-        "x",
-        Channel::Axis(AxisChannel::Position),
-        Color32::from_rgb(220, 220, 220),
-        1000.0,
-    ),
-    (
-        "x_m (command)",
-        Channel::Axis(AxisChannel::CommandPosition),
-        Color32::from_rgb(90, 170, 255),
-        1000.0,
-    ),
-    (
-        "x_d (latched)",
-        Channel::Axis(AxisChannel::DesiredPosition),
-        Color32::from_rgb(150, 220, 120),
-        1000.0,
-    ),
+    trace("x", AxisChannel::Position, GREY, MM),
+    trace("x_m (command)", AxisChannel::CommandPosition, BLUE, MM),
+    trace("x_d (latched)", AxisChannel::DesiredPosition, GREEN, MM),
 ];
 
 /// B̂_d, the variable damping: the window's fonts drop the combining circumflex (U+0302) of the
 /// hat, so the symbol says "(variable)" instead.
 const DAMPING_SYMBOL: &str = "B_d (variable)";
-const DAMPING: [Trace; 1] = [(
-    DAMPING_SYMBOL,
-    Channel::Axis(AxisChannel::Damping),
-    Color32::from_rgb(200, 140, 255),
-    1.0,
-)];
+const DAMPING: [Trace; 1] = [trace(DAMPING_SYMBOL, AxisChannel::Damping, VIOLET, 1.0)];
 
-const PHI_COLOR: Color32 = Color32::from_rgb(255, 220, 90);
 /// Φ is no per-axis channel; its readout reads it through [`Channel::Phi`].
 const PHI: [Trace; 1] = [("Φ", Channel::Phi, PHI_COLOR, 1.0)];
 

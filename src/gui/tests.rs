@@ -18,9 +18,11 @@ fn app() -> HandoffApp {
     HandoffApp::new(settings, Preset::paper(), "paper".into(), false).expect("a manual runtime")
 }
 
-fn harness() -> Harness<'static, HandoffApp> {
+/// The app's frame in a harness of `width` × `height` whose frames last `step_s`.
+fn harness_of(width: f32, height: f32, step_s: f32) -> Harness<'static, HandoffApp> {
     Harness::builder()
-        .with_size(egui::vec2(1400.0, 900.0))
+        .with_size(egui::vec2(width, height))
+        .with_step_dt(step_s)
         // The spec tables' symbols (Γ₁, subscripts) need the system fonts the app loads at run
         // time; the test fonts lack a few of them.
         .allow_missing_glyphs()
@@ -32,6 +34,13 @@ fn harness() -> Harness<'static, HandoffApp> {
             },
             app(),
         )
+}
+
+/// The harness's own frame length (egui_kittest's default step).
+const DEFAULT_STEP_S: f32 = 1.0 / 4.0;
+
+fn harness() -> Harness<'static, HandoffApp> {
+    harness_of(1400.0, 900.0, DEFAULT_STEP_S)
 }
 
 /// Lets the gantry settle for `frames` frames (10 samples each).
@@ -604,17 +613,7 @@ fn save_refuses_while_a_field_shows_a_refused_value_and_writes_no_file() {
 }
 
 fn small_harness() -> Harness<'static, HandoffApp> {
-    Harness::builder()
-        .with_size(egui::vec2(1280.0, 720.0))
-        .allow_missing_glyphs()
-        .with_accessibility_check(false)
-        .build_ui_state(
-            |ui, app: &mut HandoffApp| {
-                app.poll_runtime();
-                app.draw(ui);
-            },
-            app(),
-        )
+    harness_of(1280.0, 720.0, DEFAULT_STEP_S)
 }
 
 #[test]
@@ -927,18 +926,7 @@ fn the_exp2_compare_demo_shows_the_baselines_drop_tall_in_one_sign_with_named_co
 #[test]
 fn ctrl_wheel_zooms_the_pressing_view_and_a_double_click_fits_it_again() {
     // Frames of 50 ms: two clicks a few frames apart are a double click (egui's 0.3 s).
-    let mut harness = Harness::builder()
-        .with_size(egui::vec2(1400.0, 900.0))
-        .with_step_dt(0.05)
-        .allow_missing_glyphs()
-        .with_accessibility_check(false)
-        .build_ui_state(
-            |ui, app: &mut HandoffApp| {
-                app.poll_runtime();
-                app.draw(ui);
-            },
-            app(),
-        );
+    let mut harness = harness_of(1400.0, 900.0, 0.05);
     settle(&mut harness, 20);
     harness.key_press(egui::Key::Space);
     settle(&mut harness, 20);
