@@ -126,6 +126,12 @@ pub fn run(options: LaunchOptions) -> anyhow::Result<()> {
                     .unwrap_or_default()
             };
             let (preset, source, warning) = initial_preset(&options, &settings)?;
+            let mut settings = settings;
+            if let Some(path) = &options.preset {
+                // The path field shows the preset that runs, not the one of the last session.
+                settings.preset_path_field = path.display().to_string();
+                settings.last_preset_path = Some(path.clone());
+            }
             let mut app = HandoffApp::new(settings, preset, source, true)?;
             if let Some(warning) = warning {
                 app.message = Some(app::Message::new(warning, true));
