@@ -55,19 +55,7 @@ pub fn identify(args: IdentifyArgs) -> anyhow::Result<()> {
             .with_context(|| format!("{}: cannot write", path.display()))?;
     }
     if args.json {
-        #[derive(Serialize)]
-        struct Json<'a> {
-            #[serde(flatten)]
-            result: &'a identify::Identification,
-            wall_time_s: f64,
-        }
-        outln!(
-            "{}",
-            serde_json::to_string_pretty(&Json {
-                result: &result,
-                wall_time_s
-            })?
-        );
+        outln!("{}", timed_json(&result, wall_time_s, None)?);
         return Ok(());
     }
     outln!(
@@ -161,21 +149,7 @@ pub fn tune(args: TuneArgs) -> anyhow::Result<()> {
             .with_context(|| format!("{}: cannot write", path.display()))?;
     }
     if args.json {
-        #[derive(Serialize)]
-        struct Json<'a> {
-            #[serde(flatten)]
-            result: &'a tune::TuneResult,
-            wall_time_s: f64,
-            preset: &'a handoff::params::Preset,
-        }
-        outln!(
-            "{}",
-            serde_json::to_string_pretty(&Json {
-                result: &result,
-                wall_time_s,
-                preset: &result.preset
-            })?
-        );
+        outln!("{}", timed_json(&result, wall_time_s, Some(&result.preset))?);
         return Ok(());
     }
     let measure = match result.measure {
@@ -238,4 +212,25 @@ fn print_grid(label: &str, grid: &GridResult) {
             p.infeasible.as_deref().unwrap_or("stable")
         );
     }
+}
+
+/// A result's JSON with the wall time it took (and the preset it produced, for `tune`).
+fn timed_json<T: Serialize>(
+    result: &T,
+    wall_time_s: f64,
+    preset: Option<&handoff::params::Preset>,
+) -> serde_json::Result<String> {
+    #[derive(Serialize)]
+    struct Timed<'a, T> {
+        #[serde(flatten)]
+        result: &'a T,
+        wall_time_s: f64,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        preset: Option<&'a handoff::params::Preset>,
+    }
+    serde_json::to_string_pretty(&Timed {
+        result,
+        wall_time_s,
+        preset,
+    })
 }

@@ -1,7 +1,12 @@
 //! The simulated gantry: three belt-driven axes, friction, end stops, a wrist F/T sensor, an
 //! encoder, a platform to press on, and the operator's hand coupled to the holder.
 //!
-//! Units are SI; motor quantities are at the shaft (rad, N·m), carriage quantities in m and N.
+//! Each axis is the paper's eq. (1), M q̈ + C q̇ + g(q) = τ + Jᵀ F_ext, at the motor shaft of a
+//! gantry (C = 0: the axes are decoupled), plus the friction τ_f the paper leaves to its
+//! observer model: M the rotor plus the reflected carriage (and payload) mass, g the weight on
+//! the vertical axis, τ_f LuGre's. F_ext = F_h + F_en (eq. 2): the hand on the holder and the
+//! platform on the tool (and the end stops). Units are SI; motor quantities are at the shaft
+//! (rad, N·m), carriage quantities in m and N.
 //! The plant runs `ceil(T / substep)` semi-implicit Euler steps per control sample; friction is
 //! LuGre's (`friction.rs`), whose bristle state is advanced exactly over each sub-step. Nothing
 //! here allocates after construction, reads a clock or does I/O.
