@@ -46,6 +46,20 @@ const MAX_HAND_PEAK_M_PER_S: f64 = 0.12;
 /// plausible thing to do with the tool, their order, targets, forces and times drawn at random.
 /// Moves peak at [`MAX_HAND_PEAK_M_PER_S`] at most. Targets stay over the platform (x 0.25 ..= 0.55 m, y 0.2 ..= 0.4 m, the platform spans
 /// 0.2 ..= 0.6 and 0.15 ..= 0.45) and below 0.2 m, inside the safety workspace.
+/// Back to AgM after an AutM hold: take hold again if the hand had let go, then press the switch
+/// without letting go. Returns the time of the press.
+fn take_back(actions: &mut Vec<OperatorAction>, rng: &mut ChaCha8Rng, mut t: f64, let_go: bool) -> f64 {
+    if let_go {
+        actions.push(OperatorAction::Grab { at_s: t });
+        t += rng.random_range(0.4..1.0);
+    }
+    actions.push(OperatorAction::Switch {
+        at_s: t,
+        release: false,
+    });
+    t
+}
+
 fn random_actions(seed: u64, duration_s: f64) -> Vec<OperatorAction> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut actions = Vec::new();
@@ -114,14 +128,7 @@ fn random_actions(seed: u64, duration_s: f64) -> Vec<OperatorAction> {
                 } else {
                     rng.random_range(2.0..20.0)
                 };
-                if let_go {
-                    actions.push(OperatorAction::Grab { at_s: t });
-                    t += rng.random_range(0.4..1.0);
-                }
-                actions.push(OperatorAction::Switch {
-                    at_s: t,
-                    release: false,
-                });
+                t = take_back(&mut actions, &mut rng, t, let_go);
                 t += rng.random_range(0.3..1.0);
                 let to = rng.random_range(0.08..0.15);
                 let (action, lift) = mv(&mut rng, t, AxisName::Z, to, 0.6);
@@ -136,14 +143,7 @@ fn random_actions(seed: u64, duration_s: f64) -> Vec<OperatorAction> {
                     release: let_go,
                 });
                 t += rng.random_range(1.0..6.0);
-                if let_go {
-                    actions.push(OperatorAction::Grab { at_s: t });
-                    t += rng.random_range(0.4..1.0);
-                }
-                actions.push(OperatorAction::Switch {
-                    at_s: t,
-                    release: false,
-                });
+                t = take_back(&mut actions, &mut rng, t, let_go);
                 t += rng.random_range(0.5..1.5);
             }
             // Let go in AgM and take hold again.
