@@ -264,6 +264,22 @@ fn a_silent_sensor_is_stale() {
     assert_eq!(&buf[..len], &netft::encode_request(RdtCommand::StartStreaming, 0));
 }
 
+/// The loop starts only with a reading: a backend whose Net F/T stays silent is refused at
+/// connect, naming the sensor, instead of fault-stopping on its first sample.
+#[test]
+fn a_backend_with_a_silent_net_ft_refuses_to_start() {
+    let silent = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let mut ft = config(silent.local_addr().unwrap());
+    ft.max_age_s = 0.05;
+    let mut link = UdpLinkConfig::new(local(), local(), 0.002);
+    link.human_force_source = HumanForceSource::NetFt(ft);
+    let e = UdpBackend::connect(link).unwrap_err().to_string();
+    assert!(
+        e.contains(&format!("no record from {}", silent.local_addr().unwrap())) && e.contains("50.0 ms"),
+        "{e}"
+    );
+}
+
 /// The human force can come from a Net F/T instead of the state packet: the UDP backend reads
 /// the sensor each sample, the GUI's bias handle tares it.
 #[test]

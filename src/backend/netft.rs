@@ -231,6 +231,23 @@ impl NetFtClient {
         Ok(client)
     }
 
+    /// Waits up to `max_age_s` for the first record. Call it before the loop starts (it blocks):
+    /// the loop's first sample must have a reading, not a fault for the lack of one.
+    pub fn wait_for_first_record(mut self) -> Result<Self, BackendFault> {
+        let started = Instant::now();
+        while started.elapsed().as_secs_f64() <= self.config.max_age_s {
+            if self.poll().is_ok() {
+                return Ok(self);
+            }
+            std::thread::sleep(Duration::from_micros(500));
+        }
+        Err(BackendFault::Sensor(FaultText::from_fmt(format_args!(
+            "no record from {} within {:.1} ms of asking it to stream",
+            self.config.sensor,
+            self.config.max_age_s * 1e3
+        ))))
+    }
+
     fn send(&self, command: RdtCommand) -> std::io::Result<()> {
         self.socket
             .send_to(&encode_request(command, 0), self.config.sensor)

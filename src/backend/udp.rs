@@ -239,7 +239,8 @@ pub struct UdpBackend {
 }
 
 impl UdpBackend {
-    /// Binds `config.local` (and connects the Net F/T if it is the force source). Sends nothing
+    /// Binds `config.local` (and connects the Net F/T if it is the force source, waiting for its
+    /// first record). Sends nothing
     /// until the first state packet has arrived.
     pub fn connect(config: UdpLinkConfig) -> Result<UdpBackend, BackendFault> {
         config.validate()?;
@@ -247,7 +248,7 @@ impl UdpBackend {
             .map_err(|e| BackendFault::Link(FaultText::from_fmt(format_args!("bind {}: {e}", config.local))))?;
         let netft = match config.human_force_source {
             HumanForceSource::StatePacket => None,
-            HumanForceSource::NetFt(netft) => Some(NetFtClient::connect(netft)?),
+            HumanForceSource::NetFt(netft) => Some(NetFtClient::connect(netft)?.wait_for_first_record()?),
         };
         Ok(UdpBackend {
             config,
