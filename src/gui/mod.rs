@@ -64,11 +64,15 @@ fn initial_preset(options: &LaunchOptions, settings: &Settings) -> anyhow::Resul
     Ok((Preset::paper(), "presets/paper.json (built in)".into(), None))
 }
 
-/// The renderer: `HANDOFF_RENDERER=wgpu` or `glow` (OpenGL); glow by default.
+/// The renderer: `HANDOFF_RENDERER=wgpu` (a build with `--features wgpu`) or `glow` (OpenGL);
+/// glow by default.
 fn renderer_from_env() -> anyhow::Result<eframe::Renderer> {
     match std::env::var("HANDOFF_RENDERER").as_deref() {
         Err(_) | Ok("") | Ok("glow") => Ok(eframe::Renderer::Glow),
+        #[cfg(feature = "wgpu")]
         Ok("wgpu") => Ok(eframe::Renderer::Wgpu),
+        #[cfg(not(feature = "wgpu"))]
+        Ok("wgpu") => anyhow::bail!("HANDOFF_RENDERER=wgpu: this build has no wgpu (build it with `--features wgpu`)"),
         Ok(other) => anyhow::bail!("HANDOFF_RENDERER: `{other}` is neither `glow` nor `wgpu`"),
     }
 }
