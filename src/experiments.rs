@@ -257,6 +257,11 @@ impl RunSummarizer {
         self.samples += 1;
     }
 
+    /// Samples pushed so far.
+    pub fn samples(&self) -> usize {
+        self.samples
+    }
+
     /// Samples held (the open metrics window and the oscillation test's last second): bounded by
     /// [`metrics::MAX_WINDOW_S`] and [`verdict::LIMIT_CYCLE_WINDOW_S`], not by the run's length.
     pub fn kept_samples(&self) -> usize {

@@ -987,3 +987,43 @@ fn mac_cost_per_packet() {
          open {open:.0} ns; encoding the packet alone {encode:.0} ns"
     );
 }
+
+/// `run --backend … --csv` streams the trace as `run` in process does: the file appears when the
+/// run ends, with one row per sample the summary counted, each at its state packet's machine
+/// time (lock-step, nothing lost: 2 ms apart).
+#[test]
+fn a_link_run_streams_its_csv_trace_with_machine_times() {
+    let _serial = one_at_a_time();
+    let mut setup = exp2();
+    setup.scenario.duration_s = 1.0;
+    let (machine, host) = (free_address(), free_address());
+    let mut options = stand_in_options(machine, host, &setup, 4.0);
+    options.lockstep = true;
+    let stand_in = start_stand_in(options);
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("link.csv");
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_handoff"))
+        .args(["run", "--scenario", "exp2", "--set", "duration_s=1", "--json"])
+        .args(["--backend", &format!("udp://{machine}"), "--local", &host.to_string()])
+        .args(["--watchdog-samples", "100", "--csv", csv.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let _ = stand_in.join();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let json: serde_json::Value = serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("{e}: {stdout}"));
+    assert!(json["fault"].is_null(), "{stdout}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let rows: Vec<&str> = text.lines().skip(1).filter(|l| !l.starts_with('#')).collect();
+    let sim_time_s = json["summary"]["sim_time_s"].as_f64().unwrap();
+    assert_eq!(rows.len(), (sim_time_s / 0.002).round() as usize, "{stdout}");
+    assert_eq!(rows.len(), 500);
+    let times: Vec<f64> = rows
+        .iter()
+        .map(|row| row.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert!(
+        times.windows(2).all(|w| ((w[1] - w[0]) - 0.002).abs() < 1e-9),
+        "times {:?}",
+        &times[..5]
+    );
+}

@@ -851,18 +851,30 @@ fn run_over_link(args: &RunArgs, setup: &RunSetup, url: &str) -> anyhow::Result<
         None => None,
     };
     let settings = link;
-    let run = handoff::link_run::run_scenario_with_key(
+    // As in process: the trace goes to a temporary file as the run goes, nothing is kept.
+    let cannot_write = |path: &Path| format!("{}: cannot write", path.display());
+    let mut csv = match &args.csv {
+        Some(path) => Some(CsvWriter::create(path).with_context(|| cannot_write(path))?),
+        None => None,
+    };
+    let run = handoff::link_run::run_streamed(
         setup,
         args.controller,
         link,
         handoff::safety::SafetyLimits::default(),
         key,
-    )?;
-    if let Some(path) = &args.csv {
-        run.outcome
-            .record
-            .write_csv(path, None)
-            .with_context(|| format!("{}: cannot write", path.display()))?;
+        |sample, _sequence| match &mut csv {
+            Some(csv) => csv.write_sample(sample),
+            None => Ok(()),
+        },
+    )
+    .map_err(|error| match (error, &args.csv) {
+        (StreamError::Sink(error), Some(path)) => anyhow::Error::new(error).context(cannot_write(path)),
+        (StreamError::Backend(fault), _) => anyhow::Error::new(*fault),
+        (error, _) => anyhow::anyhow!("{error}"),
+    })?;
+    if let (Some(csv), Some(path)) = (csv, &args.csv) {
+        csv.finish(&run.events).with_context(|| cannot_write(path))?;
     }
     let h = run.health;
     if args.json {
@@ -889,7 +901,7 @@ fn run_over_link(args: &RunArgs, setup: &RunSetup, url: &str) -> anyhow::Result<
             fault: Option<String>,
         }
         let json = LinkRunJson {
-            summary: &run.outcome.summary,
+            summary: &run.summary,
             packets_received: h.packets_received,
             packets_lost: h.packets_lost,
             packets_late: h.packets_late,
@@ -912,7 +924,7 @@ fn run_over_link(args: &RunArgs, setup: &RunSetup, url: &str) -> anyhow::Result<
         outln!("{}", serde_json::to_string_pretty(&json)?);
     } else {
         outln!("over {url}: the machine reports no ground truth; every figure is the controller's estimate");
-        print_summary(&run.outcome.summary);
+        print_summary(&run.summary);
         outln!(
             "  link: {} received, {} lost, {} late, {} malformed, {} foreign, {} failed authentication; machine \
              missed {} commands, restarted {} times; round trip {:.3} ms, longest wait {:.1} ms; {} mode switches",
@@ -941,7 +953,7 @@ fn run_over_link(args: &RunArgs, setup: &RunSetup, url: &str) -> anyhow::Result<
             }
         );
     }
-    Ok(finished(&run.outcome.summary.verdict))
+    Ok(finished(&run.summary.verdict))
 }
 
 /// The Net F/T settings of `run --ft`, and the calibration they use: the sensor's own, read from
