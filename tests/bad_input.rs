@@ -147,6 +147,8 @@ fn write_inputs(dir: &Path) {
         b"{\"format_version\": 1, \"name\": \"caf\xe9\"}".to_vec(),
     );
     put("empty.json", Vec::new());
+    put("not_hex.key", b"not-a-key-at-all\n".to_vec());
+    put("short.key", b"abcd\n".to_vec());
     put("version2.json", text(&with(paper(), "/format_version", json!(2))));
     put("truncated.json", text(&exp2())[..300].to_vec());
     put(
@@ -470,6 +472,83 @@ const CASES: &[Case] = &[
     case(
         "gantry-sim --listen 127.0.0.1:0 --scenario exp2 --drop-probability 1.5",
         &["--drop-probability", "[0, 1]"],
+    ),
+    case(
+        "gantry-sim --listen 127.0.0.1:0 --scenario exp2 --key @/short.key",
+        &["short.key", "16 to 64"],
+    ),
+    // The link's settings: refused before the link is opened and before a CSV is started.
+    case(
+        "run --scenario exp2 --backend tcp://127.0.0.1:9 --csv @/out.csv",
+        &["tcp://127.0.0.1:9", "udp://HOST:PORT"],
+    ),
+    case(
+        "run --scenario exp2 --backend udp://nohost",
+        &["udp://nohost", "socket address"],
+    ),
+    case(
+        "run --scenario exp2 --backend udp://127.0.0.1:9 --local 127.0.0.1:99999",
+        &["--local", "127.0.0.1:99999"],
+    ),
+    case(
+        "run --scenario exp2 --backend udp://127.0.0.1:9 --watchdog-samples 0 --csv @/out.csv",
+        &["--watchdog-samples", "1..=10000"],
+    ),
+    case(
+        "run --scenario exp2 --backend udp://127.0.0.1:9 --max-sequence-gap 20000",
+        &["--max-sequence-gap", "0..=10000"],
+    ),
+    case(
+        "run --scenario exp2 --backend udp://127.0.0.1:9 --force-max-age-s nan",
+        &["--force-max-age-s", "(0, 60]"],
+    ),
+    case(
+        "run --scenario exp2 --backend udp://127.0.0.1:9 --force-max-age-s -1 --csv @/out.csv",
+        &["--force-max-age-s", "(0, 60]"],
+    ),
+    case(
+        "run --scenario exp2 --backend udp://127.0.0.1:9 --startup-timeout-s inf",
+        &["--startup-timeout-s", "(0, 3600]"],
+    ),
+    case(
+        "run --scenario exp2 --backend udp://127.0.0.1:9 --key @/missing.key --csv @/out.csv",
+        &["missing.key", "cannot read"],
+    ),
+    case(
+        "run --scenario exp2 --backend udp://127.0.0.1:9 --key @/not_hex.key --csv @/out.csv",
+        &["not_hex.key", "hexadecimal"],
+    ),
+    case(
+        "run --scenario exp2 --backend udp://127.0.0.1:9 --key @/short.key",
+        &["short.key", "16 to 64"],
+    ),
+    case(
+        "run --scenario exp2 --backend udp://127.0.0.1:9 --ft http://127.0.0.1:9 --csv @/out.csv",
+        &["--ft", "netft://HOST"],
+    ),
+    case(
+        "run --scenario exp2 --backend udp://127.0.0.1:9 --ft netft://127.0.0.1:9 --ft-http-port 9",
+        &["--ft", "netftapi2.xml", "connect"],
+    ),
+    case(
+        "run --scenario exp2 --backend udp://127.0.0.1:9 --ft netft://127.0.0.1:9 --ft-counts-per-force -5 --ft-counts-per-torque 1e6",
+        &["--ft-counts-per-force", "> 0"],
+    ),
+    case(
+        "run --scenario exp2 --backend udp://127.0.0.1:9 --ft netft://127.0.0.1:9 --ft-counts-per-force 1e6 --ft-counts-per-torque 1e6 --ft-max-age-s 0",
+        &["--ft-max-age-s", "(0, 60]"],
+    ),
+    case(
+        "run --scenario exp2 --backend udp://127.0.0.1:9 --ft netft://127.0.0.1:9 --ft-counts-per-force 1e6 --ft-counts-per-torque 1e6 --ft-force-to-base 1,0,0 --csv @/out.csv",
+        &["--ft-force-to-base", "nine"],
+    ),
+    case(
+        "run --scenario exp2 --backend udp://127.0.0.1:9 --ft netft://127.0.0.1:9 --ft-counts-per-force 1e6 --ft-counts-per-torque 1e6 --ft-force-to-base 2,0,0,0,1,0,0,0,1",
+        &["force_to_base", "rotation"],
+    ),
+    case(
+        "run --scenario exp2 --backend udp://127.0.0.1:9 --ft netft://127.0.0.1:9 --ft-counts-per-force 1e6 --ft-counts-per-torque 1e6 --ft-force-to-base -1,0,0,0,-1,0,0,0,nan",
+        &["force_to_base"],
     ),
 ];
 

@@ -99,10 +99,10 @@ pub struct RunArgs {
     pub max_sequence_gap: Option<u32>,
     /// With --backend: fault stop when the state packet's F/T reading is older than this, in
     /// seconds of the machine's clock (default: the watchdog time).
-    #[arg(long, value_name = "SECONDS", requires = "backend", value_parser = seconds_up_to_60)]
+    #[arg(long, value_name = "SECONDS", requires = "backend", value_parser = seconds_up_to_60, allow_negative_numbers = true)]
     pub force_max_age_s: Option<f64>,
     /// With --backend: how long the first state packet may take, in seconds (default 2).
-    #[arg(long, value_name = "SECONDS", requires = "backend", value_parser = seconds_up_to_3600)]
+    #[arg(long, value_name = "SECONDS", requires = "backend", value_parser = seconds_up_to_3600, allow_negative_numbers = true)]
     pub startup_timeout_s: Option<f64>,
     /// With --backend: authenticate every packet with this pre-shared key (a file holding the
     /// key in hex, e.g. from `openssl rand -hex 32`); the machine needs the same key.
@@ -122,18 +122,18 @@ pub struct RunArgs {
     pub ft_http_port: u16,
     /// With --ft: counts per newton, instead of the sensor's own calibration (with
     /// --ft-counts-per-torque).
-    #[arg(long, value_name = "COUNTS", requires = "ft", requires = "ft_counts_per_torque", value_parser = positive_count)]
+    #[arg(long, value_name = "COUNTS", requires = "ft", requires = "ft_counts_per_torque", value_parser = positive_count, allow_negative_numbers = true)]
     pub ft_counts_per_force: Option<f64>,
     /// With --ft: counts per newton-metre (with --ft-counts-per-force).
-    #[arg(long, value_name = "COUNTS", requires = "ft", requires = "ft_counts_per_force", value_parser = positive_count)]
+    #[arg(long, value_name = "COUNTS", requires = "ft", requires = "ft_counts_per_force", value_parser = positive_count, allow_negative_numbers = true)]
     pub ft_counts_per_torque: Option<f64>,
     /// With --ft: a reading older than this, in seconds, is stale (default 0.02).
-    #[arg(long, value_name = "SECONDS", requires = "ft", value_parser = seconds_up_to_60)]
+    #[arg(long, value_name = "SECONDS", requires = "ft", value_parser = seconds_up_to_60, allow_negative_numbers = true)]
     pub ft_max_age_s: Option<f64>,
     /// With --ft: the 3×3 matrix from the sensor frame to the base frame, row by row, nine
     /// comma-separated numbers (a rotation, with a sign flip if the sensor reports the force the
     /// robot applies; default the identity).
-    #[arg(long, value_name = "R11,R12,...,R33", requires = "ft")]
+    #[arg(long, value_name = "R11,R12,...,R33", requires = "ft", allow_hyphen_values = true)]
     pub ft_force_to_base: Option<String>,
 }
 
