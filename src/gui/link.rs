@@ -6,10 +6,12 @@
 //! clock, so the runtime does no pacing on this path.
 
 use std::net::SocketAddr;
+use std::path::Path;
 
 use eframe::egui;
 use egui::{Color32, RichText, Ui};
 use handoff::backend::LinkHealth;
+use handoff::backend::auth::LinkKey;
 use handoff::backend::netft::NetFtConfig;
 use handoff::backend::udp::{HumanForceSource, UdpLinkConfig};
 use serde::{Deserialize, Serialize};
@@ -45,6 +47,11 @@ pub struct LinkSettings {
     pub netft_counts_per_torque: f64,
     /// A Net F/T reading older than this: fault stop.
     pub netft_max_age_ms: f64,
+    /// How long the first state packet may take.
+    pub startup_timeout_s: f64,
+    /// A pre-shared key file (hex) that authenticates every packet; empty for none. The machine
+    /// needs the same key (`gantry-sim --key`).
+    pub key_file: String,
 }
 
 impl Default for LinkSettings {
@@ -61,9 +68,13 @@ impl Default for LinkSettings {
             netft_counts_per_force: 1e6,
             netft_counts_per_torque: 1e6,
             netft_max_age_ms: handoff::backend::netft::DEFAULT_MAX_AGE_S * 1e3,
+            startup_timeout_s: UdpLinkConfig::new(UNSPECIFIED, UNSPECIFIED, 0.002).startup_timeout_s,
+            key_file: String::new(),
         }
     }
 }
+
+const UNSPECIFIED: SocketAddr = SocketAddr::V4(std::net::SocketAddrV4::new(std::net::Ipv4Addr::LOCALHOST, 0));
 
 fn address(what: &str, text: &str) -> Result<SocketAddr, String> {
     let text = text.trim();
@@ -82,6 +93,7 @@ impl LinkSettings {
         config.watchdog_samples = self.watchdog_samples;
         config.max_sequence_gap = self.max_sequence_gap;
         config.force_max_age_s = self.force_max_age_ms * 1e-3;
+        config.startup_timeout_s = self.startup_timeout_s;
         if self.force_source == ForceSource::NetFt {
             let sensor = address("Net F/T address", &self.netft_sensor)?;
             let local = address("Net F/T local address", &self.netft_local)?;
@@ -93,6 +105,15 @@ impl LinkSettings {
             config.human_force_source = HumanForceSource::NetFt(netft);
         }
         Ok(config)
+    }
+
+    /// The key the form names, read from its file, or none when the field is empty.
+    pub fn key(&self) -> Result<Option<LinkKey>, String> {
+        let path = self.key_file.trim();
+        if path.is_empty() {
+            return Ok(None);
+        }
+        LinkKey::load(Path::new(path)).map(Some).map_err(|e| e.to_string())
     }
 }
 
@@ -155,6 +176,22 @@ pub fn form(ui: &mut Ui, settings: &mut LinkSettings, view: &LinkView) -> Option
                 egui::DragValue::new(&mut settings.force_max_age_ms)
                     .range(1.0..=1000.0)
                     .suffix(" ms"),
+            );
+            ui.label("start-up")
+                .on_hover_text("Fault stop when the first state packet takes longer than this");
+            ui.add(
+                egui::DragValue::new(&mut settings.startup_timeout_s)
+                    .range(0.1..=3600.0)
+                    .suffix(" s"),
+            );
+            ui.label("key file").on_hover_text(
+                "A pre-shared key (hex, e.g. from `openssl rand -hex 32`) that authenticates every \
+                 packet; the machine needs the same. Empty: no authentication",
+            );
+            ui.add(
+                egui::TextEdit::singleline(&mut settings.key_file)
+                    .desired_width(150.0)
+                    .hint_text("none"),
             );
             ui.label("F_h from");
             ui.selectable_value(&mut settings.force_source, ForceSource::StatePacket, "state packet");
@@ -276,5 +313,23 @@ mod tests {
         s.local = "nonsense".into();
         let e = s.config(0.002).unwrap_err();
         assert!(e.contains("local address `nonsense`"), "{e}");
+    }
+
+    #[test]
+    fn the_key_field_reads_the_key_file_or_names_what_is_wrong_with_it() {
+        let mut s = LinkSettings::default();
+        assert!(s.key().unwrap().is_none(), "an empty field is no key");
+        let dir = tempfile::tempdir().unwrap();
+        let good = dir.path().join("link.key");
+        std::fs::write(&good, "00112233445566778899aabbccddeeff\n").unwrap();
+        s.key_file = good.display().to_string();
+        assert!(s.key().unwrap().is_some());
+        let short = dir.path().join("short.key");
+        std::fs::write(&short, "abcd").unwrap();
+        s.key_file = short.display().to_string();
+        let e = s.key().unwrap_err();
+        assert!(e.contains("short.key") && e.contains("16 to 64"), "{e}");
+        s.key_file = dir.path().join("missing.key").display().to_string();
+        assert!(s.key().unwrap_err().contains("missing.key"));
     }
 }

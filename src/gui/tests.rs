@@ -274,6 +274,71 @@ fn escape_is_the_emergency_stop_and_reset_fault_clears_it() {
 
 /// The backend selector against the UDP stand-in on loopback: Connect, samples and counters,
 /// the stand-in killed, the watchdog's fault stop named in the window, Disconnect.
+/// The link form's key file authenticates the link: with the machine's key the packets pass
+/// (none fails authentication); a key file that is not a key is refused before connecting, and
+/// the form says why.
+#[test]
+fn the_link_forms_key_file_authenticates_the_link_or_says_why_not() {
+    use handoff::backend::auth::LinkKey;
+    use handoff::sim::scenario::Scenario;
+    use handoff::sim::stand_in::{self, GantrySimOptions};
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    let dir = tempfile::tempdir().unwrap();
+    let key_file = dir.path().join("link.key");
+    std::fs::write(
+        &key_file,
+        "000102030405060708090a0b0c0d0e0f101112131415161718191a1b1c1d1e1f\n",
+    )
+    .unwrap();
+    let bad_key_file = dir.path().join("bad.key");
+    std::fs::write(&bad_key_file, "zz").unwrap();
+    let port = || std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
+    let (machine, local) = (port(), port());
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut options = GantrySimOptions::new(machine, local, Scenario::shipped("exp2.json").unwrap(), 0.002);
+    options.stop = Some(stop.clone());
+    options.wait_for_host_s = Some(20.0);
+    options.key = Some(LinkKey::load(&key_file).unwrap());
+    let stand_in = std::thread::spawn(move || stand_in::serve(options));
+
+    let mut harness = harness();
+    settle(&mut harness, 2);
+    harness.get_by_label("UDP link…").click();
+    harness.step();
+    {
+        let link = &mut harness.state_mut().settings.link;
+        link.machine = machine.to_string();
+        link.local = local.to_string();
+        link.watchdog_samples = 250;
+        link.key_file = bad_key_file.display().to_string();
+    }
+    harness.get_by_label("Connect").click();
+    harness.step();
+    assert!(!harness.state().is_link());
+    let error = harness.state().link_error.clone().unwrap_or_default();
+    assert!(error.contains("bad.key"), "{error}");
+    harness.step();
+    harness.get_by_label_contains("not connected: ");
+
+    harness.state_mut().settings.link.key_file = key_file.display().to_string();
+    harness.get_by_label("Connect").click();
+    harness.step();
+    assert!(harness.state().is_link(), "{:?}", harness.state().link_error);
+    let patience = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    while harness.state().status.health.unwrap_or_default().packets_received < 100
+        && std::time::Instant::now() < patience
+    {
+        harness.step();
+    }
+    let health = harness.state().status.health.expect("the link reports its health");
+    assert!(health.packets_received >= 100, "{health:?}");
+    assert_eq!(health.packets_unauthenticated, 0, "{health:?}");
+    stop.store(true, Ordering::Release);
+    stand_in.join().unwrap().unwrap();
+}
+
 #[test]
 fn the_udp_link_connects_streams_and_a_killed_machine_shows_its_fault() {
     use handoff::safety::FaultReason;

@@ -111,11 +111,23 @@ impl HandoffApp {
                 return;
             }
         };
+        let key = match self.settings.link.key() {
+            Ok(key) => key,
+            Err(e) => {
+                self.link_error = Some(e);
+                return;
+            }
+        };
+        let authenticated = key.is_some();
         if matches!(self.run, RunKind::Link(_)) {
             self.release_link();
         }
         match UdpBackend::connect(config) {
             Ok(backend) => {
+                let backend = match key {
+                    Some(key) => backend.with_key(key),
+                    None => backend,
+                };
                 let description = backend.describe();
                 self.force_bias = Some(backend.force_bias_request());
                 let rig = Rig::new(ControlLoop::new(
@@ -128,7 +140,12 @@ impl HandoffApp {
                 self.ghost_kind = None;
                 self.start_run(rig);
                 self.info(format!(
-                    "connected to {description}: waiting for state packets (fault stop after {:.1} s without one)",
+                    "connected to {description}{}: waiting for state packets (fault stop after {:.1} s without one)",
+                    if authenticated {
+                        ", authenticated"
+                    } else {
+                        ", not authenticated"
+                    },
                     config.startup_timeout_s
                 ));
             }
