@@ -49,7 +49,8 @@ pub(super) struct ControlCore {
     dropped_events: u64,
     ramp: Option<Ramp>,
     paused: bool,
-    step_requested: bool,
+    /// Samples still to run while paused ([`Command::Step`]).
+    steps_requested: u32,
     finished: bool,
     pub(super) pace: Pace,
     pub(super) config: PacingConfig,
@@ -94,7 +95,7 @@ impl ControlCore {
             dropped_events: 0,
             ramp: None,
             paused: false,
-            step_requested: false,
+            steps_requested: 0,
             finished: false,
             pace,
             config,
@@ -136,13 +137,14 @@ impl ControlCore {
             Command::RequestMode(mode) => self.rig.loops().for_each(|l| l.request_mode(mode)),
             Command::SetPaused(paused) => {
                 self.paused = paused;
+                self.steps_requested = 0;
                 if !paused {
                     self.finished = false;
                     self.rig.stop_at_s = self.rig.stop_at_s.filter(|&t| t > self.rig.main.time_s());
                 }
                 self.pace_changed = true;
             }
-            Command::StepOnce => self.step_requested = true,
+            Command::Step { samples } => self.steps_requested = self.steps_requested.saturating_add(samples),
             Command::SetPace(pace) => {
                 self.pace = match pace {
                     Pace::RealTime { speed } => Pace::RealTime {
@@ -210,7 +212,7 @@ impl ControlCore {
 
     /// True when the loop should step now (running, or a single step was asked for).
     pub(super) fn wants_step(&self) -> bool {
-        !self.paused || self.step_requested
+        !self.paused || self.steps_requested > 0
     }
 
     fn advance_ramp(&mut self) {
@@ -226,7 +228,7 @@ impl ControlCore {
 
     /// One control sample of the main loop and its twin, published as a tick.
     pub(super) fn step(&mut self) {
-        self.step_requested = false;
+        self.steps_requested = self.steps_requested.saturating_sub(1);
         self.advance_ramp();
         let result = self.rig.main.step();
         self.forward_events();

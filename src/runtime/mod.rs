@@ -79,8 +79,10 @@ pub enum Command {
     ToggleMode,
     RequestMode(Mode),
     SetPaused(bool),
-    /// One sample while paused.
-    StepOnce,
+    /// While paused: this many samples, then paused again (requests add up).
+    Step {
+        samples: u32,
+    },
     SetPace(Pace),
     EmergencyStop,
     /// Tare the payload (both loops): the tool must be in free space.
@@ -373,14 +375,21 @@ mod tests {
     }
 
     #[test]
-    fn pause_holds_the_loop_and_step_once_advances_one_sample() {
+    fn pause_holds_the_loop_and_a_step_advances_exactly_its_samples() {
         let mut runtime = Runtime::manual(rig());
         runtime.send(Command::SetPaused(true)).unwrap();
         runtime.step_manually(10);
         assert_eq!(runtime.status().steps, 0);
-        runtime.send(Command::StepOnce).unwrap();
+        runtime.send(Command::Step { samples: 1 }).unwrap();
         runtime.step_manually(10);
         assert_eq!(runtime.status().steps, 1);
+        // A 100 ms step at T = 2 ms, and a second request while the first is under way.
+        runtime.send(Command::Step { samples: 50 }).unwrap();
+        runtime.step_manually(20);
+        runtime.send(Command::Step { samples: 5 }).unwrap();
+        runtime.step_manually(100);
+        assert_eq!(runtime.status().steps, 56);
+        assert!(runtime.status().paused);
     }
 
     #[test]

@@ -133,7 +133,10 @@ impl HandoffApp {
                     self.info("paused: → steps one sample, Ctrl+→ 10 ms, Shift+→ 100 ms");
                     return;
                 }
-                self.pending_steps += step.samples(self.params.sample_time_s);
+                let samples = step.samples(self.params.sample_time_s);
+                self.send(Command::Step {
+                    samples: u32::try_from(samples).unwrap_or(u32::MAX),
+                });
             }
             Action::ToggleHelp => self.show_help = !self.show_help,
             Action::Reset if self.is_link() => self.connect_link(),

@@ -106,7 +106,7 @@ const SHORTCUTS: [Shortcut; 16] = [
     },
     Shortcut {
         keys: "Wheel / drag in a plot",
-        what: "Pan time (untick follow first); Ctrl+wheel zooms; double-click fits",
+        what: "Pan time (untick follow first); Ctrl+wheel or a drag on the y axis zooms that plot's y; double-click fits it again",
         trigger: None,
         always: false,
         action: || None,

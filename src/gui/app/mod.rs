@@ -117,11 +117,6 @@ pub struct HandoffApp {
     pub show_help: bool,
     /// The export rows (CSV, PNG) under the plot controls.
     pub show_export: bool,
-    /// Single steps still to send while paused (a 10 ms or 100 ms step is several samples; the
-    /// control thread takes one per request).
-    pending_steps: usize,
-    /// The simulation time when the latest single step was asked for.
-    step_sent_at_s: Option<f64>,
     /// The plots' time cursors (scrub, A, B).
     pub cursors: plots::Cursors,
 }
@@ -173,8 +168,6 @@ impl HandoffApp {
             switch_rect: None,
             show_help: false,
             show_export: false,
-            pending_steps: 0,
-            step_sent_at_s: None,
             cursors: plots::Cursors::default(),
         };
         if app.settings.compare_with.is_some() {
@@ -186,23 +179,6 @@ impl HandoffApp {
     fn send(&mut self, command: Command) {
         if let Err(command) = self.runtime.send(command) {
             self.error(format!("control thread busy, command dropped: {command:?}"));
-        }
-    }
-
-    /// Sends the next queued single step once the previous one has been taken.
-    fn advance_steps(&mut self) {
-        if self.pending_steps == 0 {
-            return;
-        }
-        if !self.status.paused {
-            self.pending_steps = 0;
-            return;
-        }
-        let taken = self.step_sent_at_s.is_none_or(|t| self.status.sim_time_s > t);
-        if taken {
-            self.step_sent_at_s = Some(self.status.sim_time_s);
-            self.pending_steps -= 1;
-            self.send(Command::StepOnce);
         }
     }
 
@@ -438,7 +414,6 @@ impl HandoffApp {
         for action in actions {
             self.apply(action);
         }
-        self.advance_steps();
         keys::help_window(&ctx, &mut self.show_help);
         self.show_message(&ctx);
         self.advance_png(&ctx);
