@@ -152,14 +152,14 @@ pub fn run_streamed<E: std::error::Error + 'static>(
     let steps = (setup.scenario.duration_s / dt).round() as usize;
     let mut summarizer = RunSummarizer::new(setup, kind);
     let started = Instant::now();
-    let cpu_started = thread_cpu_time_s();
+    let cpu_started = crate::cpu_time::thread_s();
     for _ in 0..steps {
         let sample = control.step().map_err(|fault| StreamError::Backend(Box::new(fault)))?;
         summarizer.push(&sample);
         sink(&sample).map_err(StreamError::Sink)?;
     }
     let wall_time_s = started.elapsed().as_secs_f64();
-    let cpu_time_s = thread_cpu_time_s().zip(cpu_started).map(|(end, start)| end - start);
+    let cpu_time_s = crate::cpu_time::thread_s().zip(cpu_started).map(|(end, start)| end - start);
     let samples = summarizer.samples;
     let mut summary = summarizer.finish(wall_time_s, None);
     summary.cpu_time_s = cpu_time_s;
@@ -168,22 +168,6 @@ pub fn run_streamed<E: std::error::Error + 'static>(
         summary,
         events: Event::all_of(control.events()),
     })
-}
-
-/// CPU time of the calling thread: on a shared, loaded machine the speed of a run on one core,
-/// where the wall time also counts the time the thread waited for a core.
-fn thread_cpu_time_s() -> Option<f64> {
-    #[cfg(target_os = "linux")]
-    {
-        let mut now = libc::timespec { tv_sec: 0, tv_nsec: 0 };
-        // SAFETY: `now` is a valid, writable timespec; the call only writes it.
-        let status = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut now) };
-        (status == 0).then_some(now.tv_sec as f64 + now.tv_nsec as f64 * 1e-9)
-    }
-    #[cfg(not(target_os = "linux"))]
-    {
-        None
-    }
 }
 
 /// What a scenario's script expects of the loop, for the verdict.

@@ -15,7 +15,8 @@
 //!   scenario's controller side over the UDP link; [`runtime`]: the control thread.
 //! - [`experiments`], [`metrics`], [`verdict`], [`record`]: repeatable runs, what they measure and
 //!   whether they stayed stable.
-//! - [`files`]: guarded reading of inputs, versioned JSON and atomic writing of outputs.
+//! - [`files`]: guarded reading of inputs, versioned JSON and atomic writing of outputs;
+//!   [`cpu_time`]: the thread's and the process's CPU time, for speed figures.
 //! - [`identify`], [`tune`]: fit the simulated plant to a recorded trace; search gains robust
 //!   over a grid.
 //!
@@ -33,6 +34,7 @@ pub mod axes;
 pub mod backend;
 pub mod control;
 pub mod control_loop;
+pub mod cpu_time;
 pub mod experiments;
 pub mod files;
 pub mod fixed_text;

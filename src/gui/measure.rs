@@ -57,6 +57,9 @@ pub struct Measured {
     stage: Stage,
     stage_started: Instant,
     frames_at_start: usize,
+    /// The process's CPU time (every thread: UI, the renderer's, the control loop) at the start
+    /// of the stage.
+    cpu_at_start_s: Option<f64>,
 }
 
 impl Measured {
@@ -68,6 +71,7 @@ impl Measured {
             stage: Stage::Warmup,
             stage_started: Instant::now(),
             frames_at_start: 0,
+            cpu_at_start_s: handoff::cpu_time::process_s(),
         }
     }
 
@@ -75,6 +79,7 @@ impl Measured {
         self.stage = stage;
         self.stage_started = Instant::now();
         self.frames_at_start = self.app.frames.all_intervals_s.len();
+        self.cpu_at_start_s = handoff::cpu_time::process_s();
     }
 
     fn report(&self, what: &str) {
@@ -120,6 +125,18 @@ impl Measured {
             self.app.views.history.duration_s(),
             self.app.status.dropped_ticks
         );
+        if let (Some(end), Some(start)) = (handoff::cpu_time::process_s(), self.cpu_at_start_s) {
+            let cpu_s = end - start;
+            let wall_s = self.stage_started.elapsed().as_secs_f64();
+            eprintln!(
+                "  process CPU: {:.1} s over {:.1} s wall ({:.2} cores), {:.1} ms per frame; load average {}",
+                cpu_s,
+                wall_s,
+                cpu_s / wall_s.max(1e-9),
+                1e3 * cpu_s / frames.len().max(1) as f64,
+                std::fs::read_to_string("/proc/loadavg").unwrap_or_default().trim()
+            );
+        }
     }
 
     fn advance(&mut self, ctx: &egui::Context) {
