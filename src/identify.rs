@@ -24,6 +24,7 @@
 //! level follows it at the base scenario's ratio F_s / F_c (it must never lie below F_c).
 
 use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 use argmin::core::{CostFunction, Executor, State};
 use argmin::solver::neldermead::NelderMead;
@@ -46,6 +47,8 @@ pub enum IdentifyError {
     Fit { key: String, message: String },
     #[error("optimiser: {0}")]
     Optimiser(String),
+    #[error("cancelled")]
+    Cancelled,
 }
 
 /// The channels of a trace that identification uses, one entry per sample.
@@ -394,6 +397,9 @@ struct GroupCost<'a> {
     trace: &'a Trace,
     segment_s: f64,
     evaluations: &'a std::sync::atomic::AtomicU64,
+    watch: &'a Watch<'a>,
+    /// Calls of the optimiser's cost function, evaluated or not.
+    calls: &'a AtomicU64,
 }
 
 impl GroupCost<'_> {
@@ -410,6 +416,7 @@ impl GroupCost<'_> {
     /// grows with the distance outside, so the simplex is pushed back in).
     fn cost_at(&self, values: &[f64]) -> f64 {
         self.evaluations.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        self.watch.evaluated();
         let plant = self.plant_at(values);
         if plant.validate().is_err() {
             return f64::MAX;
@@ -435,6 +442,16 @@ impl CostFunction for GroupCost<'_> {
     type Output = f64;
 
     fn cost(&self, coordinates: &Self::Param) -> Result<f64, argmin::core::Error> {
+        // The cancel flag ends the optimiser through the cost function's error, except in the
+        // first simplex: Nelder–Mead's init unwraps those costs (an error would panic), so an
+        // unevaluated vertex gets the worst cost and the first step's error ends the run.
+        let call = self.calls.fetch_add(1, Ordering::Relaxed) + 1;
+        if self.watch.cancelled() {
+            if call <= self.params.len() as u64 + 1 {
+                return Ok(f64::MAX);
+            }
+            return Err(argmin::core::Error::msg("cancelled"));
+        }
         Ok(self.cost_at(&self.to_values(coordinates)))
     }
 }
@@ -461,6 +478,25 @@ fn tie_static_friction(plant: &mut PlantParams, base: &PlantParams, param: &FitP
     plant.static_friction_n[axis] = plant.coulomb_friction_n[axis] * ratio.max(1.0);
 }
 
+/// A fit's link to whoever waits for it: the cancel flag, and the count of cost evaluations so
+/// far over every group (the fits run in parallel) reported after each one.
+struct Watch<'a> {
+    cancel: &'a AtomicBool,
+    evaluations: AtomicU64,
+    on_progress: &'a (dyn Fn(u64) + Sync),
+}
+
+impl Watch<'_> {
+    fn cancelled(&self) -> bool {
+        self.cancel.load(Ordering::Relaxed)
+    }
+
+    fn evaluated(&self) {
+        let total = self.evaluations.fetch_add(1, Ordering::Relaxed) + 1;
+        (self.on_progress)(total);
+    }
+}
+
 /// Fits `params` of `base`'s plant to `trace`.
 pub fn identify(
     base: &Scenario,
@@ -468,7 +504,26 @@ pub fn identify(
     params: &[FitParam],
     options: &FitOptions,
 ) -> Result<Identification, IdentifyError> {
+    identify_cancellable(base, trace, params, options, &AtomicBool::new(false), &|_| {})
+}
+
+/// [`identify`] that stops with [`IdentifyError::Cancelled`] soon after `cancel` is set (within
+/// one cost evaluation per group) and calls `on_progress` with the number of cost evaluations so
+/// far after each (from the fitting threads).
+pub fn identify_cancellable(
+    base: &Scenario,
+    trace: &Trace,
+    params: &[FitParam],
+    options: &FitOptions,
+    cancel: &AtomicBool,
+    on_progress: &(dyn Fn(u64) + Sync),
+) -> Result<Identification, IdentifyError> {
     use rayon::prelude::*;
+    let watch = Watch {
+        cancel,
+        evaluations: AtomicU64::new(0),
+        on_progress,
+    };
     if params.is_empty() {
         return Err(IdentifyError::Fit {
             key: String::new(),
@@ -509,8 +564,11 @@ pub fn identify(
     };
     let fits = groups
         .into_par_iter()
-        .map(|(group, weights)| fit_group(base.plant, trace, group, weights, options))
+        .map(|(group, weights)| fit_group(base.plant, trace, group, weights, options, &watch))
         .collect::<Result<Vec<_>, _>>()?;
+    if watch.cancelled() {
+        return Err(IdentifyError::Cancelled);
+    }
     let mut fitted_plant = base.plant;
     let mut values = Vec::new();
     let mut evaluations = 0;
@@ -553,6 +611,7 @@ fn fit_group(
     params: Vec<FitParam>,
     weights: Axes,
     options: &FitOptions,
+    watch: &Watch,
 ) -> Result<GroupFit, IdentifyError> {
     let initial: Vec<f64> = params.iter().map(|p| p.get(&base).clamp(p.lower, p.upper)).collect();
     let scale: Vec<f64> = params
@@ -561,6 +620,7 @@ fn fit_group(
         .map(|(p, v)| if *v != 0.0 { v.abs() } else { 0.1 * (p.upper - p.lower) })
         .collect();
     let evaluations = std::sync::atomic::AtomicU64::new(0);
+    let calls = AtomicU64::new(0);
     let problem = GroupCost {
         base,
         params: params.clone(),
@@ -569,6 +629,8 @@ fn fit_group(
         trace,
         segment_s: options.segment_s,
         evaluations: &evaluations,
+        watch,
+        calls: &calls,
     };
     let start: Vec<f64> = initial.iter().zip(&scale).map(|(v, s)| v / s).collect();
     // The first simplex: the base values and each one moved by 10 %.
@@ -588,7 +650,13 @@ fn fit_group(
     let result = Executor::new(problem.clone(), solver)
         .configure(|state| state.max_iters(options.max_iterations))
         .run()
-        .map_err(|e| IdentifyError::Optimiser(e.to_string()))?;
+        .map_err(|e| {
+            if watch.cancelled() {
+                IdentifyError::Cancelled
+            } else {
+                IdentifyError::Optimiser(e.to_string())
+            }
+        })?;
     let best = result
         .state()
         .get_best_param()

@@ -384,6 +384,8 @@ struct Search<'a> {
     infeasible: &'a AtomicU64,
     best: &'a Mutex<Best>,
     on_progress: &'a (dyn Fn(Progress) + Sync),
+    /// Calls of the cost function, evaluated or not.
+    calls: &'a AtomicU64,
 }
 
 /// Cost of an infeasible candidate for the simplex: worse than any feasible one.
@@ -407,11 +409,22 @@ impl CostFunction for Search<'_> {
     type Output = f64;
 
     fn cost(&self, coordinates: &Self::Param) -> Result<f64, argmin::core::Error> {
-        if self.cancel.load(Ordering::Relaxed) {
-            return Err(argmin::core::Error::msg("cancelled"));
-        }
-        if self.evaluations.load(Ordering::Relaxed) >= self.spec.budget {
-            return Err(argmin::core::Error::msg("budget spent"));
+        let call = self.calls.fetch_add(1, Ordering::Relaxed) + 1;
+        let stop = if self.cancel.load(Ordering::Relaxed) {
+            Some("cancelled")
+        } else if self.evaluations.load(Ordering::Relaxed) >= self.spec.budget {
+            Some("budget spent")
+        } else {
+            None
+        };
+        if let Some(why) = stop {
+            // Nelder–Mead's init unwraps the cost of each first vertex, so an error there would
+            // panic: a vertex left unevaluated gets the infeasible cost, and the error of the
+            // first step's cost ends the run.
+            if call <= self.spec.params.len() as u64 + 1 {
+                return Ok(INFEASIBLE_COST);
+            }
+            return Err(argmin::core::Error::msg(why));
         }
         let (controller, outside) = self.controller_at(coordinates);
         let result = evaluate(self.spec, &controller);
@@ -485,6 +498,7 @@ pub fn tune(
     }
     let evaluations = AtomicU64::new(0);
     let infeasible = AtomicU64::new(0);
+    let calls = AtomicU64::new(0);
     let best = Mutex::new(Best {
         cost: f64::INFINITY,
         controller: base,
@@ -497,6 +511,7 @@ pub fn tune(
         infeasible: &infeasible,
         best: &best,
         on_progress,
+        calls: &calls,
     };
     let solver = NelderMead::new(simplex)
         .with_sd_tolerance(1e-6)

@@ -120,3 +120,35 @@ fn tuning_three_gains_on_a_three_by_three_exp2_grid_lowers_the_worst_case() {
         150,
     );
 }
+
+/// Nelder–Mead evaluates its whole first simplex before its first step: a budget smaller than
+/// the simplex, or a cancel before the first candidate, ends the search with the base kept
+/// instead of a panic inside the optimiser.
+#[test]
+fn a_budget_smaller_than_the_first_simplex_or_an_early_cancel_ends_cleanly() {
+    let base = exp2();
+    let spec = |budget| TuneSpec {
+        grid: Grid::default(),
+        params: ["outer.alpha_transition_per_n.z=0..0.2", "transition.duration_s=0.05..1"]
+            .iter()
+            .flat_map(|p| tune::parse_param(p, &base.preset.controller).unwrap())
+            .collect(),
+        base: base.clone(),
+        objective: Objective::default(),
+        measure: SignalSource::Estimate,
+        budget,
+    };
+    let one = tune::tune(&spec(1), &AtomicBool::new(false), &|_| {}).unwrap();
+    assert_eq!(one.evaluations, 1);
+    assert!(!one.cancelled);
+    assert_eq!(
+        one.preset.controller, base.preset.controller,
+        "the base is the only candidate"
+    );
+    assert_eq!(one.after.worst_cost, one.before.worst_cost);
+
+    let cancelled = tune::tune(&spec(100), &AtomicBool::new(true), &|_| {}).unwrap();
+    assert!(cancelled.cancelled);
+    assert_eq!(cancelled.evaluations, 0);
+    assert_eq!(cancelled.preset.controller, base.preset.controller);
+}
