@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use handoff::control::ControllerKind;
 use handoff::params::ControllerParams;
 use handoff::signals::HandInput;
+use handoff::sim::plant::PlantParams;
 
 use super::tuning::FieldKey;
 
@@ -82,6 +83,8 @@ pub enum Action {
     /// Back to the simulated gantry.
     DisconnectLink,
     TareForce,
+    /// A new simulated run on this plant (the Identify window's fitted one).
+    ApplyPlant(Box<PlantParams>),
 }
 
 /// What the current run is.

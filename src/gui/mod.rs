@@ -1,6 +1,7 @@
 //! The desktop tool (eframe/egui). Lives in the binary: the library knows nothing of egui.
 //!
 //! - [`app`]: settings, the frame, and the actions panels return.
+//! - [`fit`]: the Identify and Suggest gains windows, their computations on worker threads.
 //! - [`tuning`], [`hand_view`], [`plots`], [`presets`], [`metrics_panel`], [`link`] and those in
 //!   [`panels`]: one panel each.
 //! - [`history`]: the session's samples, columnar, with min/max decimation for drawing.
@@ -13,6 +14,7 @@
 use eframe::egui;
 mod app;
 mod commands;
+mod fit;
 mod frame_stats;
 mod hand_view;
 mod link;
@@ -25,6 +27,8 @@ mod presets;
 mod settings;
 mod tuning;
 
+#[cfg(test)]
+mod fit_tests;
 #[cfg(test)]
 mod tests;
 

@@ -19,7 +19,7 @@ fn app() -> HandoffApp {
 }
 
 /// The app's frame in a harness of `width` × `height` whose frames last `step_s`.
-fn harness_of(width: f32, height: f32, step_s: f32) -> Harness<'static, HandoffApp> {
+pub(super) fn harness_of(width: f32, height: f32, step_s: f32) -> Harness<'static, HandoffApp> {
     Harness::builder()
         .with_size(egui::vec2(width, height))
         .with_step_dt(step_s)
@@ -44,7 +44,7 @@ fn harness() -> Harness<'static, HandoffApp> {
 }
 
 /// Lets the gantry settle for `frames` frames (10 samples each).
-fn settle(harness: &mut Harness<'static, HandoffApp>, frames: usize) {
+pub(super) fn settle(harness: &mut Harness<'static, HandoffApp>, frames: usize) {
     for _ in 0..frames {
         harness.step();
     }

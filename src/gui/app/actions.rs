@@ -285,6 +285,22 @@ impl HandoffApp {
                     self.info("F/T sensor tared");
                 }
             }
+            Action::ApplyPlant(_) if self.is_link() => {
+                self.error("on the link the plant is the real machine: disconnect first");
+            }
+            Action::ApplyPlant(plant) => match plant.validate() {
+                Ok(()) => {
+                    // As a scenario change does: a new interactive run whose plant knobs start
+                    // from (and revert to) the fitted plant.
+                    self.run = RunKind::Interactive;
+                    self.plant = *plant;
+                    self.plant_reference = *plant;
+                    self.tuning.clear_refused(ParamSet::Plant);
+                    self.apply(Action::Reset);
+                    self.info("a new run on the fitted plant (Revert plant returns to it)");
+                }
+                Err(e) => self.error(format!("fitted plant refused: {e}")),
+            },
             Action::Hand(hand) => {
                 if hand != self.last_hand {
                     self.last_hand = hand;

@@ -18,6 +18,7 @@ use handoff::safety::SafetyLimits;
 use handoff::signals::HandInput;
 use handoff::sim::plant::PlantParams;
 
+use super::fit::{self, FitPanels, FitView};
 use super::frame_stats::FrameStats;
 use super::hand_view::{self, HandView};
 use super::panels::{self, demo::DemoView, status_bar::StatusView, toolbar::ToolbarView};
@@ -124,6 +125,8 @@ pub struct HandoffApp {
     step_sent_at_s: Option<f64>,
     /// The plots' time cursors (scrub, A, B).
     pub cursors: plots::Cursors,
+    /// The Identify and Suggest gains windows and their jobs.
+    pub fit: FitPanels,
 }
 
 impl HandoffApp {
@@ -176,6 +179,7 @@ impl HandoffApp {
             pending_steps: 0,
             step_sent_at_s: None,
             cursors: plots::Cursors::default(),
+            fit: FitPanels::default(),
         };
         if app.settings.compare_with.is_some() {
             app.apply(Action::Reset);
@@ -357,6 +361,7 @@ impl HandoffApp {
                 .resizable(true)
                 .default_size(340.0)
                 .show(ui, |ui| {
+                    fit::open_buttons(ui, &mut self.fit);
                     egui::ScrollArea::vertical().show(ui, |ui| {
                         let view = tuning::TuningView {
                             params: &self.params,
@@ -434,6 +439,17 @@ impl HandoffApp {
             };
             self.plot_rect = Some(plots::show(ui, &self.settings.plots, &data, &mut self.cursors));
         });
+
+        let fit_view = FitView {
+            plant: &self.plant,
+            preset: &self.preset,
+            params: &self.params,
+            running: self.status.params.as_ref().unwrap_or(&self.params),
+            gain_ramp_s: self.settings.gain_ramp_s,
+            on_link: self.is_link(),
+            native_dialogs: self.native_dialogs,
+        };
+        fit::show(&ctx, &mut self.fit, &fit_view, &mut actions);
 
         for action in actions {
             self.apply(action);

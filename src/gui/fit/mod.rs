@@ -1,0 +1,124 @@
+//! The two fitting windows of issue 12: "Identify" (the plant from a log) and "Suggest gains"
+//! (a robust gain search). Each runs its computation as a [`job::Job`] on its own thread: the
+//! frame only polls it, and the control thread never sees it. What they change goes through the
+//! app's [`Action`]s like every other panel's edits.
+
+use std::path::{Path, PathBuf};
+
+use eframe::egui;
+use egui::{Color32, Ui};
+use handoff::params::{ControllerParams, Preset};
+use handoff::sim::plant::PlantParams;
+
+use crate::gui::commands::Action;
+
+mod identify_panel;
+pub mod job;
+mod suggest_panel;
+
+pub use identify_panel::IdentifyPanel;
+pub use suggest_panel::SuggestPanel;
+
+/// Both windows' state over the session.
+#[derive(Default)]
+pub struct FitPanels {
+    pub identify: IdentifyPanel,
+    pub suggest: SuggestPanel,
+}
+
+/// What the windows read of the app.
+pub struct FitView<'a> {
+    /// The running plant: where a fit starts.
+    pub plant: &'a PlantParams,
+    /// The loaded preset, and the edited set the tuning panel shows: where a search starts.
+    pub preset: &'a Preset,
+    pub params: &'a ControllerParams,
+    /// The set the control thread runs: what a suggestion is compared with.
+    pub running: &'a ControllerParams,
+    pub gain_ramp_s: f64,
+    pub on_link: bool,
+    pub native_dialogs: bool,
+}
+
+/// A line of news in a window: what the last action did, or why it could not.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Note {
+    pub text: String,
+    pub is_error: bool,
+}
+
+impl Note {
+    pub fn info(text: impl Into<String>) -> Self {
+        Self {
+            text: text.into(),
+            is_error: false,
+        }
+    }
+
+    pub fn error(text: impl Into<String>) -> Self {
+        Self {
+            text: text.into(),
+            is_error: true,
+        }
+    }
+
+    fn show(&self, ui: &mut Ui) {
+        let color = if self.is_error {
+            crate::gui::link::ERROR_COLOR
+        } else {
+            Color32::from_rgb(140, 210, 140)
+        };
+        ui.add(egui::Label::new(egui::RichText::new(&self.text).color(color)).wrap());
+    }
+}
+
+/// A native file dialog. rfd blocks the GUI thread while it is open (the control thread and the
+/// jobs run on); without a portal it returns `None` at once and the path field stays.
+fn pick_file(title: &str, extension: &str, start: &str, save: bool) -> Option<PathBuf> {
+    let dialog = rfd::FileDialog::new()
+        .set_title(title)
+        .add_filter(extension, &[extension]);
+    let dialog = match Path::new(start).parent() {
+        Some(dir) if dir.is_dir() => dialog.set_directory(dir),
+        _ => dialog,
+    };
+    if save { dialog.save_file() } else { dialog.pick_file() }
+}
+
+/// The buttons that open the windows (a spinner beside one whose job runs).
+pub fn open_buttons(ui: &mut Ui, panels: &mut FitPanels) {
+    ui.horizontal(|ui| {
+        ui.toggle_value(&mut panels.identify.open, "Identify…")
+            .on_hover_text("Fit the simulated plant to a log of your gantry.");
+        if panels.identify.running() {
+            ui.spinner();
+        }
+        ui.toggle_value(&mut panels.suggest.open, "Suggest gains…")
+            .on_hover_text("Search gains that make the transition best in the worst case over a grid.");
+        if panels.suggest.running() {
+            ui.spinner();
+        }
+    });
+}
+
+/// Polls both jobs (open or not) and draws the open windows.
+pub fn show(ctx: &egui::Context, panels: &mut FitPanels, view: &FitView, actions: &mut Vec<Action>) {
+    panels.identify.poll();
+    panels.suggest.poll();
+    let identify = &mut panels.identify;
+    let mut open = identify.open;
+    egui::Window::new("Identify")
+        .open(&mut open)
+        .default_size([560.0, 640.0])
+        .vscroll(true)
+        .show(ctx, |ui| identify.show(ui, view, actions));
+    identify.open = open;
+    let suggest = &mut panels.suggest;
+    let mut open = suggest.open;
+    egui::Window::new("Suggest gains")
+        .open(&mut open)
+        .default_size([520.0, 640.0])
+        .vscroll(true)
+        .show(ctx, |ui| suggest.show(ui, view, actions));
+    suggest.open = open;
+}
