@@ -351,12 +351,12 @@ fn result_view(ui: &mut Ui, fitted: &Fitted) {
                 ui.end_row();
             }
         });
-    for axis in 0..3 {
+    for (axis, name) in AXIS_NAMES.iter().enumerate() {
         Plot::new(("identify replay", axis))
             .height(110.0)
             .legend(Legend::default().position(egui_plot::Corner::LeftTop))
             .x_axis_label("t [s]")
-            .y_axis_label(format!("x_{} [mm]", AXIS_NAMES[axis]))
+            .y_axis_label(format!("x_{name} [mm]"))
             .allow_scroll(false)
             .show(ui, |plot| {
                 plot.line(Line::new("logged", PlotPoints::new(fitted.logged_mm[axis].clone())));
