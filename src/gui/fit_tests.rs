@@ -122,7 +122,9 @@ fn identify_fits_the_ticked_masses_and_apply_restarts_the_run_on_the_fitted_plan
         );
         let r = &fitted.identification.residuals[axis];
         assert!(r.rms_after_m < r.rms_before_m, "{r:?}");
-        assert!(!fitted.logged_mm[axis].is_empty() && fitted.replayed_mm[axis].len() == fitted.logged_mm[axis].len());
+        assert!(!fitted.logged_mm[axis].is_empty());
+        assert_eq!(fitted.replayed_mm[axis].len(), fitted.logged_mm[axis].len());
+        assert_eq!(fitted.base_mm[axis].len(), fitted.logged_mm[axis].len());
     }
     harness.get_by_label_contains("plant.moving_mass_kg.z");
 

@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use eframe::egui;
 use egui::{RichText, Ui};
-use egui_plot::{Legend, Line, Plot, PlotPoints};
+use egui_plot::{Legend, Line, LineStyle, Plot, PlotPoints};
 use handoff::axes::AXIS_NAMES;
 use handoff::identify::{self, FitOptions, FitParam, Identification, IdentifyError, Trace};
 use handoff::sim::plant::PlantParams;
@@ -35,9 +35,11 @@ const PICKER_HEIGHT: f32 = 220.0;
 pub struct Fitted {
     pub source: String,
     pub identification: Identification,
-    /// Per axis, (t [s], x [mm]) of the log and of the fitted plant's replay, thinned for drawing.
-    pub logged_mm: [Vec<[f64; 2]>; 3],
-    pub replayed_mm: [Vec<[f64; 2]>; 3],
+    /// Per axis, (t [s], x [mm]) of the log and of the replays into the base and the fitted
+    /// plant, thinned for drawing.
+    pub logged_mm: AxisLines,
+    pub base_mm: AxisLines,
+    pub replayed_mm: AxisLines,
     pub wall_time_s: f64,
 }
 
@@ -161,13 +163,16 @@ impl IdentifyPanel {
             let started = Instant::now();
             let (source, trace) = Trace::load(&path)?;
             let identification = identify::identify_cancellable(&scenario, &trace, &params, &options, cancel, report)?;
-            let replayed = identify::replay(&identification.fitted_plant, &trace, options.segment_s);
-            let (logged_mm, replayed_mm) = plot_lines(&trace, &replayed);
+            let line = |plant: &PlantParams| {
+                let replayed = identify::replay(plant, &trace, options.segment_s);
+                plot_lines(&trace, &replayed)
+            };
             Ok(Fitted {
                 source,
+                logged_mm: plot_lines(&trace, &trace.position_m),
+                base_mm: line(&scenario.plant),
+                replayed_mm: line(&identification.fitted_plant),
                 identification,
-                logged_mm,
-                replayed_mm,
                 wall_time_s: started.elapsed().as_secs_f64(),
             })
         });
@@ -359,7 +364,11 @@ fn result_view(ui: &mut Ui, fitted: &Fitted) {
             .y_axis_label(format!("x_{name} [mm]"))
             .allow_scroll(false)
             .show(ui, |plot| {
-                plot.line(Line::new("logged", PlotPoints::new(fitted.logged_mm[axis].clone())));
+                plot.line(Line::new("logged", PlotPoints::new(fitted.logged_mm[axis].clone())).width(2.0));
+                plot.line(
+                    Line::new("replayed (base)", PlotPoints::new(fitted.base_mm[axis].clone()))
+                        .style(LineStyle::dashed_dense()),
+                );
                 plot.line(Line::new(
                     "replayed (fitted)",
                     PlotPoints::new(fitted.replayed_mm[axis].clone()),
@@ -368,13 +377,13 @@ fn result_view(ui: &mut Ui, fitted: &Fitted) {
     }
 }
 
-type AxisLines = [Vec<[f64; 2]>; 3];
+pub type AxisLines = [Vec<[f64; 2]>; 3];
 
-/// The logged and replayed positions per axis in mm, every n-th sample so a line has at most
+/// Positions per axis in mm against the trace's time, every n-th sample so a line has at most
 /// [`MAX_PLOT_POINTS`].
-fn plot_lines(trace: &Trace, replayed: &[handoff::axes::Axes]) -> (AxisLines, AxisLines) {
+fn plot_lines(trace: &Trace, positions: &[handoff::axes::Axes]) -> AxisLines {
     let stride = trace.len().div_ceil(MAX_PLOT_POINTS).max(1);
-    let line = |positions: &[handoff::axes::Axes], axis: usize| -> Vec<[f64; 2]> {
+    std::array::from_fn(|axis| {
         trace
             .time_s
             .iter()
@@ -382,9 +391,5 @@ fn plot_lines(trace: &Trace, replayed: &[handoff::axes::Axes]) -> (AxisLines, Ax
             .step_by(stride)
             .map(|(t, x)| [*t, 1e3 * x[axis]])
             .collect()
-    };
-    (
-        std::array::from_fn(|a| line(&trace.position_m, a)),
-        std::array::from_fn(|a| line(replayed, a)),
-    )
+    })
 }
