@@ -105,11 +105,16 @@ pub fn open_buttons(ui: &mut Ui, panels: &mut FitPanels) {
 pub fn show(ctx: &egui::Context, panels: &mut FitPanels, view: &FitView, actions: &mut Vec<Action>) {
     panels.identify.poll();
     panels.suggest.poll();
+    // Side by side over the plots, clear of the tuning column (its buttons open them) and of the
+    // operator column; as tall as the window allows, the results scroll.
+    let screen = ctx.content_rect();
+    let height = (screen.height() - 140.0).max(400.0);
     let identify = &mut panels.identify;
     let mut open = identify.open;
     egui::Window::new("Identify")
         .open(&mut open)
-        .default_size([560.0, 640.0])
+        .default_pos(screen.left_top() + egui::vec2(350.0, 90.0))
+        .default_size([560.0, height])
         .vscroll(true)
         .show(ctx, |ui| identify.show(ui, view, actions));
     identify.open = open;
@@ -117,7 +122,8 @@ pub fn show(ctx: &egui::Context, panels: &mut FitPanels, view: &FitView, actions
     let mut open = suggest.open;
     egui::Window::new("Suggest gains")
         .open(&mut open)
-        .default_size([520.0, 640.0])
+        .default_pos(screen.left_top() + egui::vec2(930.0, 90.0))
+        .default_size([520.0, height])
         .vscroll(true)
         .show(ctx, |ui| suggest.show(ui, view, actions));
     suggest.open = open;
