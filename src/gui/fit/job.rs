@@ -27,6 +27,14 @@ impl<P: Send + 'static, T: Send + 'static> Job<P, T> {
         let cancel = Arc::new(AtomicBool::new(false));
         let (sender, progress) = mpsc::channel();
         let flag = cancel.clone();
+        // The library's fits run in parallel (rayon); here they get every core but one, which
+        // stays for the control thread and the frame (a 2-core machine: one worker thread).
+        let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(cores.saturating_sub(1).max(1))
+            .thread_name(|i| format!("fit worker {i}"))
+            .build()
+            .map_err(|e| format!("cannot start the {name} threads: {e}"))?;
         let worker = std::thread::Builder::new()
             .name(name.into())
             .spawn(move || {
@@ -34,7 +42,7 @@ impl<P: Send + 'static, T: Send + 'static> Job<P, T> {
                 let report = move |p: P| {
                     let _ = sender.send(p);
                 };
-                work(&flag, &report)
+                pool.install(|| work(&flag, &report))
             })
             .map_err(|e| format!("cannot start the {name} thread: {e}"))?;
         Ok(Self {
