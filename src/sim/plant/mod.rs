@@ -89,7 +89,7 @@ impl Plant {
             };
         }
         let delay = self.params.actuation_delay_samples as usize;
-        for (slot, command) in self.pending_commands[1..=delay].iter_mut().zip(recent_commands) {
+        for (slot, command) in self.pending_commands[..delay].iter_mut().zip(recent_commands) {
             *slot = *command;
         }
         self.previous_encoder_rad = self.encoder_reading();
