@@ -4,10 +4,16 @@
 //! The fit is an output-error fit. The logged commanded torques (`tau`) and the logged F/T
 //! readings (`F_h_raw`) are replayed, open loop, into the simulated plant ([`crate::sim::plant`]); the
 //! cost is the squared difference between the replayed and the logged positions (`x`). The trace
-//! is cut into segments of [`FitOptions::segment_s`]; each segment starts from the logged
-//! position, the logged speed (a central difference of the positions) and the torques already in
+//! is cut into segments of [`FitOptions::segment_s`]; each starts from the logged position, the
+//! logged speed (a least-squares slope of the positions around it) and the torques already in
 //! the actuation delay line, so a small force error cannot accumulate over the whole log. The
-//! optimiser is argmin's Nelder–Mead, inside the bounds given per parameter.
+//! segments are independent and replayed in parallel.
+//!
+//! The optimiser is Levenberg–Marquardt with a forward-difference Jacobian (one replay per
+//! parameter, in parallel), inside the bounds given per parameter. The positions depend on the
+//! masses and friction levels smoothly and nearly linearly over the few per cent a fit moves
+//! them, so it converges in a handful of iterations: a few tens of replays, where a simplex
+//! search took hundreds.
 //!
 //! Parameters of one axis only move that axis (the axes are decoupled in free space), so the
 //! parameters of each axis are fitted on that axis' residual alone, the three fits in parallel.
@@ -15,18 +21,19 @@
 //! fitted jointly on the residuals of all axes, each axis weighted by the inverse of its logged
 //! position variance.
 //!
-//! Uncertainty: with SSE(θ) the fitted cost, σ̂² = SSE(θ̂) / (n − p) the residual variance and H
-//! the finite-difference Hessian of SSE at θ̂, cov θ̂ ≈ 2 σ̂² H⁻¹ (the Gauss–Newton covariance:
-//! H ≈ 2 JᵀJ). The residuals of a replay are correlated from sample to sample, so this is a lower
-//! bound of the real spread; it says how sharply the log pins each value, not a confidence interval.
+//! Uncertainty: with J the Jacobian of the residuals at the optimum and σ̂² = SSE / (N − p) the
+//! residual variance, cov θ̂ ≈ σ̂² (JᵀJ)⁻¹ (Gauss–Newton). The residuals of a replay are
+//! correlated from sample to sample (and partly systematic: see docs/identify.md), so this is a
+//! lower bound of the real spread; it says how sharply the log pins each value, not a confidence
+//! interval.
 //!
 //! When `coulomb_friction_n.<axis>` is fitted and `static_friction_n.<axis>` is not, the static
 //! level follows it at the base scenario's ratio F_s / F_c (it must never lie below F_c).
 
 use std::collections::BTreeMap;
 
-use argmin::core::{CostFunction, Executor, State};
-use argmin::solver::neldermead::NelderMead;
+use std::sync::atomic::{AtomicU64, Ordering};
+
 use serde::Serialize;
 
 use crate::axes::{AXIS_NAMES, Axes};
@@ -34,7 +41,7 @@ use crate::record::Record;
 use crate::signals::ActuatorCommand;
 use crate::signals::HandInput;
 use crate::sim::plant::Plant;
-use crate::sim::plant::params::{PLANT_SPECS, PlantParams};
+use crate::sim::plant::params::{MAX_ACTUATION_DELAY_SAMPLES, PLANT_SPECS, PlantParams};
 use crate::sim::scenario::Scenario;
 
 /// Why an identification could not be done.
@@ -267,7 +274,7 @@ pub struct FitOptions {
     /// Length of a replay segment; each starts from the logged state. 0 replays the whole log
     /// in one piece from its first sample (the machine at rest there).
     pub segment_s: f64,
-    /// Most Nelder–Mead iterations per fit.
+    /// Most Levenberg–Marquardt iterations per fit (one Jacobian each).
     pub max_iterations: u64,
 }
 
@@ -275,7 +282,7 @@ impl Default for FitOptions {
     fn default() -> Self {
         Self {
             segment_s: 1.0,
-            max_iterations: 400,
+            max_iterations: 50,
         }
     }
 }
@@ -286,8 +293,8 @@ pub struct FittedValue {
     pub key: String,
     pub initial: f64,
     pub fitted: f64,
-    /// One standard deviation from the cost's curvature (`None` where the cost is flat or not
-    /// convex at the optimum, or the value sits on a bound).
+    /// One standard deviation, Gauss–Newton (`None` where the log does not pin the value, JᵀJ
+    /// singular, or the value sits on a bound).
     pub uncertainty: Option<f64>,
     pub lower: f64,
     pub upper: f64,
@@ -311,7 +318,10 @@ pub struct Identification {
     pub values: Vec<FittedValue>,
     pub residuals: Vec<AxisResidual>,
     pub samples: usize,
+    /// Replays of the whole trace the fit took (all groups).
     pub cost_evaluations: u64,
+    /// Levenberg–Marquardt iterations of the longest group.
+    pub iterations: u64,
     pub segment_s: f64,
     #[serde(skip)]
     pub fitted_plant: PlantParams,
@@ -332,10 +342,34 @@ fn replay_hand(force_n: &Axes, holder_m: &Axes) -> HandInput {
     }
 }
 
+/// Half-width of the window of the segment-start speed: a least-squares slope over ±4 samples
+/// (16 ms at 500 Hz) averages the encoder's quantisation (about 1 µm) down to a few µm/s, and over
+/// so short a window the speed's own change does not show (the window is symmetric, so the
+/// acceleration cancels).
+const SPEED_HALF_WINDOW: usize = 4;
+
+/// The carriage speed at sample `k`: the least-squares slope of the logged positions around it.
+fn logged_speed(trace: &Trace, k: usize, dt: f64) -> Axes {
+    let n = trace.len();
+    let half = SPEED_HALF_WINDOW.min(k).min(n - 1 - k);
+    if half == 0 {
+        return Axes::zeros();
+    }
+    let mut slope = Axes::zeros();
+    let mut norm = 0.0;
+    for j in 1..=half {
+        slope += (trace.position_m[k + j] - trace.position_m[k - j]) * j as f64;
+        norm += 2.0 * (j * j) as f64;
+    }
+    slope / (norm * dt)
+}
+
 /// The positions the simulated plant with `plant` takes when the trace's torques and forces are
-/// replayed into it (segment by segment, see the module documentation). Entry k is the position
-/// at sample k; each segment's first entry is the logged one.
+/// replayed into it (segment by segment, see the module documentation). Entry 0 is the logged
+/// position; entry k > 0 is the position after the replayed interval k − 1 → k. The segments are
+/// independent and replayed in parallel.
 pub fn replay(plant: &PlantParams, trace: &Trace, segment_s: f64) -> Vec<Axes> {
+    use rayon::prelude::*;
     let n = trace.len();
     let dt = trace.sample_time_s();
     let segment = if segment_s > 0.0 {
@@ -351,25 +385,35 @@ pub fn replay(plant: &PlantParams, trace: &Trace, segment_s: f64) -> Vec<Axes> {
         enable: true,
     };
     let mut out = trace.position_m.clone();
-    let mut start = 0;
-    while start + 1 < n {
+    if n < 2 {
+        return out;
+    }
+    out[1..].par_chunks_mut(segment).enumerate().for_each(|(index, chunk)| {
+        let start = index * segment;
         let mut sim = Plant::new(params, trace.position_m[start], 0);
         if start > 0 {
-            let (a, b) = (start.saturating_sub(2), (start + 2).min(n - 1));
-            let velocity = (trace.position_m[b] - trace.position_m[a]) / ((b - a) as f64 * dt);
-            let recent: Vec<ActuatorCommand> = (1..=delay.min(start)).map(|d| command(start - d)).collect();
-            sim.set_motion_state(&trace.position_m[start], &velocity, &recent);
+            // The commands of the delay line, newest first: the plant applies them before the
+            // segment's own.
+            let mut recent = [command(0); MAX_ACTUATION_DELAY_SAMPLES as usize];
+            let waiting = delay.min(start);
+            for (d, slot) in recent[..waiting].iter_mut().enumerate() {
+                *slot = command(start - 1 - d);
+            }
+            sim.set_motion_state(
+                &trace.position_m[start],
+                &logged_speed(trace, start, dt),
+                &recent[..waiting],
+            );
         }
-        let end = (start + segment).min(n - 1);
-        for k in start..end {
+        for (offset, slot) in chunk.iter_mut().enumerate() {
+            let k = start + offset;
             // The F/T reading at the end of the interval: the hand force over it, lagged only by
-            // the sensor's own filter.
+            // the sensor's own filter (about the interval's middle at 200 Hz and 500 Hz).
             let hand = replay_hand(&trace.human_force_n[k + 1], &sim.truth().position_m);
             sim.advance(&command(k), &hand, dt);
-            out[k + 1] = sim.truth().position_m;
+            *slot = sim.truth().position_m;
         }
-        start = end;
-    }
+    });
     out
 }
 
@@ -383,20 +427,20 @@ fn sse(replayed: &[Axes], trace: &Trace) -> Axes {
     sum
 }
 
-/// The cost of one fit group: its parameters, which axes' residuals count and with what weight.
-#[derive(Clone)]
-struct GroupCost<'a> {
+/// One fit group: its parameters, which axes' residuals count and with what weight. The
+/// optimiser works in coordinates u = value / scale (about 1 for every parameter).
+struct Group<'a> {
     base: PlantParams,
     params: Vec<FitParam>,
-    /// Base value of each parameter, the unit of the optimiser's coordinates.
     scale: Vec<f64>,
-    weights: Axes,
+    /// √weight of each axis' residual; 0 for an axis that does not count.
+    root_weights: Axes,
     trace: &'a Trace,
     segment_s: f64,
-    evaluations: &'a std::sync::atomic::AtomicU64,
+    replays: AtomicU64,
 }
 
-impl GroupCost<'_> {
+impl Group<'_> {
     fn plant_at(&self, values: &[f64]) -> PlantParams {
         let mut plant = self.base;
         for (param, value) in self.params.iter().zip(values) {
@@ -406,37 +450,74 @@ impl GroupCost<'_> {
         plant
     }
 
-    /// Weighted SSE at the physical values `values` (clamped to the bounds, with a penalty that
-    /// grows with the distance outside, so the simplex is pushed back in).
-    fn cost_at(&self, values: &[f64]) -> f64 {
-        self.evaluations.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        let plant = self.plant_at(values);
-        if plant.validate().is_err() {
-            return f64::MAX;
-        }
-        let e = sse(&replay(&plant, self.trace, self.segment_s), self.trace);
-        let base = e.dot(&self.weights);
-        let outside: f64 = self
-            .params
-            .iter()
-            .zip(values)
-            .map(|(p, v)| ((p.lower - v).max(0.0) + (v - p.upper).max(0.0)) / (p.upper - p.lower))
-            .sum();
-        base * (1.0 + 1e3 * outside)
-    }
-
     fn to_values(&self, coordinates: &[f64]) -> Vec<f64> {
         coordinates.iter().zip(&self.scale).map(|(u, s)| u * s).collect()
     }
+
+    fn bounds(&self, i: usize) -> (f64, f64) {
+        (
+            self.params[i].lower / self.scale[i],
+            self.params[i].upper / self.scale[i],
+        )
+    }
+
+    /// The weighted residual vector (replayed − logged position, every counted axis of every
+    /// sample) at the coordinates `u`; `None` where the plant is not a valid one.
+    fn residuals(&self, u: &[f64]) -> Option<Vec<f64>> {
+        self.replays.fetch_add(1, Ordering::Relaxed);
+        let plant = self.plant_at(&self.to_values(u));
+        plant.validate().ok()?;
+        let replayed = replay(&plant, self.trace, self.segment_s);
+        let axes: Vec<usize> = (0..3).filter(|&a| self.root_weights[a] > 0.0).collect();
+        let mut r = Vec::with_capacity(replayed.len() * axes.len());
+        for (x, logged) in replayed.iter().zip(&self.trace.position_m) {
+            r.extend(axes.iter().map(|&a| self.root_weights[a] * (x[a] - logged[a])));
+        }
+        Some(r)
+    }
+
+    /// The forward-difference Jacobian of the residuals at `u`, one column per parameter, the
+    /// columns replayed in parallel. A step that would leave the bounds is taken backwards.
+    fn jacobian(&self, u: &[f64], r: &[f64]) -> Result<Vec<Vec<f64>>, IdentifyError> {
+        use rayon::prelude::*;
+        (0..u.len())
+            .into_par_iter()
+            .map(|i| {
+                let (_, upper) = self.bounds(i);
+                let mut step = JACOBIAN_STEP * u[i].abs().max(1.0);
+                if u[i] + step > upper {
+                    step = -step;
+                }
+                let mut moved = u.to_vec();
+                moved[i] += step;
+                let shifted = self.residuals(&moved).ok_or_else(|| IdentifyError::Fit {
+                    key: self.params[i].key.clone(),
+                    message: "a step of the Jacobian gives an invalid plant".into(),
+                })?;
+                Ok(shifted.iter().zip(r).map(|(a, b)| (a - b) / step).collect())
+            })
+            .collect()
+    }
 }
 
-impl CostFunction for GroupCost<'_> {
-    type Param = Vec<f64>;
-    type Output = f64;
+/// Relative step of the Jacobian's differences: well above the replay's rounding (a position's
+/// 1e-16 relative), well below the curvature of the cost over a parameter's 5 %.
+const JACOBIAN_STEP: f64 = 1e-5;
 
-    fn cost(&self, coordinates: &Self::Param) -> Result<f64, argmin::core::Error> {
-        Ok(self.cost_at(&self.to_values(coordinates)))
-    }
+/// The fit has converged when a step lowers the cost by less than this fraction of it, or
+/// moves no coordinate (value / base value) by more than 10× this step tolerance: 1e-5 of a
+/// value is far inside the noise of any fit here.
+const RELATIVE_COST_TOLERANCE: f64 = 1e-8;
+const STEP_TOLERANCE: f64 = 1e-6;
+
+/// Damping at which a step is too short to matter: the fit has stopped moving.
+const MAX_DAMPING: f64 = 1e8;
+
+/// Segment length of the first, coarse fit (see [`fit_group`]).
+const COARSE_SEGMENT_S: f64 = 0.1;
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// F_s follows a fitted F_c at the base ratio when it is not fitted itself.
@@ -514,14 +595,16 @@ pub fn identify(
     let mut fitted_plant = base.plant;
     let mut values = Vec::new();
     let mut evaluations = 0;
-    for (fit_params, fit_values, evals) in fits {
-        for param in &fit_params {
-            let value = fit_values.iter().find(|v| v.key == param.key).expect("fitted").fitted;
+    let mut iterations = 0;
+    for fit in fits {
+        for param in &fit.params {
+            let value = fit.values.iter().find(|v| v.key == param.key).expect("fitted").fitted;
             param.set(&mut fitted_plant, value);
             tie_static_friction(&mut fitted_plant, &base.plant, param, params);
         }
-        values.extend(fit_values);
-        evaluations += evals;
+        values.extend(fit.values);
+        evaluations += fit.replays;
+        iterations = iterations.max(fit.iterations);
     }
     values.sort_by_key(|v| params.iter().position(|p| p.key == v.key));
     let before = sse(&replay(&base.plant, trace, options.segment_s), trace);
@@ -540,13 +623,20 @@ pub fn identify(
         residuals,
         samples: trace.len(),
         cost_evaluations: evaluations,
+        iterations,
         segment_s: options.segment_s,
         fitted_plant,
     })
 }
 
-type GroupFit = (Vec<FitParam>, Vec<FittedValue>, u64);
+struct GroupFit {
+    params: Vec<FitParam>,
+    values: Vec<FittedValue>,
+    replays: u64,
+    iterations: u64,
+}
 
+/// Fits one group's parameters (Levenberg–Marquardt, coarse segments first).
 fn fit_group(
     base: PlantParams,
     trace: &Trace,
@@ -560,111 +650,185 @@ fn fit_group(
         .zip(&initial)
         .map(|(p, v)| if *v != 0.0 { v.abs() } else { 0.1 * (p.upper - p.lower) })
         .collect();
-    let evaluations = std::sync::atomic::AtomicU64::new(0);
-    let problem = GroupCost {
+    let mut group = Group {
         base,
         params: params.clone(),
-        scale: scale.clone(),
-        weights,
+        scale,
+        root_weights: weights.map(f64::sqrt),
         trace,
         segment_s: options.segment_s,
-        evaluations: &evaluations,
+        replays: AtomicU64::new(0),
     };
-    let start: Vec<f64> = initial.iter().zip(&scale).map(|(v, s)| v / s).collect();
-    // The first simplex: the base values and each one moved by 10 %.
-    let mut simplex = vec![start.clone()];
-    for i in 0..start.len() {
-        let mut vertex = start.clone();
-        vertex[i] *= 1.1;
-        if vertex[i] == 0.0 {
-            vertex[i] = 0.1;
-        }
-        simplex.push(vertex);
+    let mut u: Vec<f64> = initial.iter().zip(&group.scale).map(|(v, s)| v / s).collect();
+    let mut iterations = 0;
+    // Coarse to fine: a base plant far off (a vertical mass 20 % light leaves ~10 N of the
+    // logged gravity compensation unbalanced) drives a 1 s replay into the end stops, where the
+    // positions no longer tell which way the parameters should move. Over short segments the
+    // replay stays near the log and the fit gets close; the requested length then refines it.
+    let requested = options.segment_s;
+    let coarse = requested == 0.0 || requested > COARSE_SEGMENT_S;
+    let stages = if coarse {
+        vec![COARSE_SEGMENT_S, requested]
+    } else {
+        vec![requested]
+    };
+    let mut last = None;
+    for segment_s in stages {
+        group.segment_s = segment_s;
+        let stage = levenberg_marquardt(&group, u, options.max_iterations)?;
+        iterations += stage.iterations;
+        u = stage.u.clone();
+        last = Some(stage);
     }
-    let initial_cost = problem.cost_at(&initial).max(f64::MIN_POSITIVE);
-    let solver = NelderMead::new(simplex)
-        .with_sd_tolerance(1e-12 * initial_cost)
-        .map_err(|e| IdentifyError::Optimiser(e.to_string()))?;
-    let result = Executor::new(problem.clone(), solver)
-        .configure(|state| state.max_iters(options.max_iterations))
-        .run()
-        .map_err(|e| IdentifyError::Optimiser(e.to_string()))?;
-    let best = result
-        .state()
-        .get_best_param()
-        .cloned()
-        .ok_or_else(|| IdentifyError::Optimiser("no best point".into()))?;
-    let best_values: Vec<f64> = problem
-        .to_values(&best)
+    let Stage {
+        u,
+        cost,
+        residual_count,
+        columns,
+        ..
+    } = last.expect("at least one stage");
+    let values_now = group.to_values(&u);
+    let best_values: Vec<f64> = values_now
         .iter()
         .zip(&params)
         .map(|(v, p)| v.clamp(p.lower, p.upper))
         .collect();
-    let uncertainty = curvature_uncertainty(&problem, &best_values, trace.len());
-    let values = params
+    let at_bound: Vec<bool> = best_values
         .iter()
-        .zip(&best_values)
-        .enumerate()
-        .map(|(i, (p, v))| {
-            let at_bound = (*v - p.lower).abs() <= 1e-9 * (p.upper - p.lower)
-                || (*v - p.upper).abs() <= 1e-9 * (p.upper - p.lower);
-            FittedValue {
-                key: p.key.clone(),
-                initial: initial[i],
-                fitted: *v,
-                uncertainty: if at_bound {
-                    None
-                } else {
-                    uncertainty.as_ref().map(|u| u[i])
-                },
-                lower: p.lower,
-                upper: p.upper,
-                at_bound,
-            }
+        .zip(&params)
+        .map(|(v, p)| {
+            (*v - p.lower).abs() <= 1e-9 * (p.upper - p.lower) || (*v - p.upper).abs() <= 1e-9 * (p.upper - p.lower)
         })
         .collect();
-    let evaluations = evaluations.load(std::sync::atomic::Ordering::Relaxed);
-    Ok((params, values, evaluations))
+    let uncertainty = gauss_newton_uncertainty(&columns, cost, residual_count, &at_bound, &group.scale);
+    let values = params
+        .iter()
+        .enumerate()
+        .map(|(i, param)| FittedValue {
+            key: param.key.clone(),
+            initial: initial[i],
+            fitted: best_values[i],
+            uncertainty: uncertainty[i],
+            lower: param.lower,
+            upper: param.upper,
+            at_bound: at_bound[i],
+        })
+        .collect();
+    Ok(GroupFit {
+        params,
+        values,
+        replays: group.replays.load(Ordering::Relaxed),
+        iterations,
+    })
 }
 
-/// One standard deviation per parameter, sqrt(diag(2 σ̂² H⁻¹)) with H the central-difference
-/// Hessian of the cost at `at`; `None` when H is not positive definite.
-fn curvature_uncertainty(problem: &GroupCost, at: &[f64], samples: usize) -> Option<Vec<f64>> {
-    let p = at.len();
-    let steps: Vec<f64> = at
-        .iter()
-        .zip(&problem.params)
-        .map(|(v, param)| (1e-3 * v.abs()).max(1e-6 * (param.upper - param.lower)))
-        .collect();
-    let cost = |delta: &[(usize, f64)]| {
-        let mut point = at.to_vec();
-        for &(i, d) in delta {
-            point[i] += d;
+/// Where a Levenberg–Marquardt run ended.
+struct Stage {
+    u: Vec<f64>,
+    cost: f64,
+    residual_count: usize,
+    /// The Jacobian's columns at `u`.
+    columns: Vec<Vec<f64>>,
+    iterations: u64,
+}
+
+/// Levenberg–Marquardt from `u` inside the group's bounds: a parameter on a bound whose descent
+/// direction points out of the box is held there for the iteration (an active set), the others
+/// take the damped Gauss–Newton step, clipped to the box.
+fn levenberg_marquardt(group: &Group, mut u: Vec<f64>, max_iterations: u64) -> Result<Stage, IdentifyError> {
+    let p = u.len();
+    let mut r = group.residuals(&u).ok_or_else(|| IdentifyError::Fit {
+        key: group.params[0].key.clone(),
+        message: "the base plant with these parameters is not valid".into(),
+    })?;
+    let mut cost = dot(&r, &r);
+    let mut lambda = 1e-3;
+    let mut iterations = 0;
+    let mut columns = group.jacobian(&u, &r)?;
+    while iterations < max_iterations && cost > 0.0 {
+        iterations += 1;
+        let gradient: Vec<f64> = columns.iter().map(|c| dot(c, &r)).collect();
+        let free: Vec<usize> = (0..p)
+            .filter(|&i| {
+                let (lower, upper) = group.bounds(i);
+                let pinned_low = u[i] <= lower && gradient[i] > 0.0;
+                let pinned_high = u[i] >= upper && gradient[i] < 0.0;
+                !(pinned_low || pinned_high)
+            })
+            .collect();
+        if free.is_empty() {
+            break;
         }
-        problem.cost_at(&point)
-    };
-    let center = cost(&[]);
-    let mut hessian = nalgebra::DMatrix::zeros(p, p);
-    for i in 0..p {
-        let hi = steps[i];
-        hessian[(i, i)] = (cost(&[(i, hi)]) - 2.0 * center + cost(&[(i, -hi)])) / (hi * hi);
-        for j in 0..i {
-            let hj = steps[j];
-            let value = (cost(&[(i, hi), (j, hj)]) - cost(&[(i, hi), (j, -hj)]) - cost(&[(i, -hi), (j, hj)])
-                + cost(&[(i, -hi), (j, -hj)]))
-                / (4.0 * hi * hj);
-            hessian[(i, j)] = value;
-            hessian[(j, i)] = value;
+        let normal =
+            nalgebra::DMatrix::from_fn(free.len(), free.len(), |a, b| dot(&columns[free[a]], &columns[free[b]]));
+        let rhs = nalgebra::DVector::from_iterator(free.len(), free.iter().map(|&i| -gradient[i]));
+        let mut accepted = None;
+        while lambda < MAX_DAMPING {
+            let mut damped = normal.clone();
+            for a in 0..free.len() {
+                damped[(a, a)] += lambda * normal[(a, a)].max(f64::MIN_POSITIVE);
+            }
+            let Some(step) = damped.cholesky().map(|c| c.solve(&rhs)) else {
+                lambda *= 10.0;
+                continue;
+            };
+            let mut trial = u.clone();
+            for (a, &i) in free.iter().enumerate() {
+                let (lower, upper) = group.bounds(i);
+                trial[i] = (u[i] + step[a]).clamp(lower, upper);
+            }
+            let moved = trial.iter().zip(&u).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            if moved < STEP_TOLERANCE {
+                break;
+            }
+            match group.residuals(&trial) {
+                Some(trial_r) if dot(&trial_r, &trial_r) < cost => {
+                    accepted = Some((trial, trial_r, moved));
+                    lambda = (lambda / 3.0).max(1e-12);
+                    break;
+                }
+                _ => lambda *= 4.0,
+            }
+        }
+        let Some((trial, trial_r, moved)) = accepted else { break };
+        let trial_cost = dot(&trial_r, &trial_r);
+        let converged = cost - trial_cost <= RELATIVE_COST_TOLERANCE * cost || moved < 10.0 * STEP_TOLERANCE;
+        (u, r, cost) = (trial, trial_r, trial_cost);
+        columns = group.jacobian(&u, &r)?;
+        if converged {
+            break;
         }
     }
-    let dof = samples.saturating_sub(p).max(1) as f64;
-    let variance = center / dof;
-    let inverse = hessian.cholesky()?.inverse();
-    Some(
-        (0..p)
-            .map(|i| (2.0 * variance * inverse[(i, i)]).max(0.0).sqrt())
-            .collect(),
-    )
+    Ok(Stage {
+        u,
+        cost,
+        residual_count: r.len(),
+        columns,
+        iterations,
+    })
+}
+
+/// One standard deviation per parameter, sqrt(diag(σ̂² (JᵀJ)⁻¹)) over the parameters off the
+/// bounds, with σ̂² = SSE / (N − p) the residual variance: the Gauss–Newton covariance.
+fn gauss_newton_uncertainty(
+    columns: &[Vec<f64>],
+    cost: f64,
+    residuals: usize,
+    at_bound: &[bool],
+    scale: &[f64],
+) -> Vec<Option<f64>> {
+    let free: Vec<usize> = (0..columns.len()).filter(|&i| !at_bound[i]).collect();
+    let mut out = vec![None; columns.len()];
+    let normal = nalgebra::DMatrix::from_fn(free.len(), free.len(), |a, b| dot(&columns[free[a]], &columns[free[b]]));
+    let Some(cholesky) = normal.cholesky() else {
+        return out;
+    };
+    let inverse = cholesky.inverse();
+    let variance = cost / residuals.saturating_sub(free.len()).max(1) as f64;
+    for (a, &i) in free.iter().enumerate() {
+        out[i] = Some(scale[i] * (variance * inverse[(a, a)]).max(0.0).sqrt());
+    }
+    out
 }
 
 /// The logged and replayed positions of every sample as CSV text, `time [s],x_log_x [m],

@@ -3,7 +3,8 @@
 //! read back as `run --csv` CSV, and the fit from the base scenario finds each value within 5 %:
 //! in process, and over the UDP link against the `gantry-sim` stand-in.
 //!
-//! Print the fitted values with `cargo test --test identify -- --nocapture`.
+//! Print the fitted values with `cargo test --test identify -- --nocapture` (the short tests)
+//! and `cargo test --test identify -- --ignored --nocapture` (the full ones).
 
 use std::net::{SocketAddr, UdpSocket};
 use std::thread;
@@ -37,13 +38,34 @@ fn true_machine() -> Scenario {
 
 const FITTED: [&str; 3] = ["moving_mass_kg", "viscous_friction_ns_per_m", "coulomb_friction_n"];
 
-fn fit(trace: &Trace) -> Identification {
+fn fit_keys(trace: &Trace, keys: &[String]) -> Identification {
     let base = base();
-    let params: Vec<_> = FITTED
+    let params: Vec<_> = keys
         .iter()
         .flat_map(|key| identify::parse_fit(key, &base.plant).unwrap())
         .collect();
     identify::identify(&base, trace, &params, &FitOptions::default()).unwrap()
+}
+
+fn fit(trace: &Trace) -> Identification {
+    fit_keys(trace, &FITTED.map(String::from))
+}
+
+/// The trace of the true machine's excitation, the first `duration_s` of it, in process and
+/// through the CSV a user would record with `run --csv`.
+fn record_in_process(machine: Scenario, duration_s: f64) -> (Record, Trace) {
+    let mut scenario = machine;
+    scenario.duration_s = duration_s;
+    let setup = RunSetup {
+        preset: Preset::paper(),
+        scenario,
+    };
+    let outcome = experiments::run(&setup, ControllerKind::Proposed).unwrap();
+    assert!(outcome.summary.verdict.stable, "{:?}", outcome.summary.verdict.reasons);
+    let csv = outcome.record.to_csv(None);
+    let trace = Trace::from_csv(&csv, "recorded.csv").unwrap();
+    assert_eq!(trace.len(), outcome.record.samples.len());
+    (outcome.record, trace)
 }
 
 fn check_recovered(label: &str, result: &Identification) {
@@ -59,6 +81,7 @@ fn check_recovered(label: &str, result: &Identification) {
         }
     };
     let mut failures = Vec::new();
+    assert!(!result.values.is_empty());
     for v in &result.values {
         let want = expected(&v.key);
         let error = (v.fitted - want) / want;
@@ -80,44 +103,79 @@ fn check_recovered(label: &str, result: &Identification) {
             "{label}: residual {}: {:.2e} m before, {:.2e} m after (logged std {:.2e} m)",
             r.axis, r.rms_before_m, r.rms_after_m, r.logged_std_m
         );
-        assert!(
-            r.rms_after_m < r.rms_before_m,
-            "the fit lowered the residual on {}",
-            r.axis
-        );
+        let fitted_here = result.values.iter().any(|v| v.key.ends_with(&format!(".{}", r.axis)));
+        if fitted_here {
+            assert!(
+                r.rms_after_m < r.rms_before_m,
+                "the fit lowered the residual on {}",
+                r.axis
+            );
+        }
     }
-    assert_eq!(result.values.len(), 9);
     assert!(failures.is_empty(), "{label}: not within 5 %: {failures:?}");
 }
 
-/// NOT YET PASSING (measured 2026-12-14, debug build, 553 s): masses X, Z and the Coulomb
-/// friction of every axis came within 2.1 %, but mass Y was off by +7.2 % and the viscous
-/// friction by −5.9 % (X), −11.4 % (Y) and −5.4 % (Z), with position residuals of 0.3-1.4 mm
-/// left after the fit: a systematic replay mismatch (segment start state or the F/T timing),
-/// not noise. Ignored until that is found; it also takes minutes in a debug build.
+/// The replay is faithful: a noise-free log replayed with the machine's own values gives back
+/// its positions to a fraction of a millimetre over 1 s segments, a hundred times closer than
+/// the base plant. (Before, the first sample of every segment ran with the drives disabled: 1-2.5
+/// mm, and the fit made up for the brake's kick with 5-11 % less viscous friction.) What is left
+/// comes from the hand force within a sample, which a log sampled at 500 Hz does not hold (see
+/// docs/identify.md): about 5 mN, 0.1 % of the forces of the excitation.
 #[test]
-#[ignore = "not yet within 5 % (viscous friction 5-11 % low); minutes in debug"]
-fn identify_recovers_masses_viscous_and_coulomb_friction_of_each_axis_within_5_percent() {
-    let setup = RunSetup {
-        preset: Preset::paper(),
-        scenario: true_machine(),
+fn a_replay_with_the_true_values_reproduces_a_noise_free_log_to_a_fraction_of_a_millimetre() {
+    let mut machine = true_machine();
+    machine.plant.sensor.noise_std_n = 0.0;
+    let (_, trace) = record_in_process(machine.clone(), 4.0);
+    let rms = |plant: &handoff::sim::plant::PlantParams, axis: usize| {
+        let replayed = identify::replay(plant, &trace, 1.0);
+        (replayed
+            .iter()
+            .zip(&trace.position_m)
+            .map(|(r, x)| (r[axis] - x[axis]).powi(2))
+            .sum::<f64>()
+            / trace.len() as f64)
+            .sqrt()
     };
-    let outcome = experiments::run(&setup, ControllerKind::Proposed).unwrap();
-    assert!(outcome.summary.verdict.stable, "{:?}", outcome.summary.verdict.reasons);
-    // Through the CSV a user would record with `run --csv`.
-    let csv = outcome.record.to_csv(None);
-    let trace = Trace::from_csv(&csv, "recorded.csv").unwrap();
-    assert_eq!(trace.len(), outcome.record.samples.len());
-    check_recovered("in process", &fit(&trace));
+    for axis in 0..3 {
+        let (truth, base) = (rms(&machine.plant, axis), rms(&base().plant, axis));
+        println!("axis {axis}: replay − log {truth:.2e} m with the true values, {base:.2e} m with the base");
+        assert!(truth < 5e-4, "axis {axis}: {truth} m");
+        assert!(truth < base / 30.0, "axis {axis}: {truth} m vs {base} m");
+    }
+}
+
+/// The CI version of the full test below: one axis (Z, whose 20 % light base mass leaves ~10 N
+/// of gravity unbalanced in the replay), its mass, viscous and Coulomb friction, from the first
+/// 6 s of the excitation, sensor noise on.
+#[test]
+fn identify_recovers_the_z_axis_from_six_seconds_of_excitation_within_5_percent() {
+    let (_, trace) = record_in_process(true_machine(), 6.0);
+    let keys = FITTED.map(|key| format!("{key}.z"));
+    let result = fit_keys(&trace, &keys);
+    assert_eq!(result.values.len(), 3);
+    check_recovered("6 s, Z", &result);
+}
+
+/// The full fit, every axis over the whole excitation (about 3 min in a debug build on a loaded
+/// 2-core machine; `cargo test --test identify -- --ignored --nocapture`).
+#[test]
+#[ignore = "minutes in a debug build; the Z-axis test above is its short version"]
+fn identify_recovers_masses_viscous_and_coulomb_friction_of_each_axis_within_5_percent() {
+    let duration_s = true_machine().duration_s;
+    let (_, trace) = record_in_process(true_machine(), duration_s);
+    let result = fit(&trace);
+    assert_eq!(result.values.len(), 9);
+    check_recovered("in process", &result);
 }
 
 fn free_address() -> SocketAddr {
     UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap()
 }
 
-/// Not yet run: waits for the in-process fit to pass.
+/// The full fit over the UDP link (minutes in a debug build:
+/// `cargo test --test identify -- --ignored --nocapture`).
 #[test]
-#[ignore = "waits for the in-process fit to pass"]
+#[ignore = "minutes in a debug build"]
 fn identify_recovers_the_same_from_a_trace_recorded_over_the_udp_link() {
     let setup = RunSetup {
         preset: Preset::paper(),
@@ -147,5 +205,7 @@ fn identify_recovers_the_same_from_a_trace_recorded_over_the_udp_link() {
         "the host sees no truth"
     );
     let trace = Trace::from_csv(&record.to_csv(None), "over-udp.csv").unwrap();
-    check_recovered("over UDP", &fit(&trace));
+    let result = fit(&trace);
+    assert_eq!(result.values.len(), 9);
+    check_recovered("over UDP", &result);
 }

@@ -60,13 +60,14 @@ pub fn identify(args: IdentifyArgs) -> anyhow::Result<()> {
     }
     outln!(
         "identify: {} samples of {source_name} replayed into the plant of `{}` in {:.1} s segments; \
-         {} cost evaluations in {wall_time_s:.1} s",
+         {} replays in {} Levenberg–Marquardt iterations, {wall_time_s:.1} s",
         result.samples,
         base.name,
         result.segment_s,
-        result.cost_evaluations
+        result.cost_evaluations,
+        result.iterations
     );
-    outln!("| parameter | base | fitted | ± 1σ (curvature) | bounds |");
+    outln!("| parameter | base | fitted | ± 1σ (Gauss–Newton) | bounds |");
     outln!("|---|---|---|---|---|");
     for v in &result.values {
         outln!(

@@ -239,8 +239,8 @@ pub struct IdentifyArgs {
     /// whole log in one piece.
     #[arg(long, default_value_t = 1.0)]
     pub segment_s: f64,
-    /// Most Nelder–Mead iterations per fit.
-    #[arg(long, default_value_t = 400)]
+    /// Most Levenberg–Marquardt iterations per fit (one Jacobian, a replay per parameter, each).
+    #[arg(long, default_value_t = 50)]
     pub max_iterations: u64,
     /// Print JSON instead of text.
     #[arg(long)]
