@@ -21,11 +21,10 @@
 //! fitted jointly on the residuals of all axes, each axis weighted by the inverse of its logged
 //! position variance.
 //!
-//! Uncertainty: with J the Jacobian of the residuals at the optimum and σ̂² = SSE / (N − p) the
-//! residual variance, cov θ̂ ≈ σ̂² (JᵀJ)⁻¹ (Gauss–Newton). The residuals of a replay are
-//! correlated from sample to sample (and partly systematic: see docs/identify.md), so this is a
-//! lower bound of the real spread; it says how sharply the log pins each value, not a confidence
-//! interval.
+//! Uncertainty: the segment-robust (cluster "sandwich") covariance over the replay segments,
+//! never below the Gauss–Newton σ̂² (JᵀJ)⁻¹; see `segment_robust_uncertainty`. It says how
+//! sharply the log pins each value, not a confidence interval: a bias every segment shares
+//! (docs/identify.md) is not in it.
 //!
 //! When `coulomb_friction_n.<axis>` is fitted and `static_friction_n.<axis>` is not, the static
 //! level follows it at the base scenario's ratio F_s / F_c (it must never lie below F_c).
@@ -293,7 +292,7 @@ pub struct FittedValue {
     pub key: String,
     pub initial: f64,
     pub fitted: f64,
-    /// One standard deviation, Gauss–Newton (`None` where the log does not pin the value, JᵀJ
+    /// One standard deviation, segment-robust (`None` where the log does not pin the value, JᵀJ
     /// singular, or the value sits on a bound).
     pub uncertainty: Option<f64>,
     pub lower: f64,
@@ -372,11 +371,7 @@ pub fn replay(plant: &PlantParams, trace: &Trace, segment_s: f64) -> Vec<Axes> {
     use rayon::prelude::*;
     let n = trace.len();
     let dt = trace.sample_time_s();
-    let segment = if segment_s > 0.0 {
-        ((segment_s / dt).round() as usize).max(2)
-    } else {
-        n
-    };
+    let segment = segment_samples(trace, segment_s);
     let mut params = *plant;
     params.sensor.noise_std_n = 0.0;
     let delay = params.actuation_delay_samples as usize;
@@ -415,6 +410,15 @@ pub fn replay(plant: &PlantParams, trace: &Trace, segment_s: f64) -> Vec<Axes> {
         }
     });
     out
+}
+
+/// Samples per replay segment (the whole trace for 0).
+fn segment_samples(trace: &Trace, segment_s: f64) -> usize {
+    if segment_s > 0.0 {
+        ((segment_s / trace.sample_time_s()).round() as usize).max(2)
+    } else {
+        trace.len()
+    }
 }
 
 /// Squared replay error per axis, summed over the samples.
@@ -681,11 +685,7 @@ fn fit_group(
         last = Some(stage);
     }
     let Stage {
-        u,
-        cost,
-        residual_count,
-        columns,
-        ..
+        u, residuals, columns, ..
     } = last.expect("at least one stage");
     let values_now = group.to_values(&u);
     let best_values: Vec<f64> = values_now
@@ -700,7 +700,11 @@ fn fit_group(
             (*v - p.lower).abs() <= 1e-9 * (p.upper - p.lower) || (*v - p.upper).abs() <= 1e-9 * (p.upper - p.lower)
         })
         .collect();
-    let uncertainty = gauss_newton_uncertainty(&columns, cost, residual_count, &at_bound, &group.scale);
+    let counted_axes = (0..3).filter(|&a| weights[a] > 0.0).count().max(1);
+    let cluster = segment_samples(trace, options.segment_s) * counted_axes;
+    // The first sample's residual is the logged position itself (0): segments start after it.
+    let uncertainty =
+        segment_robust_uncertainty(&columns, &residuals, (counted_axes, cluster), &at_bound, &group.scale);
     let values = params
         .iter()
         .enumerate()
@@ -725,8 +729,8 @@ fn fit_group(
 /// Where a Levenberg–Marquardt run ended.
 struct Stage {
     u: Vec<f64>,
-    cost: f64,
-    residual_count: usize,
+    /// The weighted residuals at `u`.
+    residuals: Vec<f64>,
     /// The Jacobian's columns at `u`.
     columns: Vec<Vec<f64>>,
     iterations: u64,
@@ -801,19 +805,27 @@ fn levenberg_marquardt(group: &Group, mut u: Vec<f64>, max_iterations: u64) -> R
     }
     Ok(Stage {
         u,
-        cost,
-        residual_count: r.len(),
+        residuals: r,
         columns,
         iterations,
     })
 }
 
-/// One standard deviation per parameter, sqrt(diag(σ̂² (JᵀJ)⁻¹)) over the parameters off the
-/// bounds, with σ̂² = SSE / (N − p) the residual variance: the Gauss–Newton covariance.
-fn gauss_newton_uncertainty(
+/// Fewest segments for the segment-robust covariance; with fewer, the Gauss–Newton one.
+const MIN_CLUSTERS: usize = 5;
+
+/// One standard deviation per parameter off the bounds. The residuals of one replay segment are
+/// correlated (they share its start state and every force error before them), so the samples
+/// are not independent; the segments nearly are. With A = JᵀJ and g_c = J_cᵀ r_c the gradient of
+/// segment c, cov θ̂ ≈ C/(C − 1) · A⁻¹ (Σ_c g_c g_cᵀ) A⁻¹ (the cluster-robust "sandwich"
+/// covariance; C segments of `cluster.1` residuals each, after the first `cluster.0`). It is
+/// never taken below the Gauss–Newton σ̂² A⁻¹ (σ̂² = SSE / (N − p)), which alone is used with
+/// fewer than [`MIN_CLUSTERS`] segments. Neither covers a bias every segment shares
+/// (docs/identify.md).
+fn segment_robust_uncertainty(
     columns: &[Vec<f64>],
-    cost: f64,
-    residuals: usize,
+    residuals: &[f64],
+    (first, cluster): (usize, usize),
     at_bound: &[bool],
     scale: &[f64],
 ) -> Vec<Option<f64>> {
@@ -824,9 +836,29 @@ fn gauss_newton_uncertainty(
         return out;
     };
     let inverse = cholesky.inverse();
-    let variance = cost / residuals.saturating_sub(free.len()).max(1) as f64;
+    let cost = dot(residuals, residuals);
+    let variance = cost / residuals.len().saturating_sub(free.len()).max(1) as f64;
+    let mut covariance = &inverse * variance;
+    let cluster = cluster.max(1);
+    let clusters = residuals.len().saturating_sub(first).div_ceil(cluster);
+    if clusters >= MIN_CLUSTERS {
+        let mut meat = nalgebra::DMatrix::<f64>::zeros(free.len(), free.len());
+        for c in 0..clusters {
+            let range = first + c * cluster..(first + (c + 1) * cluster).min(residuals.len());
+            let g = nalgebra::DVector::from_iterator(
+                free.len(),
+                free.iter()
+                    .map(|&i| dot(&columns[i][range.clone()], &residuals[range.clone()])),
+            );
+            meat += &g * g.transpose();
+        }
+        let robust = &inverse * meat * &inverse * (clusters as f64 / (clusters - 1) as f64);
+        for a in 0..free.len() {
+            covariance[(a, a)] = covariance[(a, a)].max(robust[(a, a)]);
+        }
+    }
     for (a, &i) in free.iter().enumerate() {
-        out[i] = Some(scale[i] * (variance * inverse[(a, a)]).max(0.0).sqrt());
+        out[i] = Some(scale[i] * covariance[(a, a)].max(0.0).sqrt());
     }
     out
 }

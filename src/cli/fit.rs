@@ -67,7 +67,7 @@ pub fn identify(args: IdentifyArgs) -> anyhow::Result<()> {
         result.cost_evaluations,
         result.iterations
     );
-    outln!("| parameter | base | fitted | ± 1σ (Gauss–Newton) | bounds |");
+    outln!("| parameter | base | fitted | ± 1σ (segment-robust) | bounds |");
     outln!("|---|---|---|---|---|");
     for v in &result.values {
         outln!(
