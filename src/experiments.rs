@@ -159,7 +159,9 @@ pub fn run_streamed<E: std::error::Error + 'static>(
         sink(&sample).map_err(StreamError::Sink)?;
     }
     let wall_time_s = started.elapsed().as_secs_f64();
-    let cpu_time_s = crate::cpu_time::thread_s().zip(cpu_started).map(|(end, start)| end - start);
+    let cpu_time_s = crate::cpu_time::thread_s()
+        .zip(cpu_started)
+        .map(|(end, start)| end - start);
     let samples = summarizer.samples;
     let mut summary = summarizer.finish(wall_time_s, None);
     summary.cpu_time_s = cpu_time_s;

@@ -57,6 +57,17 @@ fn preset_row(ui: &mut Ui, settings: &mut Settings, view: &ToolbarView, actions:
         if view.modified {
             ui.label(RichText::new("* modified").color(tuning::MODIFIED_COLOR));
         }
+        // On the first row, which has room at 1280 px: the second keeps the run's controls
+        // (and a fault's Reset) on one line.
+        ui.separator();
+        ui.checkbox(&mut settings.show_tuning, "tuning panel");
+        if ui
+            .button("Keys (F1)")
+            .on_hover_text("Every keyboard shortcut")
+            .clicked()
+        {
+            actions.push(Action::ToggleHelp);
+        }
     });
 }
 
@@ -140,14 +151,6 @@ fn backend_row(ui: &mut Ui, settings: &mut Settings, view: &ToolbarView, actions
         }
         if view.status.fault.is_some() && ui.button("Reset fault").clicked() {
             actions.push(Action::ResetFault);
-        }
-        ui.checkbox(&mut settings.show_tuning, "tuning panel");
-        if ui
-            .button("Keys (F1)")
-            .on_hover_text("Every keyboard shortcut")
-            .clicked()
-        {
-            actions.push(Action::ToggleHelp);
         }
     });
 }
