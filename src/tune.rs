@@ -314,9 +314,15 @@ fn evaluate_point(spec: &TuneSpec, controller: &ControllerParams, point: Vec<Str
     if let Err(error) = setup.preset.controller.validate() {
         return infeasible(error.to_string(), false, None);
     }
-    let summary: RunSummary = match experiments::run(&setup, ControllerKind::Proposed) {
-        Ok(outcome) => outcome.summary,
-        Err(fault) => return infeasible(format!("run stopped: {fault}"), false, None),
+    // Streamed with no sink: the summary is the same as `experiments::run`'s, without keeping
+    // every sample (4.5 MB per Exp2 run, whose first touch and copies cost ~10 % of a run).
+    let discard = |_: &crate::control_loop::Sample| Ok::<(), std::convert::Infallible>(());
+    let summary: RunSummary = match experiments::run_streamed(&setup, ControllerKind::Proposed, discard) {
+        Ok(run) => run.summary,
+        Err(experiments::StreamError::Backend(fault)) => {
+            return infeasible(format!("run stopped: {fault}"), false, None);
+        }
+        Err(experiments::StreamError::Sink(never)) => match never {},
     };
     let metrics = summary.first_on(spec.measure).cloned();
     if !summary.verdict.stable {
