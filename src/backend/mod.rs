@@ -7,6 +7,7 @@
 pub mod auth;
 pub mod netft;
 pub mod protocol;
+pub mod readable;
 pub mod udp;
 
 use crate::fixed_text::FaultText;

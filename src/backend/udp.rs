@@ -24,6 +24,7 @@ use serde::{Deserialize, Serialize};
 use super::auth::{LinkKey, TAG_LEN};
 use super::netft::{NetFtClient, NetFtConfig};
 use super::protocol::{self, COMMAND_PACKET_LEN, CommandPacket, STATE_PACKET_LEN, StatePacket, flags, status};
+use super::readable;
 use super::{Backend, BackendFault, LinkHealth};
 use crate::axes::Axes;
 use crate::fixed_text::FaultText;
@@ -351,11 +352,15 @@ impl UdpBackend {
                 }
                 after_deadline += 1;
             }
-            // A zero timeout would mean "block forever" to the OS; past the deadline the
-            // receive only takes what is already queued.
-            self.socket
-                .set_read_timeout(Some(remaining.unwrap_or_default().max(Duration::from_micros(1))))
-                .map_err(|e| BackendFault::Link(FaultText::from_fmt(format_args!("set timeout: {e}"))))?;
+            // Past the deadline the wait only looks at what is already queued.
+            let ready = readable::wait_readable(&self.socket, remaining.unwrap_or_default())
+                .map_err(|e| BackendFault::Link(FaultText::from_fmt(format_args!("wait: {e}"))))?;
+            if !ready {
+                if remaining.is_none() {
+                    return Err(self.timeout(Instant::now()));
+                }
+                continue;
+            }
             let (len, from) = match self.socket.recv_from(&mut buf) {
                 Ok(received) => received,
                 Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {
