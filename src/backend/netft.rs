@@ -40,8 +40,8 @@ pub const RDT_RECORD_LEN: usize = 36;
 /// One [`NetFtClient::poll`] takes at most this many datagrams (a sensor streams at most
 /// 7 kHz, 14 records per 2 ms sample); the rest wait for the next poll.
 pub const MAX_RECORDS_PER_POLL: u32 = 64;
-/// The default staleness limit of a Net F/T reading: the link's default watchdog time at
-/// T = 2 ms (a reading older than the machine's own silence would be is not trusted).
+/// The default staleness limit of a Net F/T reading: 20 ms, below the link's default watchdog
+/// time at T = 2 ms (a reading older than the machine's own silence would be is not trusted).
 pub const DEFAULT_MAX_AGE_S: f64 = 0.02;
 
 /// RDT commands.

@@ -80,10 +80,11 @@ pub struct UdpLinkConfig {
     pub safe_state: SafeState,
 }
 
-/// The default watchdog, in samples: 10 (20 ms at T = 2 ms). Measured on the shared 2-core
-/// machine (docs/reliability.md): loopback Exp2 runs see host stalls up to about 15 ms, so 3 samples
-/// (6 ms) fault-stopped runs on their own, while 20 ms still detects a killed machine within 25 ms.
-pub const DEFAULT_WATCHDOG_SAMPLES: u32 = 10;
+/// The default watchdog, in samples: 12 (24 ms at T = 2 ms). Measured on loopback on an idle
+/// 2-core machine (README, "Reliability"): with it 20 of 20 Exp2 runs ran without a fault, also
+/// at 5 % packet loss, and a killed machine was detected within 22.3–24.2 ms; at 10 samples
+/// (20 ms, exact since the wait uses `ppoll`) 7 of 20 runs at 5 % loss fault-stopped.
+pub const DEFAULT_WATCHDOG_SAMPLES: u32 = 12;
 
 /// After the watchdog's deadline, at most this many queued datagrams are still looked at (a host
 /// that was stalled past the deadline takes a packet that arrived in time) before the timeout.

@@ -90,7 +90,7 @@ pub struct RunArgs {
     #[arg(long, value_name = "ADDR", requires = "backend")]
     pub local: Option<std::net::SocketAddr>,
     /// With --backend: fault stop after this many sample times without a state packet
-    /// (default 10: 20 ms at T = 2 ms), in 1 ..= 10000.
+    /// (default 12: 24 ms at T = 2 ms), in 1 ..= 10000.
     #[arg(long, value_name = "SAMPLES", requires = "backend", value_parser = clap::value_parser!(u32).range(1..=10_000))]
     pub watchdog_samples: Option<u32>,
     /// With --backend: fault stop when more state packets than this are missing between two
