@@ -272,18 +272,45 @@ fn escape_is_the_emergency_stop_and_reset_fault_clears_it() {
     assert!(text.lines().filter(|l| l.starts_with("# event ")).count() >= 2);
 }
 
-/// The backend selector against the UDP stand-in on loopback: Connect, samples and counters,
-/// the stand-in killed, the watchdog's fault stop named in the window, Disconnect.
+/// A stand-in machine on loopback (authenticating with `key` if given; stopped by the returned
+/// flag) and a window showing the link form, pointed at it. The watchdog is 0.5 s: a thread of
+/// a loaded 2-core machine (five sessions building) can stall for 100 ms, and the watchdog must
+/// only fire once the stand-in is gone.
+fn window_with_a_stand_in(
+    key: Option<handoff::backend::auth::LinkKey>,
+) -> (
+    Harness<'static, HandoffApp>,
+    std::sync::Arc<std::sync::atomic::AtomicBool>,
+    std::thread::JoinHandle<Result<handoff::sim::stand_in::GantrySimReport, handoff::sim::stand_in::StandInError>>,
+) {
+    use handoff::sim::scenario::Scenario;
+    use handoff::sim::stand_in::{self, GantrySimOptions};
+    let port = || std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
+    let (machine, local) = (port(), port());
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let mut options = GantrySimOptions::new(machine, local, Scenario::shipped("exp2.json").unwrap(), 0.002);
+    options.stop = Some(stop.clone());
+    options.wait_for_host_s = Some(20.0);
+    options.key = key;
+    let stand_in = std::thread::spawn(move || stand_in::serve(options));
+    let mut harness = harness();
+    settle(&mut harness, 2);
+    harness.get_by_label("UDP link…").click();
+    harness.step();
+    let link = &mut harness.state_mut().settings.link;
+    link.machine = machine.to_string();
+    link.local = local.to_string();
+    link.watchdog_samples = 250;
+    (harness, stop, stand_in)
+}
+
 /// The link form's key file authenticates the link: with the machine's key the packets pass
 /// (none fails authentication); a key file that is not a key is refused before connecting, and
 /// the form says why.
 #[test]
 fn the_link_forms_key_file_authenticates_the_link_or_says_why_not() {
     use handoff::backend::auth::LinkKey;
-    use handoff::sim::scenario::Scenario;
-    use handoff::sim::stand_in::{self, GantrySimOptions};
-    use std::sync::Arc;
-    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::atomic::Ordering;
 
     let dir = tempfile::tempdir().unwrap();
     let key_file = dir.path().join("link.key");
@@ -294,26 +321,8 @@ fn the_link_forms_key_file_authenticates_the_link_or_says_why_not() {
     .unwrap();
     let bad_key_file = dir.path().join("bad.key");
     std::fs::write(&bad_key_file, "zz").unwrap();
-    let port = || std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
-    let (machine, local) = (port(), port());
-    let stop = Arc::new(AtomicBool::new(false));
-    let mut options = GantrySimOptions::new(machine, local, Scenario::shipped("exp2.json").unwrap(), 0.002);
-    options.stop = Some(stop.clone());
-    options.wait_for_host_s = Some(20.0);
-    options.key = Some(LinkKey::load(&key_file).unwrap());
-    let stand_in = std::thread::spawn(move || stand_in::serve(options));
-
-    let mut harness = harness();
-    settle(&mut harness, 2);
-    harness.get_by_label("UDP link…").click();
-    harness.step();
-    {
-        let link = &mut harness.state_mut().settings.link;
-        link.machine = machine.to_string();
-        link.local = local.to_string();
-        link.watchdog_samples = 250;
-        link.key_file = bad_key_file.display().to_string();
-    }
+    let (mut harness, stop, stand_in) = window_with_a_stand_in(Some(LinkKey::load(&key_file).unwrap()));
+    harness.state_mut().settings.link.key_file = bad_key_file.display().to_string();
     harness.get_by_label("Connect").click();
     harness.step();
     assert!(!harness.state().is_link());
@@ -339,34 +348,14 @@ fn the_link_forms_key_file_authenticates_the_link_or_says_why_not() {
     stand_in.join().unwrap().unwrap();
 }
 
+/// The backend selector against the UDP stand-in on loopback: Connect, samples and counters,
+/// the stand-in killed, the watchdog's fault stop named in the window, Disconnect.
 #[test]
 fn the_udp_link_connects_streams_and_a_killed_machine_shows_its_fault() {
     use handoff::safety::FaultReason;
-    use handoff::sim::scenario::Scenario;
-    use handoff::sim::stand_in::{self, GantrySimOptions};
-    use std::sync::Arc;
-    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::atomic::Ordering;
 
-    let port = || std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
-    let (machine, local) = (port(), port());
-    let stop = Arc::new(AtomicBool::new(false));
-    let mut options = GantrySimOptions::new(machine, local, Scenario::shipped("exp2.json").unwrap(), 0.002);
-    options.stop = Some(stop.clone());
-    options.wait_for_host_s = Some(20.0);
-    let stand_in = std::thread::spawn(move || stand_in::serve(options));
-
-    let mut harness = harness();
-    settle(&mut harness, 2);
-    harness.get_by_label("UDP link…").click();
-    harness.step();
-    {
-        let link = &mut harness.state_mut().settings.link;
-        link.machine = machine.to_string();
-        link.local = local.to_string();
-        // 0.5 s: a thread of a loaded 2-core machine (five sessions building) can stall for
-        // 100 ms; the watchdog must only fire once the stand-in is gone.
-        link.watchdog_samples = 250;
-    }
+    let (mut harness, stop, stand_in) = window_with_a_stand_in(None);
     harness.get_by_label("Connect").click();
     harness.step();
     assert!(harness.state().is_link(), "{:?}", harness.state().link_error);
@@ -440,7 +429,8 @@ fn the_udp_link_connects_streams_and_a_killed_machine_shows_its_fault() {
     assert!(!harness.state().is_link());
     assert!(harness.state().status.fault.is_none());
     assert!(harness.state().views.latest.unwrap().main.truth.is_some());
-    std::net::UdpSocket::bind(local).expect("the link's local address is free again");
+    let local = harness.state().settings.link.local.clone();
+    std::net::UdpSocket::bind(local.as_str()).expect("the link's local address is free again");
 }
 
 #[test]
