@@ -338,7 +338,7 @@ fn result_view(ui: &mut Ui, fitted: &Fitted) {
                 ui.end_row();
             }
         });
-    ui.weak("σ from the cost's curvature: a lower bound (the residuals are correlated), not a confidence interval.");
+    ui.weak("σ: segment-robust (from the spread over the replay segments, never below the curvature's); a bias every segment shares does not show in it.");
     egui::Grid::new("identify residuals")
         .striped(true)
         .num_columns(4)
