@@ -14,6 +14,7 @@
 use eframe::egui;
 mod app;
 mod commands;
+mod file_dialog;
 mod fit;
 mod frame_stats;
 mod hand_view;

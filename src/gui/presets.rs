@@ -25,19 +25,6 @@ pub fn list_presets(folder: &Path) -> Vec<PathBuf> {
     found
 }
 
-fn pick(save: bool, title: &str, extension: &str, start: &str) -> Option<PathBuf> {
-    // rfd blocks this (GUI) thread while the dialog is open; the control thread runs on. On a
-    // machine without a portal or a display server dialog it returns None at once.
-    let dialog = rfd::FileDialog::new()
-        .set_title(title)
-        .add_filter(extension, &[extension]);
-    let dialog = match Path::new(start).parent() {
-        Some(dir) if dir.is_dir() => dialog.set_directory(dir),
-        _ => dialog,
-    };
-    if save { dialog.save_file() } else { dialog.pick_file() }
-}
-
 /// The preset bar. `path_field` is the editable path; `available` the drop-down's entries.
 pub fn bar(ui: &mut Ui, path_field: &mut String, available: &[PathBuf], native_dialogs: bool) -> Option<PresetRequest> {
     let mut request = None;
@@ -62,14 +49,14 @@ pub fn bar(ui: &mut Ui, path_field: &mut String, available: &[PathBuf], native_d
             });
         if native_dialogs
             && ui.button("Open…").clicked()
-            && let Some(path) = pick(false, "Open preset", "json", path_field)
+            && let Some(path) = super::file_dialog::pick(false, "Open preset", "json", path_field)
         {
             *path_field = path.display().to_string();
             request = Some(PresetRequest::Load(path));
         }
         if native_dialogs
             && ui.button("Save as…").clicked()
-            && let Some(path) = pick(true, "Save preset", "json", path_field)
+            && let Some(path) = super::file_dialog::pick(true, "Save preset", "json", path_field)
         {
             *path_field = path.display().to_string();
             request = Some(PresetRequest::Save(path));

@@ -16,8 +16,9 @@ use handoff::sim::plant::params::PLANT_SPECS;
 use handoff::sim::scenario::Scenario;
 
 use super::job::Job;
-use super::{FitView, Note, pick_file};
+use super::{FitView, Note};
 use crate::gui::commands::Action;
+use crate::gui::file_dialog;
 
 /// Most points drawn per line: a 20 s log at 2 ms has 10 000 samples per axis.
 const MAX_PLOT_POINTS: usize = 2000;
@@ -197,7 +198,7 @@ impl IdentifyPanel {
             );
             if view.native_dialogs
                 && ui.button("Browse…").clicked()
-                && let Some(path) = pick_file("Log to fit (run --csv)", "csv", &self.log_path, false)
+                && let Some(path) = file_dialog::pick(false, "Log to fit (run --csv)", "csv", &self.log_path)
             {
                 self.log_path = path.display().to_string();
             }

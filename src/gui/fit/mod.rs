@@ -3,8 +3,6 @@
 //! frame only polls it, and the control thread never sees it. What they change goes through the
 //! app's [`Action`]s like every other panel's edits.
 
-use std::path::{Path, PathBuf};
-
 use eframe::egui;
 use egui::{Color32, Ui};
 use handoff::params::{ControllerParams, Preset};
@@ -70,19 +68,6 @@ impl Note {
         };
         ui.add(egui::Label::new(egui::RichText::new(&self.text).color(color)).wrap());
     }
-}
-
-/// A native file dialog. rfd blocks the GUI thread while it is open (the control thread and the
-/// jobs run on); without a portal it returns `None` at once and the path field stays.
-fn pick_file(title: &str, extension: &str, start: &str, save: bool) -> Option<PathBuf> {
-    let dialog = rfd::FileDialog::new()
-        .set_title(title)
-        .add_filter(extension, &[extension]);
-    let dialog = match Path::new(start).parent() {
-        Some(dir) if dir.is_dir() => dialog.set_directory(dir),
-        _ => dialog,
-    };
-    if save { dialog.save_file() } else { dialog.pick_file() }
 }
 
 /// The buttons that open the windows (a spinner beside one whose job runs).

@@ -15,8 +15,9 @@ use handoff::sim::scenario::{RunSetup, Scenario};
 use handoff::tune::{self, Grid, Objective, Progress, TuneError, TuneParam, TuneResult, TuneSpec};
 
 use super::job::Job;
-use super::{FitView, Note, pick_file};
+use super::{FitView, Note};
 use crate::gui::commands::Action;
+use crate::gui::file_dialog;
 use crate::gui::tuning::{self, FieldKey, ParamSet};
 
 /// The scenarios a search can run: the paper's experiments (each switches to AutM in contact).
@@ -418,7 +419,7 @@ impl SuggestPanel {
             );
             if ui.button("Save as preset…").clicked() {
                 save_to = if view.native_dialogs {
-                    pick_file("Save the suggested preset", "json", &self.preset_path, true)
+                    file_dialog::pick(true, "Save the suggested preset", "json", &self.preset_path)
                 } else {
                     Some(self.preset_path.trim().into())
                 };
