@@ -5,7 +5,9 @@
 //! stderr and closes the window. `HANDOFF_MEASURE=history:1800` first fills the history with
 //! 1800 s of samples (the loop as fast as possible), then shows the whole run in the plots and
 //! measures the frame rate for 20 s. `HANDOFF_DEMO=interactive+vac` adds the baseline on its
-//! twin plant (compare mode) to either.
+//! twin plant (compare mode) to either. `HANDOFF_MEASURE_SIZE=1280x720` sets the window's inner
+//! size before the warm-up ends (without it the window keeps the size it was given); the report
+//! names the size the frames were drawn at.
 
 use eframe::egui;
 use std::time::{Duration, Instant};
@@ -60,10 +62,27 @@ pub struct Measured {
     /// The process's CPU time (every thread: UI, the renderer's, the control loop) at the start
     /// of the stage.
     cpu_at_start_s: Option<f64>,
+    /// The inner size to set (`HANDOFF_MEASURE_SIZE`), sent once at the first frame.
+    window_size: Option<egui::Vec2>,
+    /// The window's size in points at the last frame, for the report.
+    drawn_size: egui::Vec2,
+}
+
+/// `WxH` in points, as in `HANDOFF_MEASURE_SIZE=1280x720`.
+pub fn parse_size(text: &str) -> anyhow::Result<egui::Vec2> {
+    let (w, h) = text
+        .split_once('x')
+        .ok_or_else(|| anyhow::anyhow!("HANDOFF_MEASURE_SIZE: expected WIDTHxHEIGHT, got `{text}`"))?;
+    let (w, h): (f32, f32) = (w.trim().parse()?, h.trim().parse()?);
+    anyhow::ensure!(
+        w >= 100.0 && h >= 100.0 && w.is_finite() && h.is_finite(),
+        "HANDOFF_MEASURE_SIZE: `{text}` is not a window size"
+    );
+    Ok(egui::vec2(w, h))
 }
 
 impl Measured {
-    pub fn new(mut app: HandoffApp, measurement: Option<Measurement>) -> Self {
+    pub fn new(mut app: HandoffApp, measurement: Option<Measurement>, window_size: Option<egui::Vec2>) -> Self {
         app.frames.keep_all = measurement.is_some();
         Self {
             app,
@@ -72,6 +91,8 @@ impl Measured {
             stage_started: Instant::now(),
             frames_at_start: 0,
             cpu_at_start_s: handoff::cpu_time::process_s(),
+            window_size,
+            drawn_size: egui::Vec2::ZERO,
         }
     }
 
@@ -101,7 +122,10 @@ impl Measured {
             .unwrap_or(0.0);
         let t = self.app.status.timing;
         let compare = self.app.ghost_kind.map_or("none".to_string(), |k| k.name().to_string());
-        eprintln!("HANDOFF_MEASURE {what}, compare with: {compare}");
+        eprintln!(
+            "HANDOFF_MEASURE {what}, compare with: {compare}, window {:.0}×{:.0} points",
+            self.drawn_size.x, self.drawn_size.y
+        );
         eprintln!(
             "  control period error: p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms over {} periods ({:.1} s wall); missed steps {}, overruns {}, max cycle {:.3} ms",
             t.period_error_p50_s * 1e3,
@@ -141,6 +165,10 @@ impl Measured {
 
     fn advance(&mut self, ctx: &egui::Context) {
         let Some(measurement) = self.measurement else { return };
+        if let Some(size) = self.window_size.take() {
+            ctx.send_viewport_cmd(egui::ViewportCommand::InnerSize(size));
+        }
+        self.drawn_size = ctx.content_rect().size();
         let elapsed = self.stage_started.elapsed();
         match (measurement, &self.stage) {
             (_, Stage::Warmup) if elapsed > Duration::from_secs(2) => match measurement {

@@ -108,10 +108,31 @@ fn demo_from_env() -> anyhow::Result<Option<(Option<&'static str>, Option<Contro
     Ok(Some((scenario, baseline)))
 }
 
+/// Tells glibc's allocator to keep freed memory rather than hand it back at once. A software GL
+/// renderer (llvmpipe) allocates and frees its vertex and bin buffers every frame; with glibc's
+/// defaults (trim above 128 KiB) that is ~37 `brk` calls per frame, each fresh page faulted in and
+/// zeroed by the kernel, whose page-fault and TLB-shootdown work also delayed the control
+/// thread's wake-ups. Measured at 1400×900 with compare mode: 13 → 26–34 fps.
+fn keep_freed_memory_in_the_heap() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only sets allocator parameters; called before any other thread exists.
+    unsafe {
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 256 << 20);
+        libc::mallopt(libc::M_TOP_PAD, 16 << 20);
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+    }
+}
+
 /// Opens the window and runs until it is closed.
 pub fn run(options: LaunchOptions) -> anyhow::Result<()> {
+    keep_freed_memory_in_the_heap();
     let measure = std::env::var("HANDOFF_MEASURE").ok();
     let measurement = measure.as_deref().map(measure::Measurement::parse).transpose()?;
+    let measure_size = std::env::var("HANDOFF_MEASURE_SIZE")
+        .ok()
+        .as_deref()
+        .map(measure::parse_size)
+        .transpose()?;
     let demo = demo_from_env()?;
     let renderer = renderer_from_env()?;
     let native_options = eframe::NativeOptions {
@@ -121,6 +142,10 @@ pub fn run(options: LaunchOptions) -> anyhow::Result<()> {
             .with_inner_size([1400.0, 900.0])
             .with_min_inner_size([900.0, 600.0]),
         persist_window: true,
+        // egui's dithering adds noise arithmetic to every fragment, which a software renderer
+        // (llvmpipe) pays per pixel per frame: 113 → 65 ms of CPU per frame at 1400×900 with
+        // compare mode. The theme is flat colours, where there is no banding to hide.
+        dithering: false,
         ..Default::default()
     };
     eframe::run_native(
@@ -151,7 +176,7 @@ pub fn run(options: LaunchOptions) -> anyhow::Result<()> {
                     app.apply(app::Action::StartDemo(scenario));
                 }
             }
-            Ok(Box::new(measure::Measured::new(app, measurement)))
+            Ok(Box::new(measure::Measured::new(app, measurement, measure_size)))
         }),
     )
     .map_err(|e| anyhow::anyhow!("the window could not open: {e}"))

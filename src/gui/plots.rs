@@ -80,16 +80,49 @@ fn line(plot_ui: &mut egui_plot::PlotUi, name: &str, series: Series, color: Colo
 }
 
 /// The baseline's trace: dashed, paler, named after its controller ("vac: contact force (true)")
-/// so the legend says which line is which.
-fn ghost_line(plot_ui: &mut egui_plot::PlotUi, name: &str, series: Series, color: Color32) {
+/// so the legend says which line is which. The dashes are cut in time, [`DASH_PX`] on and
+/// [`GAP_PX`] off along the time axis: egui's own dashes follow the line's length, so a noisy
+/// force trace became thousands of separately drawn dashes (17 ms of a software-rendered frame).
+/// Zoomed in to fewer points than a dash holds, egui's dashes are cheap and look right.
+fn ghost_line(plot_ui: &mut egui_plot::PlotUi, name: &str, series: Series, color: Color32, (lo, hi): (f64, f64)) {
+    let width_px = f64::from(plot_ui.response().rect.width()).max(1.0);
+    let period_s = (hi - lo) / width_px * (DASH_PX + GAP_PX);
+    let color = color.gamma_multiply(0.6);
     for segment in series.segments {
-        plot_ui.line(
-            Line::new(name.to_string(), PlotPoints::new(segment))
-                .color(color.gamma_multiply(0.6))
-                .style(LineStyle::dashed_loose())
-                .width(1.5),
-        );
+        let span_s = segment.last().zip(segment.first()).map_or(0.0, |(b, a)| b[0] - a[0]);
+        let dense = period_s > 0.0 && segment.len() as f64 >= 4.0 * span_s / period_s;
+        if !dense {
+            plot_ui.line(
+                Line::new(name.to_string(), PlotPoints::new(segment))
+                    .color(color)
+                    .style(LineStyle::dashed_loose())
+                    .width(1.5),
+            );
+            continue;
+        }
+        for dash in time_dashes(&segment, period_s, DASH_PX / (DASH_PX + GAP_PX)) {
+            plot_ui.line(
+                Line::new(name.to_string(), PlotPoints::new(dash.to_vec()))
+                    .color(color)
+                    .width(1.5),
+            );
+        }
     }
+}
+
+/// Length of a baseline dash and of the gap after it, in pixels of the time axis.
+const DASH_PX: f64 = 10.0;
+const GAP_PX: f64 = 6.0;
+
+/// The runs of `points` (in time order) that fall in the "on" part of a dash pattern of period
+/// `period_s` that is on for the first `duty` of each period, anchored at t = 0 so the dashes move
+/// with the data when the view follows. A run ends at the last point before its gap.
+fn time_dashes(points: &[[f64; 2]], period_s: f64, duty: f64) -> impl Iterator<Item = &[[f64; 2]]> {
+    let on = move |p: &[f64; 2]| (p[0] / period_s).rem_euclid(1.0) < duty;
+    let dash = move |p: &[f64; 2]| (p[0] / period_s).floor();
+    points
+        .chunk_by(move |a, b| on(a) == on(b) && dash(a) == dash(b))
+        .filter(move |run| on(&run[0]) && run.len() >= 2)
 }
 
 /// The plot controls (axis, window, follow) and the toggle of the export rows under them
@@ -739,6 +772,7 @@ fn show_axis(ui: &mut Ui, settings: &PlotSettings, data: &PlotData, axis: usize,
                         &format!("{}: {name}", kind.name()),
                         ghost.series(channel, axis, lo, hi, max_points, scale),
                         color,
+                        (lo, hi),
                     );
                 }
             }
@@ -750,6 +784,7 @@ fn show_axis(ui: &mut Ui, settings: &PlotSettings, data: &PlotData, axis: usize,
                         &format!("{}: Φ", kind.name()),
                         ghost.phi_series(lo, hi, max_points),
                         PHI_COLOR,
+                        (lo, hi),
                     );
                 }
             }
@@ -929,5 +964,23 @@ mod tests {
         assert_eq!(tick_label(0.1, 0.1), "0.1");
         assert_eq!(tick_label(0.05, 0.05), "0.05");
         assert_eq!(tick_label(-0.0001, 0.5), "0.0");
+    }
+
+    #[test]
+    fn a_baseline_dash_holds_the_samples_of_the_on_part_of_its_period_in_time_order_and_no_others() {
+        // 1 kHz samples over 1 s, a 0.1 s period on for its first 60 %.
+        let points: Vec<[f64; 2]> = (0..1000).map(|i| [i as f64 * 1e-3, (i as f64).sin()]).collect();
+        let (period_s, duty) = (0.1, 0.6);
+        let dashes: Vec<&[[f64; 2]]> = time_dashes(&points, period_s, duty).collect();
+        assert_eq!(dashes.len(), 10);
+        let on = |t: f64| (t / period_s).rem_euclid(1.0) < duty;
+        for dash in &dashes {
+            assert!(dash.iter().all(|p| on(p[0])));
+            assert!(dash.windows(2).all(|w| w[0][0] < w[1][0]));
+            // One dash never spans two periods.
+            assert_eq!((dash[0][0] / period_s).floor(), (dash[dash.len() - 1][0] / period_s).floor());
+        }
+        let drawn: usize = dashes.iter().map(|d| d.len()).sum();
+        assert_eq!(drawn, points.iter().filter(|p| on(p[0])).count());
     }
 }
