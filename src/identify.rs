@@ -9,8 +9,10 @@
 //! the actuation delay line, so a small force error cannot accumulate over the whole log. The
 //! segments are independent and replayed in parallel.
 //!
-//! The optimiser is Levenberg–Marquardt with a forward-difference Jacobian (one replay per
-//! parameter, in parallel), inside the bounds given per parameter. The positions depend on the
+//! The optimiser is the `levenberg-marquardt` crate (a port of MINPACK's trust-region
+//! Levenberg–Marquardt) with a forward-difference Jacobian (one replay per parameter, in
+//! parallel); the bounds given per parameter are kept by fitting in coordinates z with
+//! value = mid + half·sin z (MINUIT's transform; see [`BoundedReplayFit`]). The positions depend on the
 //! masses and friction levels smoothly and nearly linearly over the few per cent a fit moves
 //! them, so it converges in a handful of iterations: a few tens of replays, where a simplex
 //! search took hundreds.
@@ -33,6 +35,8 @@ use std::collections::BTreeMap;
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
+use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt, TerminationReason};
+use nalgebra::{DMatrix, DVector, Dyn, U1, VecStorage};
 use serde::Serialize;
 
 use crate::axes::{AXIS_NAMES, Axes};
@@ -468,6 +472,11 @@ impl Group<'_> {
         )
     }
 
+    /// The length of [`Self::residuals`]: every counted axis of every sample.
+    fn residual_count(&self) -> usize {
+        self.trace.len() * (0..3).filter(|&a| self.root_weights[a] > 0.0).count()
+    }
+
     /// The weighted residual vector (replayed − logged position, every counted axis of every
     /// sample) at the coordinates `u`; `None` where the plant is not a valid one.
     fn residuals(&self, u: &[f64]) -> Option<Vec<f64>> {
@@ -512,14 +521,11 @@ impl Group<'_> {
 /// 1e-16 relative), well below the curvature of the cost over a parameter's 5 %.
 const JACOBIAN_STEP: f64 = 1e-5;
 
-/// The fit has converged when a step lowers the cost by less than this fraction of it, or
-/// moves no coordinate (value / base value) by more than 10× this step tolerance: 1e-5 of a
-/// value is far inside the noise of any fit here.
+/// The optimiser's `ftol` and `xtol`: it has converged when a step may lower the cost by less
+/// than this fraction of it, or moves the (scaled) coordinates by less than this fraction of
+/// their norm: 1e-6 of a value is far inside the noise of any fit here.
 const RELATIVE_COST_TOLERANCE: f64 = 1e-8;
 const STEP_TOLERANCE: f64 = 1e-6;
-
-/// Damping at which a step is too short to matter: the fit has stopped moving.
-const MAX_DAMPING: f64 = 1e8;
 
 /// Segment length of the first, coarse fit (see [`fit_group`]).
 const COARSE_SEGMENT_S: f64 = 0.1;
@@ -779,85 +785,168 @@ struct Stage {
     u: Vec<f64>,
     /// The weighted residuals at `u`.
     residuals: Vec<f64>,
-    /// The Jacobian's columns at `u`.
+    /// The Jacobian's columns at `u` (in the coordinates u, not the optimiser's z).
     columns: Vec<Vec<f64>>,
+    /// Jacobians the optimiser asked for: one per accepted step.
     iterations: u64,
 }
 
-/// Levenberg–Marquardt from `u` inside the group's bounds: a parameter on a bound whose descent
-/// direction points out of the box is held there for the iteration (an active set), the others
-/// take the damped Gauss–Newton step, clipped to the box.
-fn levenberg_marquardt(group: &Group, mut u: Vec<f64>, max_iterations: u64) -> Result<Stage, IdentifyError> {
-    let p = u.len();
-    let mut r = group.residuals(&u).ok_or_else(|| IdentifyError::Fit {
-        key: group.params[0].key.clone(),
-        message: "the base plant with these parameters is not valid".into(),
-    })?;
-    let mut cost = dot(&r, &r);
-    let mut lambda = 1e-3;
-    let mut iterations = 0;
-    let mut columns = group.jacobian(&u, &r)?;
-    while iterations < max_iterations && cost > 0.0 {
-        group.watch.check()?;
-        iterations += 1;
-        let gradient: Vec<f64> = columns.iter().map(|c| dot(c, &r)).collect();
-        let free: Vec<usize> = (0..p)
-            .filter(|&i| {
-                let (lower, upper) = group.bounds(i);
-                let pinned_low = u[i] <= lower && gradient[i] > 0.0;
-                let pinned_high = u[i] >= upper && gradient[i] < 0.0;
-                !(pinned_low || pinned_high)
-            })
-            .collect();
-        if free.is_empty() {
-            break;
-        }
-        let normal =
-            nalgebra::DMatrix::from_fn(free.len(), free.len(), |a, b| dot(&columns[free[a]], &columns[free[b]]));
-        let rhs = nalgebra::DVector::from_iterator(free.len(), free.iter().map(|&i| -gradient[i]));
-        let mut accepted = None;
-        while lambda < MAX_DAMPING {
-            group.watch.check()?;
-            let mut damped = normal.clone();
-            for a in 0..free.len() {
-                damped[(a, a)] += lambda * normal[(a, a)].max(f64::MIN_POSITIVE);
-            }
-            let Some(step) = damped.cholesky().map(|c| c.solve(&rhs)) else {
-                lambda *= 10.0;
-                continue;
-            };
-            let mut trial = u.clone();
-            for (a, &i) in free.iter().enumerate() {
-                let (lower, upper) = group.bounds(i);
-                trial[i] = (u[i] + step[a]).clamp(lower, upper);
-            }
-            let moved = trial.iter().zip(&u).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-            if moved < STEP_TOLERANCE {
-                break;
-            }
-            match group.residuals(&trial) {
-                Some(trial_r) if dot(&trial_r, &trial_r) < cost => {
-                    accepted = Some((trial, trial_r, moved));
-                    lambda = (lambda / 3.0).max(1e-12);
-                    break;
+/// The group's fit as the `levenberg-marquardt` crate (MINPACK's trust-region LM) sees it. The
+/// crate has no bounds, so it works in unbounded coordinates z with u = mid + half·sin z
+/// (MINUIT's transform; mid and half of the box [lo, hi] in u): every z is a plant inside the
+/// bounds, and a parameter that wants to leave the box settles on its bound, where ∂u/∂z = 0.
+struct BoundedReplayFit<'a, 'g> {
+    group: &'a Group<'g>,
+    z: DVector<f64>,
+    /// The residuals at `z`, worked out when `z` is set (the crate reads them through `&self`).
+    residuals: Option<DVector<f64>>,
+    /// Jacobians formed so far (one per accepted step) and the most allowed: the crate's own
+    /// limit counts residual evaluations, so `--max-iterations` is kept here.
+    jacobians: std::cell::Cell<u64>,
+    max_jacobians: u64,
+    /// Why the last Jacobian could not be formed (a step gave an invalid plant).
+    failure: std::cell::RefCell<Option<IdentifyError>>,
+}
+
+impl<'a, 'g> BoundedReplayFit<'a, 'g> {
+    fn new(group: &'a Group<'g>, u: &[f64], max_jacobians: u64) -> Self {
+        let z = DVector::from_iterator(
+            u.len(),
+            u.iter().enumerate().map(|(i, &u)| {
+                let (mid, half) = Self::mid_half(group, i);
+                if half > 0.0 {
+                    ((u - mid) / half).clamp(-1.0, 1.0).asin()
+                } else {
+                    0.0
                 }
-                _ => lambda *= 4.0,
-            }
-        }
-        let Some((trial, trial_r, moved)) = accepted else { break };
-        let trial_cost = dot(&trial_r, &trial_r);
-        let converged = cost - trial_cost <= RELATIVE_COST_TOLERANCE * cost || moved < 10.0 * STEP_TOLERANCE;
-        (u, r, cost) = (trial, trial_r, trial_cost);
-        columns = group.jacobian(&u, &r)?;
-        if converged {
-            break;
-        }
+            }),
+        );
+        let mut fit = Self {
+            group,
+            z: z.clone(),
+            residuals: None,
+            jacobians: std::cell::Cell::new(0),
+            max_jacobians,
+            failure: std::cell::RefCell::new(None),
+        };
+        fit.set_params(&z);
+        fit
     }
+
+    fn mid_half(group: &Group, i: usize) -> (f64, f64) {
+        let (lower, upper) = group.bounds(i);
+        ((lower + upper) / 2.0, (upper - lower) / 2.0)
+    }
+
+    fn u(&self) -> Vec<f64> {
+        (0..self.z.len())
+            .map(|i| {
+                let (mid, half) = Self::mid_half(self.group, i);
+                mid + half * self.z[i].sin()
+            })
+            .collect()
+    }
+}
+
+/// The residual of every sample of a plant that is not a valid one (a cost far above any
+/// replay's): the optimiser rejects the step and shortens its trust region.
+const INVALID_PLANT_RESIDUAL: f64 = 1e10;
+
+impl LeastSquaresProblem<f64, Dyn, Dyn> for BoundedReplayFit<'_, '_> {
+    type ResidualStorage = VecStorage<f64, Dyn, U1>;
+    type JacobianStorage = VecStorage<f64, Dyn, Dyn>;
+    type ParameterStorage = VecStorage<f64, Dyn, U1>;
+
+    fn set_params(&mut self, z: &DVector<f64>) {
+        self.z.copy_from(z);
+        // Cancelled: no residuals, and the crate stops with `TerminationReason::User`.
+        self.residuals = self.group.watch.check().ok().map(|()| {
+            let r = self
+                .group
+                .residuals(&self.u())
+                .unwrap_or_else(|| vec![INVALID_PLANT_RESIDUAL; self.group.residual_count()]);
+            DVector::from_vec(r)
+        });
+    }
+
+    fn params(&self) -> DVector<f64> {
+        self.z.clone()
+    }
+
+    fn residuals(&self) -> Option<DVector<f64>> {
+        self.residuals.clone()
+    }
+
+    /// ∂r/∂z = ∂r/∂u · ∂u/∂z, ∂u/∂z = half · cos z.
+    fn jacobian(&self) -> Option<DMatrix<f64>> {
+        self.group.watch.check().ok()?;
+        let r = self.residuals.as_ref()?;
+        if self.jacobians.get() >= self.max_jacobians {
+            // Out of iterations: the crate stops at the last accepted point.
+            return None;
+        }
+        self.jacobians.set(self.jacobians.get() + 1);
+        let columns = match self.group.jacobian(&self.u(), r.as_slice()) {
+            Ok(columns) => columns,
+            Err(e) => {
+                *self.failure.borrow_mut() = Some(e);
+                return None;
+            }
+        };
+        Some(DMatrix::from_fn(r.len(), columns.len(), |row, i| {
+            let (_, half) = Self::mid_half(self.group, i);
+            columns[i][row] * half * self.z[i].cos()
+        }))
+    }
+}
+
+/// Levenberg–Marquardt (the `levenberg-marquardt` crate) from `u`, inside the group's bounds.
+fn levenberg_marquardt(group: &Group, u: Vec<f64>, max_iterations: u64) -> Result<Stage, IdentifyError> {
+    if group.residuals(&u).is_none() {
+        return Err(IdentifyError::Fit {
+            key: group.params[0].key.clone(),
+            message: "the base plant with these parameters is not valid".into(),
+        });
+    }
+    let (fit, report) = LevenbergMarquardt::new()
+        .with_ftol(RELATIVE_COST_TOLERANCE)
+        .with_xtol(STEP_TOLERANCE)
+        .with_gtol(0.0)
+        // The crate's limit, patience · (n + 1) residual evaluations, only as a backstop: the
+        // iterations are counted in the Jacobians.
+        .with_patience(10 * max_iterations.max(1) as usize)
+        .minimize(BoundedReplayFit::new(group, &u, max_iterations.max(1)));
+    group.watch.check()?;
+    if let Some(e) = fit.failure.take() {
+        return Err(e);
+    }
+    match report.termination {
+        TerminationReason::Numerical(what) => {
+            return Err(IdentifyError::Fit {
+                key: group.params[0].key.clone(),
+                message: format!("the fit met a non-finite {what}"),
+            });
+        }
+        reason if reason.was_usage_issue() => {
+            return Err(IdentifyError::Fit {
+                key: group.params[0].key.clone(),
+                message: format!("the optimiser stopped: {reason:?}"),
+            });
+        }
+        // Converged, out of patience, or no better step: the best point so far stands.
+        _ => {}
+    }
+    let u = fit.u();
+    let residuals = group.residuals(&u).ok_or_else(|| IdentifyError::Fit {
+        key: group.params[0].key.clone(),
+        message: "the fitted plant is not valid".into(),
+    })?;
+    let columns = group.jacobian(&u, &residuals)?;
     Ok(Stage {
         u,
-        residuals: r,
+        residuals,
         columns,
-        iterations,
+        iterations: fit.jacobians.get(),
     })
 }
 

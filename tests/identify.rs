@@ -156,6 +156,19 @@ fn identify_recovers_the_z_axis_from_six_seconds_of_excitation_within_5_percent(
     check_recovered("6 s, Z", &result);
 }
 
+/// The optimiser keeps its bounds: with the truth (6 kg) above the box, the Z mass ends on the
+/// upper bound, says so, and gets no σ (the curvature there does not describe the fit).
+#[test]
+fn a_value_whose_truth_lies_beyond_its_bounds_ends_on_the_bound_flagged_and_without_a_sigma() {
+    let (_, trace) = record_in_process(true_machine(), 3.0);
+    let result = fit_keys(&trace, &["moving_mass_kg.z=4..5.5".to_string()]);
+    let mass = &result.values[0];
+    println!("{mass:?}");
+    assert!(mass.at_bound, "{mass:?}");
+    assert!((mass.fitted - 5.5).abs() < 1e-6, "{}", mass.fitted);
+    assert_eq!(mass.uncertainty, None);
+}
+
 /// The full fit, every axis over the whole excitation (about 3 min in a debug build on a loaded
 /// 2-core machine; `cargo test --test identify -- --ignored --nocapture`).
 #[test]
