@@ -32,7 +32,7 @@ for spec in "1920x1080 781 736 906 300" "1280x720 563 543 617 220"; do
   small "$T/help-$size-2.png" "$D/help-$size.png"
 done
 # A refused edit: B_0 X = 10 N·s/m is below B_min X = 18 N·s/m.
-for spec in "1920x1080 185 268" "1280x720 188 291"; do
+for spec in "1920x1080 188 360" "1280x720 188 360"; do
   read -r size x y <<<"$spec"
   shot "$size" interactive "refused-$size" "mousemove $x $y click 1 sleep 0.5 key ctrl+a type 10" "key Return mousemove 5 5"
   small "$T/refused-$size-3.png" "$D/refused-edit-$size.png"
