@@ -82,7 +82,8 @@ fn line(plot_ui: &mut egui_plot::PlotUi, name: &str, series: Series, color: Colo
 /// The baseline's trace: dashed, paler, named after its controller ("vac: contact force (true)")
 /// so the legend says which line is which. The dashes are cut in time, [`DASH_PX`] on and
 /// [`GAP_PX`] off along the time axis: egui's own dashes follow the line's length, so a noisy
-/// force trace became thousands of separately drawn dashes (17 ms of a software-rendered frame).
+/// force trace became thousands of separately drawn dashes (12–17 ms of a software-rendered
+/// frame at 1400×900).
 /// Zoomed in to fewer points than a dash holds, egui's dashes are cheap and look right.
 fn ghost_line(plot_ui: &mut egui_plot::PlotUi, name: &str, series: Series, color: Color32, (lo, hi): (f64, f64)) {
     let width_px = f64::from(plot_ui.response().rect.width()).max(1.0);
