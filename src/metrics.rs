@@ -40,7 +40,8 @@ pub const POSITION_OSCILLATION_BAND_M: f64 = 1.0e-4;
 pub const CONTACT_THRESHOLD_N: f64 = 1.0;
 /// Longest stretch after a switch that its metrics are computed over: twenty times the longest
 /// settling time the paper reports (2.28 s) and twice the longest shipped AutM hold (exp3's
-/// 30 s). It bounds the samples a run keeps for its metrics: 30 000 at 500 Hz, about 19 MB.
+/// 30 s). It bounds the samples a run keeps for its metrics: 30 000 at 500 Hz, about 5 MB (of
+/// the few signals the metrics read, not whole samples).
 pub const MAX_WINDOW_S: f64 = 60.0;
 
 /// Which signals the metrics are computed from.
@@ -119,12 +120,10 @@ pub fn contact_force(sample: &Sample, source: SignalSource, axis: usize) -> f64 
     }
 }
 
-fn generated_energy(window: &[Sample]) -> Option<f64> {
-    let has_port = window
-        .iter()
-        .any(|s| s.controller.target_force_n != crate::axes::Axes::zeros());
+fn generated_energy(window: &[WindowRow]) -> Option<f64> {
+    let has_port = window.iter().any(|s| s.has_port);
     has_port.then(|| {
-        let lowest = window.iter().map(|s| s.controller.port_energy_j).fold(0.0, f64::min);
+        let lowest = window.iter().map(|s| s.port_energy_j).fold(0.0, f64::min);
         if lowest < 0.0 { -lowest } else { 0.0 }
     })
 }
@@ -190,8 +189,9 @@ pub fn transitions(samples: &[Sample], params: &ControllerParams, source: Signal
 pub struct TransitionMeter {
     params: ControllerParams,
     capacity: usize,
-    /// The open AutM window's first `capacity` samples.
-    window: Vec<Sample>,
+    /// The open AutM window's first `capacity` samples, as the few signals the metrics read
+    /// ([`WindowRow`], 176 bytes instead of a whole 640-byte [`Sample`]).
+    window: Vec<WindowRow>,
     in_window: bool,
     /// ẋ_m of the sample before the open window's switch.
     window_before: Option<Axes>,
@@ -237,7 +237,7 @@ impl TransitionMeter {
             }
         }
         if self.in_window && self.window.len() < self.capacity {
-            self.window.push(*sample);
+            self.window.push(WindowRow::of(sample));
         }
         self.previous = Some(sample.controller.command_velocity_m_per_s);
     }
@@ -269,17 +269,64 @@ impl TransitionMeter {
     }
 }
 
+/// What [`window_metrics`] reads of a [`Sample`]: a 30 s AutM hold keeps 15 000 of them, and a
+/// whole sample each (640 bytes) made their copying and the page faults of the fresh buffer a
+/// tenth of an Exp3 run's CPU time.
+#[derive(Clone, Copy, Debug)]
+struct WindowRow {
+    time_s: f64,
+    /// The truth's position and contact force, when the backend reported them.
+    truth: Option<(Axes, Axes)>,
+    position_m: Axes,
+    environment_force_n: Axes,
+    desired_force_n: Axes,
+    command_velocity_m_per_s: Axes,
+    has_port: bool,
+    port_energy_j: f64,
+}
+
+impl WindowRow {
+    fn of(s: &Sample) -> Self {
+        Self {
+            time_s: s.time_s,
+            truth: s.truth.map(|t| (t.position_m, t.contact_force_n)),
+            position_m: s.controller.position_m,
+            environment_force_n: s.controller.environment_force_n,
+            desired_force_n: s.controller.desired_force_n,
+            command_velocity_m_per_s: s.controller.command_velocity_m_per_s,
+            has_port: s.controller.target_force_n != Axes::zeros(),
+            port_energy_j: s.controller.port_energy_j,
+        }
+    }
+
+    /// [`position`] of the sample.
+    fn position(&self, source: SignalSource, axis: usize) -> f64 {
+        match (source, &self.truth) {
+            (SignalSource::Truth, Some((position, _))) => position[axis],
+            _ => self.position_m[axis],
+        }
+    }
+
+    /// [`contact_force`] of the sample.
+    fn contact_force(&self, source: SignalSource, axis: usize) -> f64 {
+        match (source, &self.truth) {
+            (SignalSource::Truth, Some((_, force))) => force[axis].abs(),
+            _ => self.environment_force_n[axis].abs(),
+        }
+    }
+}
+
 /// `before_velocity`: ẋ_m of the sample before the switch (none at the start of a run).
 fn window_metrics(
     before_velocity: Option<&Axes>,
-    window: &[Sample],
+    window: &[WindowRow],
     params: &ControllerParams,
     source: SignalSource,
 ) -> TransitionMetrics {
     let first = &window[0];
     // The motion command's speed as the switch came: ẋ_m of the sample before it.
     let command_speed = before_velocity
-        .unwrap_or(&first.controller.command_velocity_m_per_s)
+        .unwrap_or(&first.command_velocity_m_per_s)
         .iter()
         .fold(0.0_f64, |m, v| m.max(v.abs()));
     let t_s = first.time_s;
@@ -292,17 +339,17 @@ fn window_metrics(
     let mut oscillations = 0;
     let mut reversal: f64 = 0.0;
     for axis in (0..3).filter(|&a| roles[a] == AxisRole::PositionMaintaining) {
-        let x_s = position(first, source, axis);
+        let x_s = first.position(source, axis);
         reversal = reversal.max(reversal_after_peak(
-            window.iter().map(|s| position(s, source, axis) - x_s),
+            window.iter().map(|s| s.position(source, axis) - x_s),
         ));
         overshoot = window
             .iter()
-            .map(|s| (position(s, source, axis) - x_s).abs())
+            .map(|s| (s.position(source, axis) - x_s).abs())
             .fold(overshoot, f64::max);
-        let x_final = tail.iter().map(|s| position(s, source, axis)).sum::<f64>() / tail.len() as f64;
+        let x_final = tail.iter().map(|s| s.position(source, axis)).sum::<f64>() / tail.len() as f64;
         oscillations = oscillations.max(count_swings(
-            window.iter().map(|s| position(s, source, axis)),
+            window.iter().map(|s| s.position(source, axis)),
             x_final,
             POSITION_OSCILLATION_BAND_M,
         ));
@@ -331,19 +378,19 @@ fn window_metrics(
     let Some(axis) = (0..3).find(|&a| roles[a] == AxisRole::Contacting) else {
         return metrics;
     };
-    let at_switch = contact_force(first, source, axis);
+    let at_switch = first.contact_force(source, axis);
     if at_switch < CONTACT_THRESHOLD_N {
         return metrics;
     }
-    let forces = || window.iter().map(|s| contact_force(s, source, axis));
-    let settled = tail.iter().map(|s| contact_force(s, source, axis)).sum::<f64>() / tail.len() as f64;
+    let forces = || window.iter().map(|s| s.contact_force(source, axis));
+    let settled = tail.iter().map(|s| s.contact_force(source, axis)).sum::<f64>() / tail.len() as f64;
     let min = forces().fold(f64::INFINITY, f64::min);
     let max = forces().fold(f64::NEG_INFINITY, f64::max);
     let band = SETTLING_BAND * settled;
     let last_outside = window
         .iter()
-        .rposition(|s| (contact_force(s, source, axis) - settled).abs() > band);
-    let desired = window[window.len() - 1].controller.desired_force_n[axis].abs();
+        .rposition(|s| (s.contact_force(source, axis) - settled).abs() > band);
+    let desired = window[window.len() - 1].desired_force_n[axis].abs();
     metrics.contact_force_at_switch_n = Some(at_switch);
     metrics.desired_force_n = Some(desired);
     metrics.force_drop_n = Some((at_switch - min).max(0.0));
@@ -371,13 +418,13 @@ mod tests {
             let mut s = Sample::default();
             s.controller.target_force_n.x = 1.0;
             s.controller.port_energy_j = energy_j;
-            s
+            WindowRow::of(&s)
         };
-        let window: Vec<Sample> = [0.2, 0.1, -0.3, -0.1, 0.4].into_iter().map(sample).collect();
+        let window: Vec<WindowRow> = [0.2, 0.1, -0.3, -0.1, 0.4].into_iter().map(sample).collect();
         assert_eq!(generated_energy(&window), Some(0.3));
-        let passive: Vec<Sample> = [0.2, 0.0, 0.5].into_iter().map(sample).collect();
+        let passive: Vec<WindowRow> = [0.2, 0.0, 0.5].into_iter().map(sample).collect();
         assert_eq!(generated_energy(&passive), Some(0.0));
-        assert_eq!(generated_energy(&[Sample::default()]), None, "no F_ta port");
+        assert_eq!(generated_energy(&[WindowRow::of(&Sample::default())]), None, "no F_ta port");
     }
 
     #[test]
