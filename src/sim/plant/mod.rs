@@ -173,29 +173,34 @@ impl Plant {
             contact_force = Axes::new(0.0, 0.0, normal);
             // The tool's friction on the part loads the X and Y carriages.
             let platform_friction = p.platform.friction_coefficient * normal;
-            for axis in 0..3 {
-                let driving = constant_force[axis]
-                    + hand_force[axis]
-                    + contact_force[axis]
-                    + end_stop_force(p, axis, x[axis], v[axis]);
-                // The tool's friction on the part and the brake load the same carriage: they add
-                // to its Coulomb and static levels (see friction.rs).
-                let lateral = axis != VERTICAL_AXIS && platform_friction > 0.0;
-                let extra = if lateral { platform_friction + brake } else { brake };
-                let (step, level) = match fixed_level[axis] {
-                    Some((level, inverse)) if !lateral => (
-                        friction[axis].step_at_level(bristle[axis], v[axis], level, inverse),
-                        level,
-                    ),
-                    _ => friction[axis].step(bristle[axis], v[axis], extra),
-                };
-                bristle[axis] = step.bristle_m;
-                if lateral {
-                    // The bristle force is shared in proportion to the dry levels.
-                    contact_force[axis] = -step.dry_n * (platform_friction / level);
-                }
-                v[axis] += (driving - step.total_n) * step_over_mass[axis];
+            // The three axes written out with constant indices rather than looped over: the
+            // state then stays in registers instead of going through stack arrays (the same
+            // arithmetic in the same order).
+            macro_rules! axis_sub_step {
+                ($axis:literal) => {{
+                    let (velocity, bristle_m, lateral_force) = sub_step_axis(
+                        p,
+                        $axis,
+                        &friction[$axis],
+                        fixed_level[$axis],
+                        constant_force[$axis] + hand_force[$axis] + contact_force[$axis],
+                        platform_friction,
+                        brake,
+                        x[$axis],
+                        v[$axis],
+                        bristle[$axis],
+                        step_over_mass[$axis],
+                    );
+                    v[$axis] = velocity;
+                    bristle[$axis] = bristle_m;
+                    if let Some(force) = lateral_force {
+                        contact_force[$axis] = force;
+                    }
+                }};
             }
+            axis_sub_step!(0);
+            axis_sub_step!(1);
+            axis_sub_step!(2);
             x += v * h;
             sensor += (hand_force - sensor) * sensor_smoothing;
             // A released hand leaves the filter decaying toward 0, and a geometric decay ends
@@ -219,6 +224,38 @@ impl Plant {
         self.truth.applied_torque_nm = torque;
         self.truth.in_contact = in_contact;
     }
+}
+
+/// One sub-step of one axis: the new speed and bristle deflection, and the tool's friction on the
+/// part that this carriage feels when it is loaded by it. `applied_n` is the motor, weight, hand
+/// and contact force on the carriage (the end stop's is added here).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn sub_step_axis(
+    p: &PlantParams,
+    axis: usize,
+    friction: &LugreStepper,
+    fixed_level: Option<(f64, f64)>,
+    applied_n: f64,
+    platform_friction_n: f64,
+    brake_n: f64,
+    x: f64,
+    v: f64,
+    bristle_m: f64,
+    step_over_mass: f64,
+) -> (f64, f64, Option<f64>) {
+    let driving = applied_n + end_stop_force(p, axis, x, v);
+    // The tool's friction on the part and the brake load the same carriage: they add to its
+    // Coulomb and static levels (see friction.rs).
+    let lateral = axis != VERTICAL_AXIS && platform_friction_n > 0.0;
+    let extra = if lateral { platform_friction_n + brake_n } else { brake_n };
+    let (step, level) = match fixed_level {
+        Some((level, inverse)) if !lateral => (friction.step_at_level(bristle_m, v, level, inverse), level),
+        _ => friction.step(bristle_m, v, extra),
+    };
+    // The bristle force is shared in proportion to the dry levels.
+    let lateral_force = lateral.then(|| -step.dry_n * (platform_friction_n / level));
+    (v + (driving - step.total_n) * step_over_mass, step.bristle_m, lateral_force)
 }
 
 /// Spring-damper of the rubber end stops beyond the travel limits.
