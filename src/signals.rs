@@ -62,11 +62,17 @@ impl HandInput {
         }
         let spring = (self.reference_position_m - position_m) * self.stiffness_n_per_m
             + (self.reference_velocity_m_per_s - velocity_m_per_s) * self.damping_ns_per_m;
-        let magnitude = spring.norm();
-        let capped = if magnitude > self.max_force_n {
-            spring * (self.max_force_n / magnitude)
-        } else {
+        // The plant asks this at every sub-step, where the square root sat on the path from one
+        // sub-step's speed to the next. √ is correctly rounded and monotone, so a squared norm
+        // below max² (1 − 10⁻¹²) has a norm that is not above the cap: the result is the same
+        // as comparing the norm itself (for a cap that is positive and not tiny).
+        let squared = spring.norm_squared();
+        let cap = self.max_force_n;
+        let capped = if cap > 1e-100 && squared <= cap * cap * (1.0 - 1e-12) {
             spring
+        } else {
+            let magnitude = squared.sqrt();
+            if magnitude > cap { spring * (cap / magnitude) } else { spring }
         };
         capped * self.engagement.min(1.0)
     }
