@@ -343,15 +343,22 @@ impl Controller {
 
     /// One control sample. `requested` is the mode the operator's switch asks for.
     pub fn step(&mut self, params: &ControllerParams, measurement: &Measurement, requested: Mode) -> ControlOutput {
-        let p = self.kind.effective_params(params);
+        // The proposed scheme runs on `params` as they are: no copy of them every sample.
+        let adjusted;
+        let p = if self.kind == ControllerKind::Proposed {
+            params
+        } else {
+            adjusted = self.kind.effective_params(params);
+            &adjusted
+        };
         let dt = p.sample_time_s;
         let transmission = p.model.transmission_m_per_rad;
         let position = measurement.joint_position_rad.component_mul(&transmission);
         let velocity = measurement.joint_velocity_rad_per_s.component_mul(&transmission);
         if !self.state.started {
-            self.start(&p, measurement, &position);
+            self.start(p, measurement, &position);
         }
-        let human_force = self.condition_human_force(&p, &measurement.human_force_n);
+        let human_force = self.condition_human_force(p, &measurement.human_force_n);
         let s = &mut self.state;
         let amplified_human_force = human_force.component_mul(&p.outer.human_force_gain);
         // Where a switch latches x_d (eq. 13): x(t_s), or x_m(t_s) on contacting axes with the
@@ -405,7 +412,7 @@ impl Controller {
         }
         let command_velocity_before = Axes::from_fn(|axis, _| s.motion[axis].velocity_m_per_s);
         for axis in 0..3 {
-            let model = joint_model(&p, axis);
+            let model = joint_model(p, axis);
             let bandwidth = p.observer.bandwidth_per_s[axis];
             let residual = s.observers[axis].update(
                 &model,
@@ -447,10 +454,10 @@ impl Controller {
                 d.environment_force_n[axis] -= s.tare.force_n;
             }
             d.torque_nm[axis] = match self.kind {
-                ControllerKind::ForcePosition => force_position_axis(&p, axis, &mut s.motion[axis], &mut d),
+                ControllerKind::ForcePosition => force_position_axis(p, axis, &mut s.motion[axis], &mut d),
                 ControllerKind::Proposed | ControllerKind::Vac => {
-                    unified_axis(&p, axis, &mut s.motion[axis], &mut s.inner[axis], measurement, &mut d)
-                        + release_feedforward_torque(&p, axis, &d, measurement, s)
+                    unified_axis(p, axis, &mut s.motion[axis], &mut s.inner[axis], measurement, &mut d)
+                        + release_feedforward_torque(p, axis, &d, measurement, s)
                 }
             };
             d.command_position_m[axis] = s.motion[axis].position_m;
