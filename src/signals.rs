@@ -56,6 +56,7 @@ impl HandInput {
     };
 
     /// The force the hand applies to a holder at `position_m` moving at `velocity_m_per_s`.
+    #[inline]
     pub fn force_on_holder(&self, position_m: &Axes, velocity_m_per_s: &Axes) -> Axes {
         if self.engagement <= 0.0 {
             return Axes::zeros();

@@ -42,6 +42,8 @@ pub struct Plant {
     pending_commands: [ActuatorCommand; MAX_ACTUATION_DELAY_SAMPLES as usize + 1],
     truth: PlantTruth,
     rng: ChaCha8Rng,
+    /// The sensor filter's factor per sub-step for ((cut-off, sub-step), as `advance` works it out).
+    sensor_smoothing: ((f64, f64), f64),
 }
 
 impl Plant {
@@ -57,6 +59,7 @@ impl Plant {
             pending_commands: [ActuatorCommand::default(); MAX_ACTUATION_DELAY_SAMPLES as usize + 1],
             truth: PlantTruth::default(),
             rng: ChaCha8Rng::seed_from_u64(seed),
+            sensor_smoothing: ((f64::NAN, f64::NAN), 0.0),
         };
         plant.previous_encoder_rad = plant.encoder_reading();
         plant.truth.position_m = position_m;
@@ -100,7 +103,7 @@ impl Plant {
     /// Shaft angles as the encoder reports them (quantised).
     fn encoder_reading(&self) -> Axes {
         let count_rad = std::f64::consts::TAU / self.params.encoder_counts_per_rev;
-        (self.position_m.component_div(&self.params.pulley_radius_m) / count_rad).map(f64::round) * count_rad
+        (self.position_m.component_div(&self.params.pulley_radius_m) / count_rad).map(round_half_away) * count_rad
     }
 
     /// What the machine measures now. The shaft speed is the encoder difference over the sample.
@@ -142,7 +145,15 @@ impl Plant {
         let motor_force = torque.component_div(&p.pulley_radius_m);
         let steps = (sample_time_s / p.substep_s).ceil().max(1.0);
         let h = sample_time_s / steps;
-        let sensor_smoothing = 1.0 - (-std::f64::consts::TAU * p.sensor.filter_cutoff_hz * h).exp();
+        // 1 − e^(−2π f_c h), worked out again only when f_c or h changed (an exp per sample).
+        let smoothing_key = (p.sensor.filter_cutoff_hz, h);
+        if self.sensor_smoothing.0 != smoothing_key {
+            self.sensor_smoothing = (
+                smoothing_key,
+                1.0 - (-std::f64::consts::TAU * p.sensor.filter_cutoff_hz * h).exp(),
+            );
+        }
+        let sensor_smoothing = self.sensor_smoothing.1;
         // Everything that is constant over the sample, worked out once rather than per sub-step.
         let weight = (p.moving_mass_kg[VERTICAL_AXIS] + p.payload_kg) * p.gravity_m_per_s2;
         let step_over_mass: [f64; 3] = std::array::from_fn(|axis| h / p.effective_mass_kg(axis));
@@ -223,6 +234,29 @@ impl Plant {
         self.truth.contact_force_n = contact_force;
         self.truth.applied_torque_nm = torque;
         self.truth.in_contact = in_contact;
+    }
+}
+
+/// `f64::round` (half away from zero) without its libm call (x86-64's baseline has no rounding
+/// instruction): the same value for every input. Below 2⁵² in magnitude the truncation and the
+/// remainder are exact; beyond it every f64 is an integer already, and NaN goes to `round`.
+#[inline]
+fn round_half_away(x: f64) -> f64 {
+    if x.abs() < 4_503_599_627_370_496.0 {
+        let whole = x as i64 as f64;
+        let rest = x - whole;
+        if rest >= 0.5 {
+            whole + 1.0
+        } else if rest <= -0.5 {
+            whole - 1.0
+        } else if whole == 0.0 {
+            // −0.4 rounds to −0, as `round` gives it.
+            0.0_f64.copysign(x)
+        } else {
+            whole
+        }
+    } else {
+        x.round()
     }
 }
 
@@ -386,6 +420,40 @@ mod tests {
         run(&mut plant, &hold, &HandInput::RELEASED, 1.0);
         // A subnormal state would make every later sub-step take the CPU's slow path.
         assert_eq!(plant.sensor_filtered_n, Axes::zeros());
+    }
+
+    #[test]
+    fn the_encoder_rounding_is_f64_round_bit_for_bit() {
+        let mut values = vec![
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.5,
+            -2.5,
+            0.49999999999999994,
+            -0.49999999999999994,
+            4_503_599_627_370_495.5,
+            -4_503_599_627_370_495.5,
+            4_503_599_627_370_496.0,
+            9.1e18,
+            -9.3e18,
+            1e300,
+            f64::MIN_POSITIVE,
+            -f64::MIN_POSITIVE,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        let mut x = 0.123_456_789_f64;
+        for _ in 0..100_000 {
+            x = (x * 3.987_654_321).fract();
+            values.push((x - 0.5) * 1.0e6);
+            values.push((x - 0.5) * 7.0);
+        }
+        for v in values {
+            assert_eq!(round_half_away(v).to_bits(), v.round().to_bits(), "{v}");
+        }
+        assert!(round_half_away(f64::NAN).is_nan());
     }
 
     #[test]
