@@ -174,6 +174,11 @@ impl Plant {
         let mut end_stop_hit = false;
         let mut hand_force = Axes::zeros();
         let mut contact_force = Axes::zeros();
+        // The platform's friction and, on each carriage it loads, (σ0 z + σ1 ż, g) of the latest
+        // sub-step: its share of the bristle force is only reported, so it is worked out once
+        // after the sub-steps (the X and Y carriages' driving force never includes it).
+        let mut platform_friction = 0.0;
+        let mut lateral_share: [Option<(f64, f64)>; 3] = [None; 3];
         // The state in locals over the sub-steps, so it stays in registers.
         let (mut x, mut v, mut bristle) = (self.position_m, self.velocity_m_per_s, self.bristle_m);
         let mut sensor = self.sensor_filtered_n;
@@ -183,13 +188,13 @@ impl Plant {
             in_contact |= normal > 0.0;
             contact_force = Axes::new(0.0, 0.0, normal);
             // The tool's friction on the part loads the X and Y carriages.
-            let platform_friction = p.platform.friction_coefficient * normal;
+            platform_friction = p.platform.friction_coefficient * normal;
             // The three axes written out with constant indices rather than looped over: the
             // state then stays in registers instead of going through stack arrays (the same
             // arithmetic in the same order).
             macro_rules! axis_sub_step {
                 ($axis:literal) => {{
-                    let (velocity, bristle_m, lateral_force) = sub_step_axis(
+                    let (velocity, bristle_m, lateral) = sub_step_axis(
                         p,
                         $axis,
                         &friction[$axis],
@@ -204,9 +209,7 @@ impl Plant {
                     );
                     v[$axis] = velocity;
                     bristle[$axis] = bristle_m;
-                    if let Some(force) = lateral_force {
-                        contact_force[$axis] = force;
-                    }
+                    lateral_share[$axis] = lateral;
                 }};
             }
             axis_sub_step!(0);
@@ -224,6 +227,12 @@ impl Plant {
                 }
             });
             end_stop_hit |= (0..3).any(|a| x[a] < p.travel_min_m[a] || x[a] > p.travel_max_m[a]);
+        }
+        for (axis, share) in lateral_share.iter().enumerate() {
+            if let Some((dry, level)) = *share {
+                // The bristle force is shared in proportion to the dry levels.
+                contact_force[axis] = -dry * (platform_friction / level);
+            }
         }
         (self.position_m, self.velocity_m_per_s, self.bristle_m) = (x, v, bristle);
         self.sensor_filtered_n = sensor;
@@ -260,8 +269,8 @@ fn round_half_away(x: f64) -> f64 {
     }
 }
 
-/// One sub-step of one axis: the new speed and bristle deflection, and the tool's friction on the
-/// part that this carriage feels when it is loaded by it. `applied_n` is the motor, weight, hand
+/// One sub-step of one axis: the new speed and bristle deflection, and, when the tool's friction
+/// on the part loads this carriage, its dry friction σ0 z + σ1 ż and level g. `applied_n` is the motor, weight, hand
 /// and contact force on the carriage (the end stop's is added here).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
@@ -277,7 +286,7 @@ fn sub_step_axis(
     v: f64,
     bristle_m: f64,
     step_over_mass: f64,
-) -> (f64, f64, Option<f64>) {
+) -> (f64, f64, Option<(f64, f64)>) {
     let driving = applied_n + end_stop_force(p, axis, x, v);
     // The tool's friction on the part and the brake load the same carriage: they add to its
     // Coulomb and static levels (see friction.rs).
@@ -287,9 +296,8 @@ fn sub_step_axis(
         Some((level, inverse)) if !lateral => (friction.step_at_level(bristle_m, v, level, inverse), level),
         _ => friction.step(bristle_m, v, extra),
     };
-    // The bristle force is shared in proportion to the dry levels.
-    let lateral_force = lateral.then(|| -step.dry_n * (platform_friction_n / level));
-    (v + (driving - step.total_n) * step_over_mass, step.bristle_m, lateral_force)
+    let lateral_share = lateral.then_some((step.dry_n, level));
+    (v + (driving - step.total_n) * step_over_mass, step.bristle_m, lateral_share)
 }
 
 /// Spring-damper of the rubber end stops beyond the travel limits.
