@@ -424,7 +424,11 @@ mod tests {
         assert_eq!(generated_energy(&window), Some(0.3));
         let passive: Vec<WindowRow> = [0.2, 0.0, 0.5].into_iter().map(sample).collect();
         assert_eq!(generated_energy(&passive), Some(0.0));
-        assert_eq!(generated_energy(&[WindowRow::of(&Sample::default())]), None, "no F_ta port");
+        assert_eq!(
+            generated_energy(&[WindowRow::of(&Sample::default())]),
+            None,
+            "no F_ta port"
+        );
     }
 
     #[test]

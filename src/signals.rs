@@ -73,7 +73,11 @@ impl HandInput {
             spring
         } else {
             let magnitude = squared.sqrt();
-            if magnitude > cap { spring * (cap / magnitude) } else { spring }
+            if magnitude > cap {
+                spring * (cap / magnitude)
+            } else {
+                spring
+            }
         };
         capped * self.engagement.min(1.0)
     }

@@ -978,7 +978,10 @@ mod tests {
             assert!(dash.iter().all(|p| on(p[0])));
             assert!(dash.windows(2).all(|w| w[0][0] < w[1][0]));
             // One dash never spans two periods.
-            assert_eq!((dash[0][0] / period_s).floor(), (dash[dash.len() - 1][0] / period_s).floor());
+            assert_eq!(
+                (dash[0][0] / period_s).floor(),
+                (dash[dash.len() - 1][0] / period_s).floor()
+            );
         }
         let drawn: usize = dashes.iter().map(|d| d.len()).sum();
         assert_eq!(drawn, points.iter().filter(|p| on(p[0])).count());

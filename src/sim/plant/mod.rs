@@ -291,13 +291,21 @@ fn sub_step_axis(
     // The tool's friction on the part and the brake load the same carriage: they add to its
     // Coulomb and static levels (see friction.rs).
     let lateral = axis != VERTICAL_AXIS && platform_friction_n > 0.0;
-    let extra = if lateral { platform_friction_n + brake_n } else { brake_n };
+    let extra = if lateral {
+        platform_friction_n + brake_n
+    } else {
+        brake_n
+    };
     let (step, level) = match fixed_level {
         Some((level, inverse)) if !lateral => (friction.step_at_level(bristle_m, v, level, inverse), level),
         _ => friction.step(bristle_m, v, extra),
     };
     let lateral_share = lateral.then_some((step.dry_n, level));
-    (v + (driving - step.total_n) * step_over_mass, step.bristle_m, lateral_share)
+    (
+        v + (driving - step.total_n) * step_over_mass,
+        step.bristle_m,
+        lateral_share,
+    )
 }
 
 /// Spring-damper of the rubber end stops beyond the travel limits.
