@@ -17,6 +17,20 @@ pub const AXIS_NAMES: [&str; AXIS_COUNT] = ["x", "y", "z"];
 /// Index of the vertical axis (the one gravity acts on).
 pub const VERTICAL_AXIS: usize = 2;
 
+/// Whether every component of `vectors` is finite, as `iter().all(f64::is_finite)` over them:
+/// x − x is exactly 0 for a finite x and NaN for ±∞ or NaN, so a sum and one comparison stand
+/// in for a branch per component (the loop checks a dozen values a sample).
+#[inline]
+pub fn all_finite<const N: usize>(vectors: [&Axes; N]) -> bool {
+    let mut sum = 0.0;
+    for vector in vectors {
+        for x in vector.iter() {
+            sum += x - x;
+        }
+    }
+    sum == 0.0
+}
+
 /// Parses an axis name (`x`, `y`, `z`, case-insensitive) or index (`0`, `1`, `2`).
 pub fn axis_index(name: &str) -> Option<usize> {
     match name.to_ascii_lowercase().as_str() {
@@ -53,6 +67,34 @@ impl AxisName {
             AxisName::X => 0,
             AxisName::Y => 1,
             AxisName::Z => 2,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn all_finite_agrees_with_checking_every_component() {
+        let specials = [
+            0.0,
+            -0.0,
+            1.5,
+            -1e308,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            5e-324,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ];
+        for &a in &specials {
+            for &b in &specials {
+                let vectors = [&Axes::new(a, 1.0, -2.0), &Axes::new(3.0, b, a)];
+                let expected = vectors.iter().all(|v| v.iter().all(|x| x.is_finite()));
+                assert_eq!(all_finite(vectors), expected, "{a}, {b}");
+            }
         }
     }
 }

@@ -332,10 +332,10 @@ const SAFE_COMMAND: ActuatorCommand = ActuatorCommand {
 };
 
 fn is_finite(m: &Measurement) -> bool {
-    m.joint_position_rad
-        .iter()
-        .chain(m.joint_velocity_rad_per_s.iter())
-        .chain(m.joint_torque_nm.iter())
-        .chain(m.human_force_n.iter())
-        .all(|v| v.is_finite())
+    crate::axes::all_finite([
+        &m.joint_position_rad,
+        &m.joint_velocity_rad_per_s,
+        &m.joint_torque_nm,
+        &m.human_force_n,
+    ])
 }

@@ -318,6 +318,21 @@ impl Judge {
 
 fn first_non_finite(s: &Sample) -> Option<&'static str> {
     let c = &s.controller;
+    // Nearly every sample is finite: one branch-free check first, the names only when it fails.
+    use crate::axes::all_finite;
+    if all_finite([
+        &c.position_m,
+        &c.torque_nm,
+        &c.command_position_m,
+        &c.environment_force_n,
+        &c.damping_ns_per_m,
+    ]) && s
+        .truth
+        .as_ref()
+        .is_none_or(|t| all_finite([&t.position_m, &t.contact_force_n]))
+    {
+        return None;
+    }
     let checks: [(&'static str, &crate::axes::Axes); 5] = [
         ("x", &c.position_m),
         ("τ", &c.torque_nm),
