@@ -18,14 +18,14 @@ pub const AXIS_NAMES: [&str; AXIS_COUNT] = ["x", "y", "z"];
 pub const VERTICAL_AXIS: usize = 2;
 
 /// Whether every component of `vectors` is finite, as `iter().all(f64::is_finite)` over them:
-/// x − x is exactly 0 for a finite x and NaN for ±∞ or NaN, so a sum and one comparison stand
+/// 0·x is exactly ±0 for a finite x and NaN for ±∞ or NaN, so a sum and one comparison stand
 /// in for a branch per component (the loop checks a dozen values a sample).
 #[inline]
 pub fn all_finite<const N: usize>(vectors: [&Axes; N]) -> bool {
     let mut sum = 0.0;
     for vector in vectors {
         for x in vector.iter() {
-            sum += x - x;
+            sum += x * 0.0;
         }
     }
     sum == 0.0
