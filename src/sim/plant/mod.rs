@@ -42,6 +42,8 @@ pub struct Plant {
     pending_commands: [ActuatorCommand; MAX_ACTUATION_DELAY_SAMPLES as usize + 1],
     truth: PlantTruth,
     rng: ChaCha8Rng,
+    /// The sensor filter's factor per sub-step for ((cut-off, sub-step), as `advance` works it out).
+    sensor_smoothing: ((f64, f64), f64),
 }
 
 impl Plant {
@@ -57,6 +59,7 @@ impl Plant {
             pending_commands: [ActuatorCommand::default(); MAX_ACTUATION_DELAY_SAMPLES as usize + 1],
             truth: PlantTruth::default(),
             rng: ChaCha8Rng::seed_from_u64(seed),
+            sensor_smoothing: ((f64::NAN, f64::NAN), 0.0),
         };
         plant.previous_encoder_rad = plant.encoder_reading();
         plant.truth.position_m = position_m;
@@ -100,7 +103,7 @@ impl Plant {
     /// Shaft angles as the encoder reports them (quantised).
     fn encoder_reading(&self) -> Axes {
         let count_rad = std::f64::consts::TAU / self.params.encoder_counts_per_rev;
-        (self.position_m.component_div(&self.params.pulley_radius_m) / count_rad).map(f64::round) * count_rad
+        (self.position_m.component_div(&self.params.pulley_radius_m) / count_rad).map(round_half_away) * count_rad
     }
 
     /// What the machine measures now. The shaft speed is the encoder difference over the sample.
@@ -142,7 +145,15 @@ impl Plant {
         let motor_force = torque.component_div(&p.pulley_radius_m);
         let steps = (sample_time_s / p.substep_s).ceil().max(1.0);
         let h = sample_time_s / steps;
-        let sensor_smoothing = 1.0 - (-std::f64::consts::TAU * p.sensor.filter_cutoff_hz * h).exp();
+        // 1 − e^(−2π f_c h), worked out again only when f_c or h changed (an exp per sample).
+        let smoothing_key = (p.sensor.filter_cutoff_hz, h);
+        if self.sensor_smoothing.0 != smoothing_key {
+            self.sensor_smoothing = (
+                smoothing_key,
+                1.0 - (-std::f64::consts::TAU * p.sensor.filter_cutoff_hz * h).exp(),
+            );
+        }
+        let sensor_smoothing = self.sensor_smoothing.1;
         // Everything that is constant over the sample, worked out once rather than per sub-step.
         let weight = (p.moving_mass_kg[VERTICAL_AXIS] + p.payload_kg) * p.gravity_m_per_s2;
         let step_over_mass: [f64; 3] = std::array::from_fn(|axis| h / p.effective_mass_kg(axis));
@@ -163,6 +174,11 @@ impl Plant {
         let mut end_stop_hit = false;
         let mut hand_force = Axes::zeros();
         let mut contact_force = Axes::zeros();
+        // The platform's friction and, on each carriage it loads, (σ0 z + σ1 ż, g) of the latest
+        // sub-step: its share of the bristle force is only reported, so it is worked out once
+        // after the sub-steps (the X and Y carriages' driving force never includes it).
+        let mut platform_friction = 0.0;
+        let mut lateral_share: [Option<(f64, f64)>; 3] = [None; 3];
         // The state in locals over the sub-steps, so it stays in registers.
         let (mut x, mut v, mut bristle) = (self.position_m, self.velocity_m_per_s, self.bristle_m);
         let mut sensor = self.sensor_filtered_n;
@@ -172,30 +188,33 @@ impl Plant {
             in_contact |= normal > 0.0;
             contact_force = Axes::new(0.0, 0.0, normal);
             // The tool's friction on the part loads the X and Y carriages.
-            let platform_friction = p.platform.friction_coefficient * normal;
-            for axis in 0..3 {
-                let driving = constant_force[axis]
-                    + hand_force[axis]
-                    + contact_force[axis]
-                    + end_stop_force(p, axis, x[axis], v[axis]);
-                // The tool's friction on the part and the brake load the same carriage: they add
-                // to its Coulomb and static levels (see friction.rs).
-                let lateral = axis != VERTICAL_AXIS && platform_friction > 0.0;
-                let extra = if lateral { platform_friction + brake } else { brake };
-                let (step, level) = match fixed_level[axis] {
-                    Some((level, inverse)) if !lateral => (
-                        friction[axis].step_at_level(bristle[axis], v[axis], level, inverse),
-                        level,
-                    ),
-                    _ => friction[axis].step(bristle[axis], v[axis], extra),
-                };
-                bristle[axis] = step.bristle_m;
-                if lateral {
-                    // The bristle force is shared in proportion to the dry levels.
-                    contact_force[axis] = -step.dry_n * (platform_friction / level);
-                }
-                v[axis] += (driving - step.total_n) * step_over_mass[axis];
+            platform_friction = p.platform.friction_coefficient * normal;
+            // The three axes written out with constant indices rather than looped over: the
+            // state then stays in registers instead of going through stack arrays (the same
+            // arithmetic in the same order).
+            macro_rules! axis_sub_step {
+                ($axis:literal) => {{
+                    let (velocity, bristle_m, lateral) = sub_step_axis(
+                        p,
+                        $axis,
+                        &friction[$axis],
+                        fixed_level[$axis],
+                        constant_force[$axis] + hand_force[$axis] + contact_force[$axis],
+                        platform_friction,
+                        brake,
+                        x[$axis],
+                        v[$axis],
+                        bristle[$axis],
+                        step_over_mass[$axis],
+                    );
+                    v[$axis] = velocity;
+                    bristle[$axis] = bristle_m;
+                    lateral_share[$axis] = lateral;
+                }};
             }
+            axis_sub_step!(0);
+            axis_sub_step!(1);
+            axis_sub_step!(2);
             x += v * h;
             sensor += (hand_force - sensor) * sensor_smoothing;
             // A released hand leaves the filter decaying toward 0, and a geometric decay ends
@@ -209,6 +228,12 @@ impl Plant {
             });
             end_stop_hit |= (0..3).any(|a| x[a] < p.travel_min_m[a] || x[a] > p.travel_max_m[a]);
         }
+        for (axis, share) in lateral_share.iter().enumerate() {
+            if let Some((dry, level)) = *share {
+                // The bristle force is shared in proportion to the dry levels.
+                contact_force[axis] = -dry * (platform_friction / level);
+            }
+        }
         (self.position_m, self.velocity_m_per_s, self.bristle_m) = (x, v, bristle);
         self.sensor_filtered_n = sensor;
         self.truth.end_stop_hit |= end_stop_hit;
@@ -219,6 +244,68 @@ impl Plant {
         self.truth.applied_torque_nm = torque;
         self.truth.in_contact = in_contact;
     }
+}
+
+/// `f64::round` (half away from zero) without its libm call (x86-64's baseline has no rounding
+/// instruction): the same value for every input. Below 2⁵² in magnitude the truncation and the
+/// remainder are exact; beyond it every f64 is an integer already, and NaN goes to `round`.
+#[inline]
+fn round_half_away(x: f64) -> f64 {
+    if x.abs() < 4_503_599_627_370_496.0 {
+        let whole = x as i64 as f64;
+        let rest = x - whole;
+        if rest >= 0.5 {
+            whole + 1.0
+        } else if rest <= -0.5 {
+            whole - 1.0
+        } else if whole == 0.0 {
+            // −0.4 rounds to −0, as `round` gives it.
+            0.0_f64.copysign(x)
+        } else {
+            whole
+        }
+    } else {
+        x.round()
+    }
+}
+
+/// One sub-step of one axis: the new speed and bristle deflection, and, when the tool's friction
+/// on the part loads this carriage, its dry friction σ0 z + σ1 ż and level g. `applied_n` is the motor, weight, hand
+/// and contact force on the carriage (the end stop's is added here).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn sub_step_axis(
+    p: &PlantParams,
+    axis: usize,
+    friction: &LugreStepper,
+    fixed_level: Option<(f64, f64)>,
+    applied_n: f64,
+    platform_friction_n: f64,
+    brake_n: f64,
+    x: f64,
+    v: f64,
+    bristle_m: f64,
+    step_over_mass: f64,
+) -> (f64, f64, Option<(f64, f64)>) {
+    let driving = applied_n + end_stop_force(p, axis, x, v);
+    // The tool's friction on the part and the brake load the same carriage: they add to its
+    // Coulomb and static levels (see friction.rs).
+    let lateral = axis != VERTICAL_AXIS && platform_friction_n > 0.0;
+    let extra = if lateral {
+        platform_friction_n + brake_n
+    } else {
+        brake_n
+    };
+    let (step, level) = match fixed_level {
+        Some((level, inverse)) if !lateral => (friction.step_at_level(bristle_m, v, level, inverse), level),
+        _ => friction.step(bristle_m, v, extra),
+    };
+    let lateral_share = lateral.then_some((step.dry_n, level));
+    (
+        v + (driving - step.total_n) * step_over_mass,
+        step.bristle_m,
+        lateral_share,
+    )
 }
 
 /// Spring-damper of the rubber end stops beyond the travel limits.
@@ -349,6 +436,40 @@ mod tests {
         run(&mut plant, &hold, &HandInput::RELEASED, 1.0);
         // A subnormal state would make every later sub-step take the CPU's slow path.
         assert_eq!(plant.sensor_filtered_n, Axes::zeros());
+    }
+
+    #[test]
+    fn the_encoder_rounding_is_f64_round_bit_for_bit() {
+        let mut values = vec![
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.5,
+            -2.5,
+            0.49999999999999994,
+            -0.49999999999999994,
+            4_503_599_627_370_495.5,
+            -4_503_599_627_370_495.5,
+            4_503_599_627_370_496.0,
+            9.1e18,
+            -9.3e18,
+            1e300,
+            f64::MIN_POSITIVE,
+            -f64::MIN_POSITIVE,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        let mut x = 0.123_456_789_f64;
+        for _ in 0..100_000 {
+            x = (x * 3.987_654_321).fract();
+            values.push((x - 0.5) * 1.0e6);
+            values.push((x - 0.5) * 7.0);
+        }
+        for v in values {
+            assert_eq!(round_half_away(v).to_bits(), v.round().to_bits(), "{v}");
+        }
+        assert!(round_half_away(f64::NAN).is_nan());
     }
 
     #[test]
