@@ -115,7 +115,8 @@ fn demo_from_env() -> anyhow::Result<Option<(Option<&'static str>, Option<Contro
 /// thread's wake-ups. Measured at 1400×900 with compare mode: 13 → 26–34 fps.
 fn keep_freed_memory_in_the_heap() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    // SAFETY: mallopt only sets allocator parameters; called before any other thread exists.
+    // SAFETY: mallopt only sets glibc allocator parameters (under its own lock); no memory is
+    // touched. Called at the window's start, before the control and renderer threads exist.
     unsafe {
         libc::mallopt(libc::M_TRIM_THRESHOLD, 256 << 20);
         libc::mallopt(libc::M_TOP_PAD, 16 << 20);
