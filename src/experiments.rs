@@ -104,10 +104,7 @@ pub fn run(setup: &RunSetup, kind: ControllerKind) -> Result<RunOutcome, Backend
         record.samples.push(*sample);
         Ok::<(), std::convert::Infallible>(())
     })
-    .map_err(|error| match error {
-        StreamError::Backend(fault) => *fault,
-        StreamError::Sink(never) => match never {},
-    })?;
+    .map_err(|error| *error.into_fault())?;
     record.events = run.events;
     Ok(RunOutcome {
         controller: kind,
@@ -134,6 +131,24 @@ pub enum StreamError<E: std::error::Error + 'static> {
     /// The sink refused a sample (a CSV that could not be written).
     #[error(transparent)]
     Sink(E),
+}
+
+impl StreamError<std::convert::Infallible> {
+    /// The backend's fault: a sink that cannot fail leaves no other reason.
+    pub fn into_fault(self) -> Box<BackendFault> {
+        match self {
+            Self::Backend(fault) => fault,
+            Self::Sink(never) => match never {},
+        }
+    }
+}
+
+/// The summary of a run streamed to no sink: the metrics and the verdict of [`run`] without
+/// keeping any sample (the grid sweeps, `table1` and `tune` need nothing else).
+pub fn summarize_run(setup: &RunSetup, kind: ControllerKind) -> Result<RunSummary, Box<BackendFault>> {
+    run_streamed(setup, kind, |_| Ok::<(), std::convert::Infallible>(()))
+        .map(|run| run.summary)
+        .map_err(StreamError::into_fault)
 }
 
 /// Runs a scenario in process on the simulated gantry, as fast as the machine allows, handing
@@ -357,16 +372,11 @@ pub fn table1(preset: &Preset, extended: Option<&Preset>) -> Result<Vec<TableRow
                     preset: preset.clone(),
                     scenario: scenario.clone(),
                 };
-                run_streamed(&setup, controller, |_| Ok::<(), std::convert::Infallible>(()))
-                    .map(|run| run.summary)
-                    .map_err(|error| TableError::Run {
-                        experiment: e.name,
-                        controller,
-                        fault: match error {
-                            StreamError::Backend(fault) => fault,
-                            StreamError::Sink(never) => match never {},
-                        },
-                    })
+                summarize_run(&setup, controller).map_err(|fault| TableError::Run {
+                    experiment: e.name,
+                    controller,
+                    fault,
+                })
             };
             let ((proposed, baseline), extended) = rayon::join(
                 || {

@@ -171,10 +171,7 @@ pub fn run_scenario_with_key(
         sequences.push(sequence);
         Ok::<(), std::convert::Infallible>(())
     })
-    .map_err(|error| match error {
-        StreamError::Backend(fault) => *fault,
-        StreamError::Sink(never) => match never {},
-    })?;
+    .map_err(|error| *error.into_fault())?;
     record.events = run.events;
     Ok(LinkRun {
         outcome: RunOutcome {

@@ -316,13 +316,9 @@ fn evaluate_point(spec: &TuneSpec, controller: &ControllerParams, point: Vec<Str
     }
     // Streamed with no sink: the summary is the same as `experiments::run`'s, without keeping
     // every sample (4.5 MB per Exp2 run, whose first touch and copies cost ~10 % of a run).
-    let discard = |_: &crate::control_loop::Sample| Ok::<(), std::convert::Infallible>(());
-    let summary: RunSummary = match experiments::run_streamed(&setup, ControllerKind::Proposed, discard) {
-        Ok(run) => run.summary,
-        Err(experiments::StreamError::Backend(fault)) => {
-            return infeasible(format!("run stopped: {fault}"), false, None);
-        }
-        Err(experiments::StreamError::Sink(never)) => match never {},
+    let summary: RunSummary = match experiments::summarize_run(&setup, ControllerKind::Proposed) {
+        Ok(summary) => summary,
+        Err(fault) => return infeasible(format!("run stopped: {fault}"), false, None),
     };
     let metrics = summary.first_on(spec.measure).cloned();
     if !summary.verdict.stable {

@@ -759,9 +759,7 @@ fn sweep(args: SweepArgs) -> anyhow::Result<()> {
             for (key, value) in &point {
                 setup.set_by("--grid", &format!("{key}={value}"))?;
             }
-            let summary = experiments::run_streamed(&setup, kind, |_| Ok::<(), std::convert::Infallible>(()))
-                .map_err(|e| anyhow::anyhow!("run stopped: {e}"))?
-                .summary;
+            let summary = experiments::summarize_run(&setup, kind).map_err(|e| anyhow::anyhow!("run stopped: {e}"))?;
             Ok(SweepRow {
                 point,
                 controller: kind,

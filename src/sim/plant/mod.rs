@@ -270,8 +270,8 @@ fn round_half_away(x: f64) -> f64 {
 }
 
 /// One sub-step of one axis: the new speed and bristle deflection, and, when the tool's friction
-/// on the part loads this carriage, its dry friction σ0 z + σ1 ż and level g. `applied_n` is the motor, weight, hand
-/// and contact force on the carriage (the end stop's is added here).
+/// on the part loads this carriage, its dry friction σ0 z + σ1 ż and level g. `applied_n` is the
+/// motor, weight, hand and contact force on the carriage (the end stop's is added here).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn sub_step_axis(
