@@ -276,6 +276,22 @@ fn escape_is_the_emergency_stop_and_reset_fault_clears_it() {
 /// flag) and a window showing the link form, pointed at it. The watchdog is 0.5 s: a thread of
 /// a loaded 2-core machine (five sessions building) can stall for 100 ms, and the watchdog must
 /// only fire once the stand-in is gone.
+/// Steps the window until the link has received `packets` state packets, for at most 60 s of
+/// wall time (not frames: under load a frame takes longer and a read waits for the stand-in's next
+/// packet); the link's health then.
+fn step_until_packets_received(
+    harness: &mut Harness<'static, HandoffApp>,
+    packets: u64,
+) -> handoff::backend::LinkHealth {
+    let patience = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    while harness.state().status.health.unwrap_or_default().packets_received < packets
+        && std::time::Instant::now() < patience
+    {
+        harness.step();
+    }
+    harness.state().status.health.expect("the link reports its health")
+}
+
 fn window_with_a_stand_in(
     key: Option<handoff::backend::auth::LinkKey>,
 ) -> (
@@ -335,13 +351,7 @@ fn the_link_forms_key_file_authenticates_the_link_or_says_why_not() {
     harness.get_by_label("Connect").click();
     harness.step();
     assert!(harness.state().is_link(), "{:?}", harness.state().link_error);
-    let patience = std::time::Instant::now() + std::time::Duration::from_secs(60);
-    while harness.state().status.health.unwrap_or_default().packets_received < 100
-        && std::time::Instant::now() < patience
-    {
-        harness.step();
-    }
-    let health = harness.state().status.health.expect("the link reports its health");
+    let health = step_until_packets_received(&mut harness, 100);
     assert!(health.packets_received >= 100, "{health:?}");
     assert_eq!(health.packets_unauthenticated, 0, "{health:?}");
     stop.store(true, Ordering::Release);
@@ -359,15 +369,7 @@ fn the_udp_link_connects_streams_and_a_killed_machine_shows_its_fault() {
     harness.get_by_label("Connect").click();
     harness.step();
     assert!(harness.state().is_link(), "{:?}", harness.state().link_error);
-    // Bounded by wall time, not frames: under load a frame takes longer and a read waits for
-    // the stand-in's next packet.
-    let patience = std::time::Instant::now() + std::time::Duration::from_secs(60);
-    while harness.state().status.health.unwrap_or_default().packets_received < 300
-        && std::time::Instant::now() < patience
-    {
-        harness.step();
-    }
-    let health = harness.state().status.health.expect("the link reports its health");
+    let health = step_until_packets_received(&mut harness, 300);
     assert!(health.packets_received >= 300, "{health:?}");
     assert!(health.packet_rate_hz > 0.0);
     assert!(
