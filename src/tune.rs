@@ -17,6 +17,12 @@
 //! over the parameters normalised to their bounds (the spec table's range unless given),
 //! starting from the base preset; it stops after the evaluation budget or when cancelled, and the
 //! best feasible candidate so far is the result. Grid points are run in parallel (rayon).
+//!
+//! A search may run on a coarser plant step than the scenario's ([`SearchOptions`]), which is
+//! faster and a little less accurate (see the README's sub-step convergence study). The few best
+//! candidates it found are then run again at the scenario's own step, and only those runs, with
+//! the base preset's, decide the result and its report: what `tune` prints and writes is never
+//! a coarse-step number.
 
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -46,6 +52,8 @@ pub enum TuneError {
     File(#[from] FileError),
     #[error("optimiser: {0}")]
     Optimiser(String),
+    #[error("{option}: {message}")]
+    Search { option: &'static str, message: String },
 }
 
 /// One tuned controller parameter: an element of the controller's spec table and its bounds.
@@ -281,14 +289,47 @@ pub struct TuneSpec {
     pub measure: SignalSource,
     /// Most candidate evaluations (each runs every grid point).
     pub budget: u64,
+    pub search: SearchOptions,
 }
 
-/// Runs `preset` on every grid point of `spec` (in parallel) and scores it.
+/// How the optimiser searches.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct SearchOptions {
+    /// `plant.substep_s` of every grid point during the search, `None` for the scenario's own.
+    /// It must pass the plant's checks (the bristle mode resolved, see `sim::plant::params`).
+    pub plant_substep_s: Option<f64>,
+    /// Nelder–Mead ends when the standard deviation of its simplex' worst-case costs falls below
+    /// this (≥ 0); 0 spends the whole budget.
+    pub stop_spread: f64,
+}
+
+impl Default for SearchOptions {
+    fn default() -> Self {
+        Self {
+            plant_substep_s: None,
+            stop_spread: DEFAULT_STOP_SPREAD,
+        }
+    }
+}
+
+/// Nelder–Mead's default end: the simplex' costs agree to 1e-6 (standard deviation).
+pub const DEFAULT_STOP_SPREAD: f64 = 1e-6;
+
+/// How many of the best candidates of a coarse-step search are run again at the scenario's step.
+pub const VERIFIED_CANDIDATES: usize = 5;
+
+/// Runs `controller` on every grid point of `spec` (in parallel), at the scenario's plant step,
+/// and scores it.
 pub fn evaluate(spec: &TuneSpec, controller: &ControllerParams) -> GridResult {
+    evaluate_at(spec, controller, None)
+}
+
+/// [`evaluate`] with `plant.substep_s` set to `plant_substep_s` on every point, when given.
+fn evaluate_at(spec: &TuneSpec, controller: &ControllerParams, plant_substep_s: Option<f64>) -> GridResult {
     use rayon::prelude::*;
     let points: Vec<PointResult> = (0..spec.grid.len())
         .into_par_iter()
-        .map(|index| evaluate_point(spec, controller, spec.grid.point(index)))
+        .map(|index| evaluate_point(spec, controller, spec.grid.point(index), plant_substep_s))
         .collect();
     let worst_cost = points
         .iter()
@@ -296,7 +337,12 @@ pub fn evaluate(spec: &TuneSpec, controller: &ControllerParams) -> GridResult {
     GridResult { worst_cost, points }
 }
 
-fn evaluate_point(spec: &TuneSpec, controller: &ControllerParams, point: Vec<String>) -> PointResult {
+fn evaluate_point(
+    spec: &TuneSpec,
+    controller: &ControllerParams,
+    point: Vec<String>,
+    plant_substep_s: Option<f64>,
+) -> PointResult {
     let infeasible = |why: String, stable: bool, metrics: Option<TransitionMetrics>| PointResult {
         point: point.clone(),
         cost: None,
@@ -310,6 +356,11 @@ fn evaluate_point(spec: &TuneSpec, controller: &ControllerParams, point: Vec<Str
         if let Err(error) = setup.set_by("--grid", assignment) {
             return infeasible(error.to_string(), false, None);
         }
+    }
+    if let Some(step_s) = plant_substep_s
+        && let Err(error) = setup.set_by("--search-substep", &format!("plant.substep_s={step_s}"))
+    {
+        return infeasible(error.to_string(), false, None);
     }
     if let Err(error) = setup.preset.controller.validate() {
         return infeasible(error.to_string(), false, None);
@@ -360,8 +411,21 @@ pub struct TuneResult {
     pub cancelled: bool,
     pub measure: SignalSource,
     pub objective: Objective,
+    pub search: SearchOptions,
+    /// After a search on a coarser plant step: its best candidates in the order of their search
+    /// cost, each with its worst-case cost at the scenario's step. Empty otherwise.
+    pub verified: Vec<VerifiedCandidate>,
     #[serde(skip)]
     pub preset: Preset,
+}
+
+/// A candidate of a coarse-step search, run again at the scenario's plant step.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct VerifiedCandidate {
+    /// Its worst-case cost on the search's plant step.
+    pub search_cost: f64,
+    /// Its worst-case cost at the scenario's step, `None` when a point is infeasible there.
+    pub cost: Option<f64>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -377,6 +441,57 @@ struct Best {
     cost: f64,
     controller: ControllerParams,
     result: Option<GridResult>,
+    /// The [`VERIFIED_CANDIDATES`] lowest-cost feasible candidates, cheapest first, no two
+    /// within [`DISTINCT_LEADERS`] of each other.
+    leaders: Vec<Leader>,
+}
+
+struct Leader {
+    cost: f64,
+    /// Where it is in the search's coordinates (each parameter's range mapped to 0..1).
+    coordinates: Vec<f64>,
+    controller: ControllerParams,
+}
+
+/// Leaders are at least this far apart in some parameter (a fraction of its range): a collapsing
+/// simplex would otherwise fill every place with one candidate, a few ulps apart.
+const DISTINCT_LEADERS: f64 = 1e-3;
+
+impl Best {
+    fn keep(&mut self, cost: f64, coordinates: &[f64], controller: ControllerParams, result: GridResult) {
+        let near = self.leaders.iter().position(|leader| {
+            leader
+                .coordinates
+                .iter()
+                .zip(coordinates)
+                .all(|(a, b)| (a - b).abs() < DISTINCT_LEADERS)
+        });
+        let replaces = match near {
+            Some(index) if cost < self.leaders[index].cost => {
+                self.leaders.remove(index);
+                true
+            }
+            Some(_) => false,
+            None => true,
+        };
+        let at = self.leaders.partition_point(|leader| leader.cost <= cost);
+        if replaces && at < VERIFIED_CANDIDATES {
+            self.leaders.insert(
+                at,
+                Leader {
+                    cost,
+                    coordinates: coordinates.to_vec(),
+                    controller,
+                },
+            );
+            self.leaders.truncate(VERIFIED_CANDIDATES);
+        }
+        if cost < self.cost {
+            self.cost = cost;
+            self.controller = controller;
+            self.result = Some(result);
+        }
+    }
 }
 
 struct Search<'a> {
@@ -429,17 +544,13 @@ impl CostFunction for Search<'_> {
             return Err(argmin::core::Error::msg(why));
         }
         let (controller, outside) = self.controller_at(coordinates);
-        let result = evaluate(self.spec, &controller);
+        let result = evaluate_at(self.spec, &controller, self.spec.search.plant_substep_s);
         let evaluations = self.evaluations.fetch_add(1, Ordering::Relaxed) + 1;
         let cost = match result.worst_cost {
             Some(cost) => {
-                let mut best = self.best.lock().unwrap_or_else(|p| p.into_inner());
-                if cost < best.cost && outside == 0.0 {
-                    *best = Best {
-                        cost,
-                        controller,
-                        result: Some(result),
-                    };
+                if outside == 0.0 {
+                    let mut best = self.best.lock().unwrap_or_else(|p| p.into_inner());
+                    best.keep(cost, coordinates, controller, result);
                 }
                 cost * (1.0 + outside)
             }
@@ -474,6 +585,7 @@ pub fn tune(
             message: "nothing to tune: give at least one --param KEY".into(),
         });
     }
+    check_search_options(spec)?;
     let base = spec.base.preset.controller;
     let start: Vec<f64> = spec
         .params
@@ -505,6 +617,7 @@ pub fn tune(
         cost: f64::INFINITY,
         controller: base,
         result: None,
+        leaders: Vec::new(),
     });
     let search = Search {
         spec,
@@ -516,7 +629,7 @@ pub fn tune(
         calls: &calls,
     };
     let solver = NelderMead::new(simplex)
-        .with_sd_tolerance(1e-6)
+        .with_sd_tolerance(spec.search.stop_spread)
         .map_err(|e| TuneError::Optimiser(e.to_string()))?;
     // The budget and the cancel flag end the run through the cost function's error; what
     // counts is the best candidate kept on the way, so that error is not one.
@@ -525,9 +638,29 @@ pub fn tune(
         .run();
     let before = evaluate(spec, &base);
     let best = best.into_inner().unwrap_or_else(|p| p.into_inner());
-    let (controller, after) = match best.result {
-        Some(result) => (best.controller, result),
-        None => (base, before.clone()),
+    let mut verified = Vec::new();
+    let (controller, after) = if spec.search.plant_substep_s.is_some() {
+        // The search's costs are a coarser plant's: its leaders run again at the scenario's step,
+        // and the cheapest feasible of them and the base is the result.
+        let mut chosen = (base, before.clone());
+        for leader in &best.leaders {
+            let result = evaluate(spec, &leader.controller);
+            verified.push(VerifiedCandidate {
+                search_cost: leader.cost,
+                cost: result.worst_cost,
+            });
+            if let Some(cost) = result.worst_cost
+                && chosen.1.worst_cost.is_none_or(|chosen_cost| cost < chosen_cost)
+            {
+                chosen = (leader.controller, result);
+            }
+        }
+        chosen
+    } else {
+        match best.result {
+            Some(result) => (best.controller, result),
+            None => (base, before.clone()),
+        }
     };
     let mut preset = spec.base.preset.clone();
     preset.controller = controller;
@@ -568,6 +701,30 @@ pub fn tune(
         cancelled: cancel.load(Ordering::Relaxed),
         measure: spec.measure,
         objective: spec.objective,
+        search: spec.search,
+        verified,
         preset,
     })
+}
+
+/// The search's options, checked before any run: a spread that is a number ≥ 0, and a plant
+/// step every grid point accepts.
+fn check_search_options(spec: &TuneSpec) -> Result<(), TuneError> {
+    let spread = spec.search.stop_spread;
+    if !(spread.is_finite() && spread >= 0.0) {
+        return Err(TuneError::Search {
+            option: "--stop-spread",
+            message: format!("{spread} is not a finite number ≥ 0"),
+        });
+    }
+    if let Some(step_s) = spec.search.plant_substep_s {
+        for index in 0..spec.grid.len() {
+            let mut setup = spec.base.clone();
+            for assignment in spec.grid.point(index) {
+                setup.set_by("--grid", &assignment)?;
+            }
+            setup.set_by("--search-substep", &format!("plant.substep_s={step_s}"))?;
+        }
+    }
+    Ok(())
 }

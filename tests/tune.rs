@@ -12,7 +12,7 @@ use handoff::experiments;
 use handoff::metrics::SignalSource;
 use handoff::params::Preset;
 use handoff::sim::scenario::{RunSetup, Scenario};
-use handoff::tune::{self, Grid, Objective, TuneSpec};
+use handoff::tune::{self, Grid, Objective, SearchOptions, TuneSpec};
 
 fn exp2() -> RunSetup {
     RunSetup {
@@ -47,7 +47,7 @@ fn worst_case_from_fresh_runs(preset: &Preset, grid: &[Vec<String>]) -> f64 {
     worst
 }
 
-fn tune_and_check(grid_axes: &[&str], params: &[&str], budget: u64) {
+fn tune_and_check(grid_axes: &[&str], params: &[&str], budget: u64, search: SearchOptions) -> tune::TuneResult {
     let base = exp2();
     let grid_axes: Vec<String> = grid_axes.iter().map(|s| s.to_string()).collect();
     let spec = TuneSpec {
@@ -60,6 +60,7 @@ fn tune_and_check(grid_axes: &[&str], params: &[&str], budget: u64) {
         objective: Objective::default(),
         measure: SignalSource::Estimate,
         budget,
+        search,
     };
     let started = std::time::Instant::now();
     let result = tune::tune(&spec, &AtomicBool::new(false), &|_| {}).unwrap();
@@ -91,6 +92,7 @@ fn tune_and_check(grid_axes: &[&str], params: &[&str], budget: u64) {
         (reported - after).abs() <= 1e-9 * after.abs(),
         "the tuner reported {reported}, the re-run gives {after}"
     );
+    result
 }
 
 #[test]
@@ -99,7 +101,71 @@ fn tuning_two_gains_on_a_two_point_exp2_grid_lowers_the_worst_case_and_keeps_eve
         &["plant.platform.stiffness_n_per_m=3e4,8e4"],
         &["outer.alpha_transition_per_n.z=0..0.2", "transition.duration_s=0.05..1"],
         8,
+        SearchOptions::default(),
     );
+}
+
+/// A search on a coarser plant (5 sub-steps a sample instead of 20) runs its best candidates
+/// again at the scenario's step: the reported cost is the one a fresh run at the scenario's step
+/// gives (`tune_and_check` re-runs it), the best of the re-run candidates and the base.
+#[test]
+fn a_search_on_a_coarser_plant_step_reports_only_costs_rerun_at_the_scenarios_step() {
+    let result = tune_and_check(
+        &["plant.platform.stiffness_n_per_m=3e4,8e4"],
+        &["outer.alpha_transition_per_n.z=0..0.2", "transition.duration_s=0.05..1"],
+        8,
+        SearchOptions {
+            plant_substep_s: Some(4e-4),
+            ..SearchOptions::default()
+        },
+    );
+    assert!(!result.verified.is_empty() && result.verified.len() <= tune::VERIFIED_CANDIDATES);
+    let cheapest_rerun = result
+        .verified
+        .iter()
+        .filter_map(|v| v.cost)
+        .chain(result.before.worst_cost)
+        .fold(f64::INFINITY, f64::min);
+    assert_eq!(result.after.worst_cost, Some(cheapest_rerun));
+    for pair in result.verified.windows(2) {
+        assert!(pair[0].search_cost <= pair[1].search_cost, "{:?}", result.verified);
+    }
+}
+
+#[test]
+fn a_search_step_the_plant_refuses_or_a_negative_stop_spread_is_an_error_naming_the_option() {
+    let base = exp2();
+    let spec = |search| TuneSpec {
+        grid: Grid::default(),
+        params: tune::parse_param("transition.duration_s=0.05..1", &base.preset.controller).unwrap(),
+        base: base.clone(),
+        objective: Objective::default(),
+        measure: SignalSource::Estimate,
+        budget: 10,
+        search,
+    };
+    for (search, option) in [
+        (
+            SearchOptions {
+                plant_substep_s: Some(3e-3),
+                ..SearchOptions::default()
+            },
+            "--search-substep",
+        ),
+        (
+            SearchOptions {
+                stop_spread: -1.0,
+                ..SearchOptions::default()
+            },
+            "--stop-spread",
+        ),
+    ] {
+        let error = tune::tune(&spec(search), &AtomicBool::new(false), &|_| {})
+            .err()
+            .unwrap_or_else(|| panic!("{search:?} is refused"))
+            .to_string();
+        assert!(error.contains(option), "{error}");
+    }
 }
 
 /// The larger run of the README: three gains over a 3 × 3 grid of platform stiffness and press
@@ -118,6 +184,7 @@ fn tuning_three_gains_on_a_three_by_three_exp2_grid_lowers_the_worst_case() {
             "outer.damping_base_ns_per_m.z=50..600",
         ],
         150,
+        SearchOptions::default(),
     );
 }
 
@@ -137,6 +204,7 @@ fn a_budget_smaller_than_the_first_simplex_or_an_early_cancel_ends_cleanly() {
         objective: Objective::default(),
         measure: SignalSource::Estimate,
         budget,
+        search: SearchOptions::default(),
     };
     let one = tune::tune(&spec(1), &AtomicBool::new(false), &|_| {}).unwrap();
     assert_eq!(one.evaluations, 1);

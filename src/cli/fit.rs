@@ -12,7 +12,7 @@ use serde::Serialize;
 use handoff::files::{check_output_path, write_atomically};
 use handoff::identify::{self, FitOptions, Trace};
 use handoff::metrics::SignalSource;
-use handoff::tune::{self, Grid, GridResult, Objective, TuneSpec};
+use handoff::tune::{self, Grid, GridResult, Objective, SearchOptions, TuneSpec};
 
 use super::{IdentifyArgs, TuneArgs, fmt_opt, input_files, load_scenario, load_setup};
 use crate::output::outln;
@@ -120,6 +120,10 @@ pub fn tune(args: TuneArgs) -> anyhow::Result<()> {
             SignalSource::Estimate
         },
         budget: args.budget.max(1),
+        search: SearchOptions {
+            plant_substep_s: args.search_substep,
+            stop_spread: args.stop_spread,
+        },
     };
     let cancel = Arc::new(AtomicBool::new(false));
     {
@@ -169,6 +173,19 @@ pub fn tune(args: TuneArgs) -> anyhow::Result<()> {
             ""
         }
     );
+    if let Some(step_s) = result.search.plant_substep_s {
+        outln!(
+            "searched on a plant step of {step_s} s (the scenario's: {} s); its {} best candidates run again at the scenario's step, worst-case cost there (search cost): {}",
+            spec.base.scenario.plant.substep_s,
+            result.verified.len(),
+            result
+                .verified
+                .iter()
+                .map(|v| format!("{} ({})", fmt_opt(v.cost, 4), fmt_opt(Some(v.search_cost), 4)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
     outln!(
         "worst-case cost: {} before, {} after",
         fmt_opt(result.before.worst_cost, 4),

@@ -268,6 +268,15 @@ pub struct TuneArgs {
     /// Most candidate presets to evaluate (each runs every grid point).
     #[arg(long, default_value_t = 200)]
     pub budget: u64,
+    /// Search on this plant step (`plant.substep_s`, s) instead of the scenario's: faster, a
+    /// little less accurate. The best candidates are then run again at the scenario's step,
+    /// and only those runs decide and report the result.
+    #[arg(long, value_name = "SECONDS")]
+    pub search_substep: Option<f64>,
+    /// End the search when the spread (standard deviation) of Nelder–Mead's simplex costs falls
+    /// below this; 0 spends the whole budget.
+    #[arg(long, default_value_t = handoff::tune::DEFAULT_STOP_SPREAD)]
+    pub stop_spread: f64,
     /// Write the tuned preset here (atomically).
     #[arg(long)]
     pub out: Option<PathBuf>,

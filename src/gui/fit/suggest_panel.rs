@@ -12,7 +12,7 @@ use egui::{Color32, RichText, Ui};
 use handoff::metrics::SignalSource;
 use handoff::params::{CONTROLLER_SPECS, ControllerParams};
 use handoff::sim::scenario::{RunSetup, Scenario};
-use handoff::tune::{self, Grid, Objective, Progress, TuneError, TuneParam, TuneResult, TuneSpec};
+use handoff::tune::{self, Grid, Objective, Progress, SearchOptions, TuneError, TuneParam, TuneResult, TuneSpec};
 
 use super::job::Job;
 use super::{FitView, Note};
@@ -184,6 +184,7 @@ impl SuggestPanel {
             objective,
             measure: self.measure,
             budget: self.budget.max(1),
+            search: SearchOptions::default(),
         };
         Ok((spec, keys))
     }
