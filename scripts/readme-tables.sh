@@ -63,3 +63,6 @@ show sweep --scenario exp1 --preset presets/extended.json --set operator.actions
   --grid controller.transition.stopping_deceleration_m_per_s2=5,0 --controller proposed
 echo "## Payload tare and passivity (tests that print their figures)"
 cargo test --quiet --test payload -- --nocapture 2>&1 | grep -E "kg" || true
+echo "## Speed: the sub-step study (release build)"
+cargo build --release --quiet
+python3 scripts/substep-convergence.py 1.25e-5 5e-5 1e-4 2e-4 2.5e-4 3.334e-4 4e-4 5e-4
