@@ -315,6 +315,21 @@ impl Default for SearchOptions {
 /// Nelder–Mead's default end: the simplex' costs agree to 1e-6 (standard deviation).
 pub const DEFAULT_STOP_SPREAD: f64 = 1e-6;
 
+/// Sub-steps a control sample of the window's quick search (`--search-substep` of the CLI is any
+/// step): 6 instead of the shipped scenarios' 20, ≈ 0.55 of an Exp2 run's CPU (README, Speed).
+pub const QUICK_SEARCH_SUBSTEPS: f64 = 6.0;
+
+impl SearchOptions {
+    /// A search on [`QUICK_SEARCH_SUBSTEPS`] plant sub-steps a sample of `sample_time_s`.
+    pub fn quick(sample_time_s: f64) -> Self {
+        Self {
+            // A hair above T / 6, so that the plant's ceil(T / h) is 6 and not 7 by rounding.
+            plant_substep_s: Some(sample_time_s / QUICK_SEARCH_SUBSTEPS * (1.0 + 1e-9)),
+            ..Self::default()
+        }
+    }
+}
+
 /// How many of the best candidates of a coarse-step search are run again at the scenario's step.
 pub const VERIFIED_CANDIDATES: usize = 5;
 

@@ -256,6 +256,33 @@ fn suggest_gains_finds_a_better_set_applies_it_with_the_ramp_and_saves_it_as_a_p
 }
 
 #[test]
+fn a_quick_search_runs_on_six_sub_steps_and_shows_costs_rerun_at_the_scenarios_step() {
+    let mut harness = suggest_on_exp2(3);
+    harness.get_by_label("Quick search").click();
+    harness.step();
+    assert!(harness.state().fit.suggest.quick_search);
+    harness.get_by_label("Run").click();
+    harness.step();
+    wait_for(&mut harness, "the search", Duration::from_secs(300), |app| {
+        !app.fit.suggest.running()
+    });
+    let panel = &harness.state().fit.suggest;
+    let r = &panel.result.as_ref().expect("a result is shown").result;
+    let step_s = r.search.plant_substep_s.expect("a coarse search");
+    let sample_s = harness.state().params.sample_time_s;
+    assert_eq!((sample_s / step_s).ceil(), 6.0, "6 plant sub-steps a sample");
+    assert!(!r.verified.is_empty());
+    let cheapest_rerun = r
+        .verified
+        .iter()
+        .filter_map(|v| v.cost)
+        .chain(r.before.worst_cost)
+        .fold(f64::INFINITY, f64::min);
+    assert_eq!(r.after.worst_cost, Some(cheapest_rerun));
+    harness.get_by_label_contains("were run again at the scenario's step");
+}
+
+#[test]
 fn cancel_stops_a_gain_search_and_keeps_the_best_so_far() {
     let mut harness = suggest_on_exp2(1000);
     harness.get_by_label("Run").click();

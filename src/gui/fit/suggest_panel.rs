@@ -59,6 +59,9 @@ pub struct SuggestPanel {
     pub grid_text: String,
     pub budget: u64,
     pub measure: SignalSource,
+    /// Search on a coarser plant ([`SearchOptions::quick`]); the best candidates are checked at
+    /// the scenario's step.
+    pub quick_search: bool,
     /// Where "Save as preset…" writes when there is no file dialog.
     pub preset_path: String,
     job: Option<Job<Progress, Result<Suggestion, TuneError>>>,
@@ -88,6 +91,7 @@ impl Default for SuggestPanel {
             grid_text: "plant.platform.stiffness_n_per_m = 3e4, 8e4".into(),
             budget: 30,
             measure: SignalSource::Estimate,
+            quick_search: false,
             preset_path: "presets/tuned.json".into(),
             job: None,
             result: None,
@@ -177,6 +181,11 @@ impl SuggestPanel {
             o.drop, o.overshoot, o.settling, o.error, o.position
         ))
         .map_err(|e| e.to_string())?;
+        let search = if self.quick_search {
+            SearchOptions::quick(base.preset.controller.sample_time_s)
+        } else {
+            SearchOptions::default()
+        };
         let spec = TuneSpec {
             base,
             params,
@@ -184,7 +193,7 @@ impl SuggestPanel {
             objective,
             measure: self.measure,
             budget: self.budget.max(1),
-            search: SearchOptions::default(),
+            search,
         };
         Ok((spec, keys))
     }
@@ -265,6 +274,12 @@ impl SuggestPanel {
                 .on_hover_text("The controller's estimates (the paper's measure).");
             ui.radio_value(&mut self.measure, SignalSource::Truth, "truth")
                 .on_hover_text("The simulated plant's true signals.");
+            ui.checkbox(&mut self.quick_search, "Quick search")
+                .on_hover_text(format!(
+                "Searches on {} plant sub-steps a sample instead of the scenario's (≈ half the time), then runs the {} best candidates again at the scenario's step: only those runs decide and show the result.",
+                tune::QUICK_SEARCH_SUBSTEPS,
+                tune::VERIFIED_CANDIDATES
+            ));
         });
         ui.horizontal(|ui| {
             if ui.add_enabled(self.job.is_none(), egui::Button::new("Run")).clicked() {
@@ -388,6 +403,13 @@ impl SuggestPanel {
             ))
             .strong(),
         );
+        if let Some(step_s) = r.search.plant_substep_s {
+            ui.weak(format!(
+                "Searched on a plant step of {:.4} ms; its {} best candidates were run again at the scenario's step, which the costs above are from.",
+                step_s * 1e3,
+                r.verified.len()
+            ));
+        }
         let edits: Vec<(FieldKey, f64)> = suggestion
             .keys
             .iter()
