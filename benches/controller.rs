@@ -11,6 +11,7 @@ use handoff::control_loop::ControlLoop;
 use handoff::experiments;
 use handoff::params::Preset;
 use handoff::sim::gantry::SimulatedGantry;
+use handoff::sim::plant::Integrator;
 use handoff::sim::scenario::{RunSetup, Scenario};
 
 fn controller_step(c: &mut Criterion) {
@@ -46,6 +47,14 @@ fn exp3_run(c: &mut Criterion) {
     group.sample_size(10).measurement_time(Duration::from_secs(8));
     group.bench_function("exp3 (43 s simulated)", |b| {
         b.iter(|| experiments::run(&setup, ControllerKind::Proposed).unwrap())
+    });
+    // The plant as velocity Verlet at 6 sub-steps a sample, closer to a converged run than the
+    // shipped semi-implicit Euler at 20 (tests/substep.rs).
+    let mut verlet = setup.clone();
+    verlet.scenario.plant.integrator = Integrator::VelocityVerlet;
+    verlet.scenario.plant.substep_s = 3.4e-4;
+    group.bench_function("exp3 (43 s simulated), velocity Verlet at 6 sub-steps", |b| {
+        b.iter(|| experiments::run(&verlet, ControllerKind::Proposed).unwrap())
     });
     group.finish();
 }

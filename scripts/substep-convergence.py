@@ -10,7 +10,8 @@ Two measures, each against the reference:
   * traces: the RMS difference of the true Z position (um) and of the true Z contact force (N)
     over the whole run, the worst of Exp2 and Exp3 with the proposed scheme and VAC.
 
-Usage: scripts/substep-convergence.py [--reference H] H1 H2 ...   (plant.substep_s values, s)
+Usage: scripts/substep-convergence.py [--reference H] [--integrator NAME] H1 H2 ...
+  (plant.substep_s values, s; NAME sets plant.integrator of the compared runs, not the reference's)
 Needs a release build (cargo build --release); takes a minute or two.
 """
 import csv
@@ -27,9 +28,11 @@ TRACE_CASES = [(s, c) for s in ("exp2", "exp3") for c in ("proposed", "vac")]
 TRACES = {"x_true_z [m]": 1e6, "F_en_true_z [N]": 1.0}
 
 
-def run(scenario, controller, step_s, csv_path=None):
+def run(scenario, controller, step_s, csv_path=None, integrator=None):
     command = [BINARY, "run", "--scenario", scenario, "--controller", controller, "--json",
                "--set", f"plant.substep_s={step_s}"]
+    if integrator:
+        command += ["--set", f"plant.integrator={integrator}"]
     if csv_path:
         command += ["--csv", csv_path]
     return json.loads(subprocess.run(command, capture_output=True, text=True, check=True).stdout)
@@ -68,18 +71,23 @@ def rms_difference(a, b):
 
 
 def main(args):
-    reference_s = 2.5e-5
-    if args[:1] == ["--reference"]:
-        reference_s, args = float(args[1]), args[2:]
+    reference_s, integrator = 2.5e-5, None
+    while args[:1] in (["--reference"], ["--integrator"]):
+        if args[0] == "--reference":
+            reference_s = float(args[1])
+        else:
+            integrator = args[1]
+        args = args[2:]
     steps = [float(h) for h in args]
     with tempfile.TemporaryDirectory() as tmp:
-        def traced(scenario, controller, step_s):
+        def traced(scenario, controller, step_s, integrator=None):
             path = os.path.join(tmp, f"{scenario}-{controller}-{step_s}.csv")
-            summary = run(scenario, controller, step_s, path)
+            summary = run(scenario, controller, step_s, path, integrator)
             return summary, trace(path)
         reference = {case: traced(*case, reference_s) for case in CASES}
         sample_s = 0.002
-        print(f"Reference: plant.substep_s = {reference_s} s. Metric changes in % of the "
+        print(f"Compared runs: plant.integrator = {integrator or 'the scenario default'}. "
+              f"Reference: plant.substep_s = {reference_s} s. Metric changes in % of the "
               "tests/table1.rs scales; trace RMS over the whole run, worst of Exp2/Exp3 x proposed/vac.")
         print()
         print("| plant.substep_s (sub-steps a 2 ms sample) | " + " | ".join(f"{s} {c}" for s, c in CASES)
@@ -89,7 +97,7 @@ def main(args):
             cells, same_verdicts = [], True
             position_rms = force_rms = 0.0
             for case in CASES:
-                summary, traces = traced(*case, step_s)
+                summary, traces = traced(*case, step_s, integrator)
                 ref_summary, ref_traces = reference[case]
                 cells.append(f"{metric_changes(summary, ref_summary):.2f}")
                 same_verdicts &= (summary["stable"], summary["reasons"]) == (ref_summary["stable"], ref_summary["reasons"])

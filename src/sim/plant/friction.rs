@@ -164,26 +164,97 @@ impl LugreStepper {
         level_n: f64,
         inverse_level_per_n: f64,
     ) -> FrictionStep {
-        // Without any dry friction the bristle carries no force and relaxes at once.
-        let next = if level_n <= 0.0 {
-            0.0
-        } else {
-            let rate = self.stiffness_step_n_s_per_m * velocity_m_per_s.abs() * inverse_level_per_n;
-            let steady = velocity_m_per_s.signum() * level_n * self.inverse_bristle_stiffness_m_per_n;
-            // z₁ = z₀ + (z_ss − z₀)(1 − e^(−a)).
-            bristle_m + (steady - bristle_m) * one_minus_exp_neg(rate)
-        };
+        let (next, _) = self.bristle_after_step(bristle_m, velocity_m_per_s, level_n, inverse_level_per_n);
         let rate_m_per_s = (next - bristle_m) * self.inverse_step_per_s;
-        // σ1(v) = σ1 exp(−(v / v_d)²).
-        let fade = velocity_m_per_s * self.inverse_fade_speed_s_per_m;
-        let damping = self.bristle_damping_ns_per_m * exp_neg(fade * fade);
-        let dry = self.bristle_stiffness_n_per_m * next + damping * rate_m_per_s;
+        let dry = self.bristle_stiffness_n_per_m * next + self.bristle_damping_at(velocity_m_per_s) * rate_m_per_s;
         FrictionStep {
             bristle_m: next,
             dry_n: dry,
             total_n: dry + self.viscous_ns_per_m * velocity_m_per_s,
         }
     }
+
+    /// The bristle deflection after one step at the constant speed `velocity_m_per_s`, exactly,
+    /// z₁ = z₀ + (z_ss − z₀)(1 − e^(−a)) (see the module documentation), and its rate at the
+    /// step's end, ż₁ = (z_ss − z₁) a / h: the model's ż = v − σ0 |v| z₁ / g at that speed,
+    /// which stays bounded (by |z_ss − z₀| / (e h)) however fast the bristles relax.
+    #[inline]
+    pub fn bristle_after_step(
+        &self,
+        bristle_m: f64,
+        velocity_m_per_s: f64,
+        level_n: f64,
+        inverse_level_per_n: f64,
+    ) -> (f64, f64) {
+        // Without any dry friction the bristle carries no force and relaxes at once.
+        if level_n <= 0.0 {
+            return (0.0, 0.0);
+        }
+        let rate = self.stiffness_step_n_s_per_m * velocity_m_per_s.abs() * inverse_level_per_n;
+        let steady = velocity_m_per_s.signum() * level_n * self.inverse_bristle_stiffness_m_per_n;
+        let relaxed = one_minus_exp_neg(rate);
+        let next = bristle_m + (steady - bristle_m) * relaxed;
+        // Fully relaxed (a above ≈ 37, or infinite on a vanishing level), the rate a e^(−a) is
+        // under rounding: 0, rather than the 0 · ∞ of the formula.
+        let rate_m_per_s = if relaxed == 1.0 {
+            0.0
+        } else {
+            (steady - next) * rate * self.inverse_step_per_s
+        };
+        (next, rate_m_per_s)
+    }
+
+    /// The friction at one instant, from the bristle deflection z, its rate ż and the speed v
+    /// there: F_f = σ0 z + σ1(v) ż + σ2 v.
+    #[inline]
+    pub fn force_at(&self, bristle_m: f64, bristle_rate_m_per_s: f64, velocity_m_per_s: f64) -> FrictionForce {
+        let dry = self.bristle_stiffness_n_per_m * bristle_m
+            + self.bristle_damping_at(velocity_m_per_s) * bristle_rate_m_per_s;
+        FrictionForce {
+            dry_n: dry,
+            total_n: dry + self.viscous_ns_per_m * velocity_m_per_s,
+        }
+    }
+
+    /// The bristle rate ż at an instant where the speed is `velocity_m_per_s`: the model's
+    /// v − σ0 |v| z / g while the bristles relax slowly against the step (a = σ0 |v| h / g < 1);
+    /// where they relax faster, the rate `settled_rate_m_per_s` of the exact step just taken,
+    /// which stays bounded when g(v) is tiny (the model's rate then overflows).
+    #[inline]
+    pub fn bristle_rate_at(
+        &self,
+        bristle_m: f64,
+        velocity_m_per_s: f64,
+        level_n: f64,
+        inverse_level_per_n: f64,
+        settled_rate_m_per_s: f64,
+    ) -> f64 {
+        if level_n <= 0.0 {
+            return 0.0;
+        }
+        let relaxation = self.stiffness_step_n_s_per_m * velocity_m_per_s.abs() * inverse_level_per_n;
+        if relaxation < 1.0 {
+            velocity_m_per_s - self.bristle_stiffness_n_per_m * velocity_m_per_s.abs() * bristle_m * inverse_level_per_n
+        } else {
+            settled_rate_m_per_s
+        }
+    }
+
+    /// σ1(v) = σ1 exp(−(v / v_d)²).
+    #[inline]
+    fn bristle_damping_at(&self, velocity_m_per_s: f64) -> f64 {
+        let fade = velocity_m_per_s * self.inverse_fade_speed_s_per_m;
+        self.bristle_damping_ns_per_m * exp_neg(fade * fade)
+    }
+}
+
+/// The friction of one axis at one instant ([`LugreStepper::force_at`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FrictionForce {
+    /// σ0 z + σ1(v) ż: the part the Coulomb levels share (see [`FrictionStep::dry_n`]).
+    pub dry_n: f64,
+    /// F_f = σ0 z + σ1(v) ż + σ2 v, resisting the motion.
+    pub total_n: f64,
 }
 
 /// Below this argument the two exponentials of the step are summed as Taylor series: a carriage
@@ -232,7 +303,8 @@ mod tests {
         }
     }
 
-    /// One carriage on friction alone, integrated as the plant does (semi-implicit Euler).
+    /// One carriage on friction alone, integrated with semi-implicit Euler and the combined
+    /// [`LugreParams::step`] (the model's own checks; the plant's scheme is in `mod.rs`).
     struct Carriage {
         p: LugreParams,
         position_m: f64,

@@ -14,6 +14,7 @@
 pub mod contact;
 pub mod friction;
 pub mod params;
+mod substeps;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -23,11 +24,16 @@ use crate::axes::{Axes, VERTICAL_AXIS};
 use crate::signals::{ActuatorCommand, HandInput, Measurement, PlantTruth};
 use friction::LugreStepper;
 use params::MAX_ACTUATION_DELAY_SAMPLES;
-pub use params::{ForceSensorParams, PlantParams, PlatformParams};
+pub use params::{ForceSensorParams, Integrator, PlantParams, PlatformParams};
+use substeps::{MotionState, SampleInputs};
 
 /// A filtered force below this is exactly 0: far under anything the plant resolves (the sensor's
 /// noise is 0.05 N) and far above the subnormal range (2.2e-308) that is slow to compute with.
 const NEGLIGIBLE_FORCE_N: f64 = 1.0e-200;
+
+/// How many times finer a velocity Verlet sample's sub-steps are when its bristles slip back or
+/// its brake engages or lets go.
+const SLIP_REFINEMENT: f64 = 8.0;
 
 /// The simulated gantry.
 #[derive(Clone, Debug)]
@@ -37,6 +43,8 @@ pub struct Plant {
     velocity_m_per_s: Axes,
     /// LuGre bristle deflection z of each axis.
     bristle_m: Axes,
+    /// Its rate ż at the end of the latest sub-step (velocity Verlet only).
+    bristle_rate_m_per_s: Axes,
     previous_encoder_rad: Axes,
     sensor_filtered_n: Axes,
     pending_commands: [ActuatorCommand; MAX_ACTUATION_DELAY_SAMPLES as usize + 1],
@@ -44,6 +52,9 @@ pub struct Plant {
     rng: ChaCha8Rng,
     /// The sensor filter's factor per sub-step for ((cut-off, sub-step), as `advance` works it out).
     sensor_smoothing: ((f64, f64), f64),
+    /// The brake's holding force in the latest sample (NaN before the first and after the
+    /// state was set from outside).
+    previous_brake_n: f64,
 }
 
 impl Plant {
@@ -54,12 +65,14 @@ impl Plant {
             position_m,
             velocity_m_per_s: Axes::zeros(),
             bristle_m: Axes::zeros(),
+            bristle_rate_m_per_s: Axes::zeros(),
             previous_encoder_rad: Axes::zeros(),
             sensor_filtered_n: Axes::zeros(),
             pending_commands: [ActuatorCommand::default(); MAX_ACTUATION_DELAY_SAMPLES as usize + 1],
             truth: PlantTruth::default(),
             rng: ChaCha8Rng::seed_from_u64(seed),
             sensor_smoothing: ((f64::NAN, f64::NAN), 0.0),
+            previous_brake_n: f64::NAN,
         };
         plant.previous_encoder_rad = plant.encoder_reading();
         plant.truth.position_m = position_m;
@@ -91,6 +104,10 @@ impl Plant {
                 v.signum() * friction.sliding_level_n(v, 0.0) / friction.bristle_stiffness_n_per_m
             };
         }
+        self.bristle_rate_m_per_s = Axes::zeros();
+        // A state set from outside is a jump the bristles settle from: with velocity Verlet the
+        // next sample runs finer.
+        self.previous_brake_n = f64::NAN;
         let delay = self.params.actuation_delay_samples as usize;
         for (slot, command) in self.pending_commands[..delay].iter_mut().zip(recent_commands) {
             *slot = *command;
@@ -98,6 +115,26 @@ impl Plant {
         self.previous_encoder_rad = self.encoder_reading();
         self.truth.position_m = *position_m;
         self.truth.velocity_m_per_s = *velocity_m_per_s;
+    }
+
+    /// Whether some axis' bristles carry more than its friction level can hold at its speed now
+    /// (σ0 |z| > g(v), e.g. just after the brake let go of a loaded axis): the bristles then slip
+    /// back within a fraction of a millisecond, a stiff, strongly nonlinear transient.
+    fn bristles_beyond_their_hold(&self, brake_n: f64) -> bool {
+        let p = &self.params;
+        let x = &self.position_m;
+        let normal = contact::hunt_crossley_normal_force(&p.platform, x[0], x[1], x[2], self.velocity_m_per_s[2]);
+        (0..3).any(|axis| {
+            let lateral = if axis != VERTICAL_AXIS {
+                p.platform.friction_coefficient * normal
+            } else {
+                0.0
+            };
+            let level = p
+                .friction(axis)
+                .sliding_level_n(self.velocity_m_per_s[axis], brake_n + lateral);
+            p.bristle_stiffness_n_per_m[axis] * self.bristle_m[axis].abs() > level * (1.0 + 1e-9)
+        })
     }
 
     /// Shaft angles as the encoder reports them (quantised).
@@ -143,7 +180,11 @@ impl Plant {
             Axes::zeros()
         };
         let motor_force = torque.component_div(&p.pulley_radius_m);
-        let steps = (sample_time_s / p.substep_s).ceil().max(1.0);
+        let brake = if applied.enable { 0.0 } else { p.brake_force_n };
+        let refine = p.integrator == Integrator::VelocityVerlet
+            && (brake != self.previous_brake_n || self.bristles_beyond_their_hold(brake));
+        self.previous_brake_n = brake;
+        let steps = (sample_time_s / p.substep_s).ceil().max(1.0) * if refine { SLIP_REFINEMENT } else { 1.0 };
         let h = sample_time_s / steps;
         // 1 − e^(−2π f_c h), worked out again only when f_c or h changed (an exp per sample).
         let smoothing_key = (p.sensor.filter_cutoff_hz, h);
@@ -156,11 +197,9 @@ impl Plant {
         let sensor_smoothing = self.sensor_smoothing.1;
         // Everything that is constant over the sample, worked out once rather than per sub-step.
         let weight = (p.moving_mass_kg[VERTICAL_AXIS] + p.payload_kg) * p.gravity_m_per_s2;
-        let step_over_mass: [f64; 3] = std::array::from_fn(|axis| h / p.effective_mass_kg(axis));
         let friction: [LugreStepper; 3] = std::array::from_fn(|axis| LugreStepper::new(&p.friction(axis), h));
         let mut constant_force = motor_force;
         constant_force[VERTICAL_AXIS] -= weight;
-        let brake = if applied.enable { 0.0 } else { p.brake_force_n };
         // Off the platform (and always on Z) a flat Stribeck curve makes g(v) the same at every
         // sub-step: g and 1/g once per sample instead of a division per sub-step.
         let fixed_level: [Option<(f64, f64)>; 3] = std::array::from_fn(|axis| {
@@ -170,71 +209,34 @@ impl Plant {
                 (level, 1.0 / level)
             })
         });
-        let mut in_contact = false;
-        let mut end_stop_hit = false;
-        let mut hand_force = Axes::zeros();
-        let mut contact_force = Axes::zeros();
-        // The platform's friction and, on each carriage it loads, (σ0 z + σ1 ż, g) of the latest
-        // sub-step: its share of the bristle force is only reported, so it is worked out once
-        // after the sub-steps (the X and Y carriages' driving force never includes it).
-        let mut platform_friction = 0.0;
-        let mut lateral_share: [Option<(f64, f64)>; 3] = [None; 3];
-        // The state in locals over the sub-steps, so it stays in registers.
-        let (mut x, mut v, mut bristle) = (self.position_m, self.velocity_m_per_s, self.bristle_m);
-        let mut sensor = self.sensor_filtered_n;
-        for _ in 0..steps as usize {
-            hand_force = hand.force_on_holder(&x, &v);
-            let normal = contact::hunt_crossley_normal_force(&p.platform, x[0], x[1], x[2], v[2]);
-            in_contact |= normal > 0.0;
-            contact_force = Axes::new(0.0, 0.0, normal);
-            // The tool's friction on the part loads the X and Y carriages.
-            platform_friction = p.platform.friction_coefficient * normal;
-            // The three axes written out with constant indices rather than looped over: the
-            // state then stays in registers instead of going through stack arrays (the same
-            // arithmetic in the same order).
-            macro_rules! axis_sub_step {
-                ($axis:literal) => {{
-                    let (velocity, bristle_m, lateral) = sub_step_axis(
-                        p,
-                        $axis,
-                        &friction[$axis],
-                        fixed_level[$axis],
-                        constant_force[$axis] + hand_force[$axis] + contact_force[$axis],
-                        platform_friction,
-                        brake,
-                        x[$axis],
-                        v[$axis],
-                        bristle[$axis],
-                        step_over_mass[$axis],
-                    );
-                    v[$axis] = velocity;
-                    bristle[$axis] = bristle_m;
-                    lateral_share[$axis] = lateral;
-                }};
-            }
-            axis_sub_step!(0);
-            axis_sub_step!(1);
-            axis_sub_step!(2);
-            x += v * h;
-            sensor += (hand_force - sensor) * sensor_smoothing;
-            // A released hand leaves the filter decaying toward 0, and a geometric decay ends
-            // stuck on a subnormal (the smallest one times the smoothing rounds to nothing):
-            // every later sub-step then pays the CPU's slow path for subnormals (it was half
-            // the plant's time in Exp3). Below 1e-200 N the reading is 0.
-            sensor.apply(|f| {
-                if f.abs() < NEGLIGIBLE_FORCE_N {
-                    *f = 0.0;
-                }
-            });
-            end_stop_hit |= (0..3).any(|a| x[a] < p.travel_min_m[a] || x[a] > p.travel_max_m[a]);
-        }
-        for (axis, share) in lateral_share.iter().enumerate() {
-            if let Some((dry, level)) = *share {
-                // The bristle force is shared in proportion to the dry levels.
-                contact_force[axis] = -dry * (platform_friction / level);
-            }
-        }
-        (self.position_m, self.velocity_m_per_s, self.bristle_m) = (x, v, bristle);
+        let inputs = SampleInputs {
+            params: p,
+            friction: &friction,
+            fixed_level: &fixed_level,
+            constant_force_n: constant_force,
+            brake_n: brake,
+            hand,
+            step_s: h,
+            sensor_smoothing,
+        };
+        let start = MotionState {
+            position_m: self.position_m,
+            velocity_m_per_s: self.velocity_m_per_s,
+            bristle_m: self.bristle_m,
+            bristle_rate_m_per_s: self.bristle_rate_m_per_s,
+            sensor_filtered_n: self.sensor_filtered_n,
+        };
+        let end = match p.integrator {
+            Integrator::SemiImplicitEuler => inputs.semi_implicit_euler(start, steps as usize),
+            Integrator::VelocityVerlet => inputs.velocity_verlet(start, steps as usize),
+        };
+        let (hand_force, contact_force, in_contact, end_stop_hit) =
+            (end.hand_force_n, end.contact_force_n, end.in_contact, end.end_stop_hit);
+        let state = end.state;
+        (self.position_m, self.velocity_m_per_s, self.bristle_m) =
+            (state.position_m, state.velocity_m_per_s, state.bristle_m);
+        self.bristle_rate_m_per_s = state.bristle_rate_m_per_s;
+        let sensor = state.sensor_filtered_n;
         self.sensor_filtered_n = sensor;
         self.truth.end_stop_hit |= end_stop_hit;
         self.truth.position_m = self.position_m;
@@ -266,58 +268,6 @@ fn round_half_away(x: f64) -> f64 {
         }
     } else {
         x.round()
-    }
-}
-
-/// One sub-step of one axis: the new speed and bristle deflection, and, when the tool's friction
-/// on the part loads this carriage, its dry friction σ0 z + σ1 ż and level g. `applied_n` is the
-/// motor, weight, hand and contact force on the carriage (the end stop's is added here).
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn sub_step_axis(
-    p: &PlantParams,
-    axis: usize,
-    friction: &LugreStepper,
-    fixed_level: Option<(f64, f64)>,
-    applied_n: f64,
-    platform_friction_n: f64,
-    brake_n: f64,
-    x: f64,
-    v: f64,
-    bristle_m: f64,
-    step_over_mass: f64,
-) -> (f64, f64, Option<(f64, f64)>) {
-    let driving = applied_n + end_stop_force(p, axis, x, v);
-    // The tool's friction on the part and the brake load the same carriage: they add to its
-    // Coulomb and static levels (see friction.rs).
-    let lateral = axis != VERTICAL_AXIS && platform_friction_n > 0.0;
-    let extra = if lateral {
-        platform_friction_n + brake_n
-    } else {
-        brake_n
-    };
-    let (step, level) = match fixed_level {
-        Some((level, inverse)) if !lateral => (friction.step_at_level(bristle_m, v, level, inverse), level),
-        _ => friction.step(bristle_m, v, extra),
-    };
-    let lateral_share = lateral.then_some((step.dry_n, level));
-    (
-        v + (driving - step.total_n) * step_over_mass,
-        step.bristle_m,
-        lateral_share,
-    )
-}
-
-/// Spring-damper of the rubber end stops beyond the travel limits.
-fn end_stop_force(p: &PlantParams, axis: usize, x: f64, v: f64) -> f64 {
-    let below = p.travel_min_m[axis] - x;
-    let above = x - p.travel_max_m[axis];
-    if below > 0.0 {
-        (p.end_stop_stiffness_n_per_m * below - p.end_stop_damping_ns_per_m * v).max(0.0)
-    } else if above > 0.0 {
-        (-p.end_stop_stiffness_n_per_m * above - p.end_stop_damping_ns_per_m * v).min(0.0)
-    } else {
-        0.0
     }
 }
 

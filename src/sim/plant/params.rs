@@ -85,8 +85,23 @@ pub struct PlantParams {
     pub substep_s: f64,
     /// Samples between a command and its effect at the motor.
     pub actuation_delay_samples: u32,
+    /// How the sub-steps integrate (absent in a file: semi-implicit Euler).
+    #[serde(default)]
+    pub integrator: Integrator,
     pub sensor: ForceSensorParams,
     pub platform: PlatformParams,
+}
+
+/// The plant's integration scheme over its sub-steps (see `plant/mod.rs`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Integrator {
+    /// First order; the shipped scenarios' scheme, at 20 sub-steps a sample.
+    #[default]
+    SemiImplicitEuler,
+    /// Second order, with finer samples on bristle slip-backs and brake changes: at 6 sub-steps
+    /// its open-loop error is below semi-implicit Euler's at 20 (README, Speed).
+    VelocityVerlet,
 }
 
 /// The longest actuation delay the plant models.
@@ -197,6 +212,7 @@ impl Default for PlantParams {
             gravity_m_per_s2: 9.81,
             substep_s: 1.0e-4,
             actuation_delay_samples: 1,
+            integrator: Integrator::SemiImplicitEuler,
             sensor: ForceSensorParams {
                 noise_std_n: 0.05,
                 bias_n: Axes::zeros(),
