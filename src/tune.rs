@@ -37,6 +37,7 @@ use crate::experiments::{self, RunSummary};
 use crate::files::FileError;
 use crate::metrics::{SignalSource, TransitionMetrics};
 use crate::params::{CONTROLLER_SPECS, ControllerParams, Preset};
+use crate::sim::plant::Integrator;
 use crate::sim::scenario::RunSetup;
 
 /// Why a tune could not start.
@@ -298,6 +299,8 @@ pub struct SearchOptions {
     /// `plant.substep_s` of every grid point during the search, `None` for the scenario's own.
     /// It must pass the plant's checks (the bristle mode resolved, see `sim::plant::params`).
     pub plant_substep_s: Option<f64>,
+    /// `plant.integrator` of every grid point during the search, `None` for the scenario's own.
+    pub plant_integrator: Option<Integrator>,
     /// Nelder–Mead ends when the standard deviation of its simplex' worst-case costs falls below
     /// this (≥ 0); 0 spends the whole budget.
     pub stop_spread: f64,
@@ -307,6 +310,7 @@ impl Default for SearchOptions {
     fn default() -> Self {
         Self {
             plant_substep_s: None,
+            plant_integrator: None,
             stop_spread: DEFAULT_STOP_SPREAD,
         }
     }
@@ -315,18 +319,36 @@ impl Default for SearchOptions {
 /// Nelder–Mead's default end: the simplex' costs agree to 1e-6 (standard deviation).
 pub const DEFAULT_STOP_SPREAD: f64 = 1e-6;
 
-/// Sub-steps a control sample of the window's quick search (`--search-substep` of the CLI is any
-/// step): 6 instead of the shipped scenarios' 20, ≈ 0.55 of an Exp2 run's CPU (README, Speed).
+/// Sub-steps a control sample of the window's quick search, velocity Verlet (the CLI's
+/// `--search-substep` and `--search-integrator` take any): 6 instead of the shipped scenarios' 20
+/// of semi-implicit Euler, closer to a converged run and ≈ 0.64 of the CPU (README, Speed).
 pub const QUICK_SEARCH_SUBSTEPS: f64 = 6.0;
 
 impl SearchOptions {
-    /// A search on [`QUICK_SEARCH_SUBSTEPS`] plant sub-steps a sample of `sample_time_s`.
+    /// A search on velocity Verlet at [`QUICK_SEARCH_SUBSTEPS`] sub-steps a sample of
+    /// `sample_time_s`.
     pub fn quick(sample_time_s: f64) -> Self {
         Self {
             // A hair above T / 6, so that the plant's ceil(T / h) is 6 and not 7 by rounding.
             plant_substep_s: Some(sample_time_s / QUICK_SEARCH_SUBSTEPS * (1.0 + 1e-9)),
+            plant_integrator: Some(Integrator::VelocityVerlet),
             ..Self::default()
         }
+    }
+
+    /// The assignments that make a grid point's plant the search's, with the option each comes
+    /// from; empty when the search runs on the scenario's own plant.
+    fn plant_assignments(&self) -> Vec<(&'static str, String)> {
+        let mut assignments = Vec::new();
+        if let Some(step_s) = self.plant_substep_s {
+            assignments.push(("--search-substep", format!("plant.substep_s={step_s}")));
+        }
+        if let Some(integrator) = self.plant_integrator {
+            let name = serde_json::to_value(integrator).expect("an integrator serializes");
+            let name = name.as_str().expect("an integrator is a name");
+            assignments.push(("--search-integrator", format!("plant.integrator={name}")));
+        }
+        assignments
     }
 }
 
@@ -336,15 +358,15 @@ pub const VERIFIED_CANDIDATES: usize = 5;
 /// Runs `controller` on every grid point of `spec` (in parallel), at the scenario's plant step,
 /// and scores it.
 pub fn evaluate(spec: &TuneSpec, controller: &ControllerParams) -> GridResult {
-    evaluate_at(spec, controller, None)
+    evaluate_at(spec, controller, &[])
 }
 
-/// [`evaluate`] with `plant.substep_s` set to `plant_substep_s` on every point, when given.
-fn evaluate_at(spec: &TuneSpec, controller: &ControllerParams, plant_substep_s: Option<f64>) -> GridResult {
+/// [`evaluate`] with the plant `assignments` ([`SearchOptions::plant_assignments`]) on every point.
+fn evaluate_at(spec: &TuneSpec, controller: &ControllerParams, assignments: &[(&'static str, String)]) -> GridResult {
     use rayon::prelude::*;
     let points: Vec<PointResult> = (0..spec.grid.len())
         .into_par_iter()
-        .map(|index| evaluate_point(spec, controller, spec.grid.point(index), plant_substep_s))
+        .map(|index| evaluate_point(spec, controller, spec.grid.point(index), assignments))
         .collect();
     let worst_cost = points
         .iter()
@@ -356,7 +378,7 @@ fn evaluate_point(
     spec: &TuneSpec,
     controller: &ControllerParams,
     point: Vec<String>,
-    plant_substep_s: Option<f64>,
+    plant_assignments: &[(&'static str, String)],
 ) -> PointResult {
     let infeasible = |why: String, stable: bool, metrics: Option<TransitionMetrics>| PointResult {
         point: point.clone(),
@@ -372,10 +394,10 @@ fn evaluate_point(
             return infeasible(error.to_string(), false, None);
         }
     }
-    if let Some(step_s) = plant_substep_s
-        && let Err(error) = setup.set_by("--search-substep", &format!("plant.substep_s={step_s}"))
-    {
-        return infeasible(error.to_string(), false, None);
+    for (option, assignment) in plant_assignments {
+        if let Err(error) = setup.set_by(option, assignment) {
+            return infeasible(error.to_string(), false, None);
+        }
     }
     if let Err(error) = setup.preset.controller.validate() {
         return infeasible(error.to_string(), false, None);
@@ -518,6 +540,8 @@ struct Search<'a> {
     on_progress: &'a (dyn Fn(Progress) + Sync),
     /// Calls of the cost function, evaluated or not.
     calls: &'a AtomicU64,
+    /// The search's plant on every grid point ([`SearchOptions::plant_assignments`]).
+    plant_assignments: Vec<(&'static str, String)>,
 }
 
 /// Cost of an infeasible candidate for the simplex: worse than any feasible one.
@@ -559,7 +583,7 @@ impl CostFunction for Search<'_> {
             return Err(argmin::core::Error::msg(why));
         }
         let (controller, outside) = self.controller_at(coordinates);
-        let result = evaluate_at(self.spec, &controller, self.spec.search.plant_substep_s);
+        let result = evaluate_at(self.spec, &controller, &self.plant_assignments);
         let evaluations = self.evaluations.fetch_add(1, Ordering::Relaxed) + 1;
         let cost = match result.worst_cost {
             Some(cost) => {
@@ -642,6 +666,7 @@ pub fn tune(
         best: &best,
         on_progress,
         calls: &calls,
+        plant_assignments: spec.search.plant_assignments(),
     };
     let solver = NelderMead::new(simplex)
         .with_sd_tolerance(spec.search.stop_spread)
@@ -651,10 +676,11 @@ pub fn tune(
     let _ = Executor::new(search, solver)
         .configure(|state| state.max_iters(spec.budget.max(1)))
         .run();
+    let search_plant = spec.search.plant_assignments();
     let before = evaluate(spec, &base);
     let best = best.into_inner().unwrap_or_else(|p| p.into_inner());
     let mut verified = Vec::new();
-    let (controller, after) = if spec.search.plant_substep_s.is_some() {
+    let (controller, after) = if !search_plant.is_empty() {
         // The search's costs are a coarser plant's: its leaders run again at the scenario's step,
         // and the cheapest feasible of them and the base is the result.
         let mut chosen = (base, before.clone());
@@ -732,13 +758,16 @@ fn check_search_options(spec: &TuneSpec) -> Result<(), TuneError> {
             message: format!("{spread} is not a finite number ≥ 0"),
         });
     }
-    if let Some(step_s) = spec.search.plant_substep_s {
+    let plant = spec.search.plant_assignments();
+    if !plant.is_empty() {
         for index in 0..spec.grid.len() {
             let mut setup = spec.base.clone();
             for assignment in spec.grid.point(index) {
                 setup.set_by("--grid", &assignment)?;
             }
-            setup.set_by("--search-substep", &format!("plant.substep_s={step_s}"))?;
+            for (option, assignment) in &plant {
+                setup.set_by(option, assignment)?;
+            }
         }
     }
     Ok(())

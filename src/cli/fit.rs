@@ -12,6 +12,7 @@ use serde::Serialize;
 use handoff::files::{check_output_path, write_atomically};
 use handoff::identify::{self, FitOptions, Trace};
 use handoff::metrics::SignalSource;
+use handoff::sim::plant::Integrator;
 use handoff::tune::{self, Grid, GridResult, Objective, SearchOptions, TuneSpec};
 
 use super::{IdentifyArgs, TuneArgs, fmt_opt, input_files, load_scenario, load_setup};
@@ -122,6 +123,10 @@ pub fn tune(args: TuneArgs) -> anyhow::Result<()> {
         budget: args.budget.max(1),
         search: SearchOptions {
             plant_substep_s: args.search_substep,
+            plant_integrator: args.search_integrator.as_deref().map(|name| match name {
+                "velocity_verlet" => Integrator::VelocityVerlet,
+                _ => Integrator::SemiImplicitEuler,
+            }),
             stop_spread: args.stop_spread,
         },
     };
@@ -173,10 +178,17 @@ pub fn tune(args: TuneArgs) -> anyhow::Result<()> {
             ""
         }
     );
-    if let Some(step_s) = result.search.plant_substep_s {
+    if !result.verified.is_empty()
+        || result.search.plant_substep_s.is_some()
+        || result.search.plant_integrator.is_some()
+    {
+        let plant = spec.base.scenario.plant;
         outln!(
-            "searched on a plant step of {step_s} s (the scenario's: {} s); its {} best candidates run again at the scenario's step, worst-case cost there (search cost): {}",
-            spec.base.scenario.plant.substep_s,
+            "searched on a plant step of {} s with {:?} (the scenario's: {} s with {:?}); its {} best candidates run again on the scenario's plant, worst-case cost there (search cost): {}",
+            result.search.plant_substep_s.unwrap_or(plant.substep_s),
+            result.search.plant_integrator.unwrap_or(plant.integrator),
+            plant.substep_s,
+            plant.integrator,
             result.verified.len(),
             result
                 .verified

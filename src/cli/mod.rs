@@ -273,6 +273,10 @@ pub struct TuneArgs {
     /// and only those runs decide and report the result.
     #[arg(long, value_name = "SECONDS")]
     pub search_substep: Option<f64>,
+    /// Search with this plant integrator (`plant.integrator`) instead of the scenario's, e.g.
+    /// `velocity_verlet` with `--search-substep 3.4e-4`; checked again as `--search-substep` is.
+    #[arg(long, value_name = "NAME", value_parser = ["semi_implicit_euler", "velocity_verlet"])]
+    pub search_integrator: Option<String>,
     /// End the search when the spread (standard deviation) of Nelder–Mead's simplex costs falls
     /// below this; 0 spends the whole budget.
     #[arg(long, default_value_t = handoff::tune::DEFAULT_STOP_SPREAD)]

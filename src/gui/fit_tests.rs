@@ -10,7 +10,7 @@ use egui_kittest::kittest::Queryable;
 use handoff::control::ControllerKind;
 use handoff::experiments;
 use handoff::params::{CONTROLLER_SPECS, Preset};
-use handoff::sim::plant::PlantParams;
+use handoff::sim::plant::{Integrator, PlantParams};
 use handoff::sim::scenario::{RunSetup, Scenario};
 
 use super::app::{Action, HandoffApp};
@@ -256,7 +256,7 @@ fn suggest_gains_finds_a_better_set_applies_it_with_the_ramp_and_saves_it_as_a_p
 }
 
 #[test]
-fn a_quick_search_runs_on_six_sub_steps_and_shows_costs_rerun_at_the_scenarios_step() {
+fn a_quick_search_runs_on_six_verlet_sub_steps_and_shows_costs_rerun_on_the_scenarios_plant() {
     let mut harness = suggest_on_exp2(3);
     harness.get_by_label("Quick search").click();
     harness.step();
@@ -271,6 +271,7 @@ fn a_quick_search_runs_on_six_sub_steps_and_shows_costs_rerun_at_the_scenarios_s
     let step_s = r.search.plant_substep_s.expect("a coarse search");
     let sample_s = harness.state().params.sample_time_s;
     assert_eq!((sample_s / step_s).ceil(), 6.0, "6 plant sub-steps a sample");
+    assert_eq!(r.search.plant_integrator, Some(Integrator::VelocityVerlet));
     assert!(!r.verified.is_empty());
     let cheapest_rerun = r
         .verified
@@ -279,7 +280,7 @@ fn a_quick_search_runs_on_six_sub_steps_and_shows_costs_rerun_at_the_scenarios_s
         .chain(r.before.worst_cost)
         .fold(f64::INFINITY, f64::min);
     assert_eq!(r.after.worst_cost, Some(cheapest_rerun));
-    harness.get_by_label_contains("were run again at the scenario's step");
+    harness.get_by_label_contains("were run again on the scenario's plant");
 }
 
 #[test]

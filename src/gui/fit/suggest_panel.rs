@@ -276,7 +276,7 @@ impl SuggestPanel {
                 .on_hover_text("The simulated plant's true signals.");
             ui.checkbox(&mut self.quick_search, "Quick search")
                 .on_hover_text(format!(
-                "Searches on {} plant sub-steps a sample instead of the scenario's (≈ half the time), then runs the {} best candidates again at the scenario's step: only those runs decide and show the result.",
+                "Searches on velocity Verlet at {} plant sub-steps a sample instead of the scenario's plant (closer to a converged run than the shipped semi-implicit Euler at 20, in ≈ 0.64 of the time), then runs the {} best candidates again on the scenario's plant: only those runs decide and show the result.",
                 tune::QUICK_SEARCH_SUBSTEPS,
                 tune::VERIFIED_CANDIDATES
             ));
@@ -405,7 +405,7 @@ impl SuggestPanel {
         );
         if let Some(step_s) = r.search.plant_substep_s {
             ui.weak(format!(
-                "Searched on a plant step of {:.4} ms; its {} best candidates were run again at the scenario's step, which the costs above are from.",
+                "Searched on velocity Verlet at a plant step of {:.4} ms; its {} best candidates were run again on the scenario's plant, which the costs above are from.",
                 step_s * 1e3,
                 r.verified.len()
             ));
