@@ -60,10 +60,19 @@ impl SampleInputs<'_> {
     /// Semi-implicit Euler: per sub-step the friction at the sub-step's start speed (the bristles
     /// exactly over the sub-step at that speed), the new speed from the forces, then the
     /// position with the new speed.
+    #[inline(always)]
     pub(super) fn semi_implicit_euler(&self, start: MotionState, steps: usize) -> SubSteps {
         let p = self.params;
         let h = self.step_s;
         let step_over_mass: [f64; 3] = std::array::from_fn(|axis| h / p.effective_mass_kg(axis));
+        // Locals, not fields behind `self`, so the loop keeps them in registers.
+        let (friction, fixed_level, constant_force, brake, hand) = (
+            *self.friction,
+            *self.fixed_level,
+            self.constant_force_n,
+            self.brake_n,
+            self.hand,
+        );
         let mut in_contact = false;
         let mut end_stop_hit = false;
         let mut hand_force = Axes::zeros();
@@ -77,7 +86,7 @@ impl SampleInputs<'_> {
         let (mut x, mut v, mut bristle) = (start.position_m, start.velocity_m_per_s, start.bristle_m);
         let mut sensor = start.sensor_filtered_n;
         for _ in 0..steps {
-            hand_force = self.hand.force_on_holder(&x, &v);
+            hand_force = hand.force_on_holder(&x, &v);
             let normal = contact::hunt_crossley_normal_force(&p.platform, x[0], x[1], x[2], v[2]);
             in_contact |= normal > 0.0;
             contact_force = Axes::new(0.0, 0.0, normal);
@@ -91,11 +100,11 @@ impl SampleInputs<'_> {
                     let (velocity, bristle_m, lateral) = sub_step_axis(
                         p,
                         $axis,
-                        &self.friction[$axis],
-                        self.fixed_level[$axis],
-                        self.constant_force_n[$axis] + hand_force[$axis] + contact_force[$axis],
+                        &friction[$axis],
+                        fixed_level[$axis],
+                        constant_force[$axis] + hand_force[$axis] + contact_force[$axis],
                         platform_friction,
-                        self.brake_n,
+                        brake,
                         x[$axis],
                         v[$axis],
                         bristle[$axis],
