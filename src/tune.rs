@@ -336,6 +336,12 @@ impl SearchOptions {
         }
     }
 
+    /// Whether the search runs on another plant than the scenario's (its best candidates are then
+    /// run again on the scenario's).
+    pub fn on_another_plant(&self) -> bool {
+        self.plant_substep_s.is_some() || self.plant_integrator.is_some()
+    }
+
     /// The assignments that make a grid point's plant the search's, with the option each comes
     /// from; empty when the search runs on the scenario's own plant.
     fn plant_assignments(&self) -> Vec<(&'static str, String)> {
@@ -676,11 +682,10 @@ pub fn tune(
     let _ = Executor::new(search, solver)
         .configure(|state| state.max_iters(spec.budget.max(1)))
         .run();
-    let search_plant = spec.search.plant_assignments();
     let before = evaluate(spec, &base);
     let best = best.into_inner().unwrap_or_else(|p| p.into_inner());
     let mut verified = Vec::new();
-    let (controller, after) = if !search_plant.is_empty() {
+    let (controller, after) = if spec.search.on_another_plant() {
         // The search's costs are a coarser plant's: its leaders run again at the scenario's step,
         // and the cheapest feasible of them and the base is the result.
         let mut chosen = (base, before.clone());

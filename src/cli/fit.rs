@@ -12,7 +12,6 @@ use serde::Serialize;
 use handoff::files::{check_output_path, write_atomically};
 use handoff::identify::{self, FitOptions, Trace};
 use handoff::metrics::SignalSource;
-use handoff::sim::plant::Integrator;
 use handoff::tune::{self, Grid, GridResult, Objective, SearchOptions, TuneSpec};
 
 use super::{IdentifyArgs, TuneArgs, fmt_opt, input_files, load_scenario, load_setup};
@@ -123,10 +122,7 @@ pub fn tune(args: TuneArgs) -> anyhow::Result<()> {
         budget: args.budget.max(1),
         search: SearchOptions {
             plant_substep_s: args.search_substep,
-            plant_integrator: args.search_integrator.as_deref().map(|name| match name {
-                "velocity_verlet" => Integrator::VelocityVerlet,
-                _ => Integrator::SemiImplicitEuler,
-            }),
+            plant_integrator: args.search_integrator,
             stop_spread: args.stop_spread,
         },
     };
@@ -178,10 +174,7 @@ pub fn tune(args: TuneArgs) -> anyhow::Result<()> {
             ""
         }
     );
-    if !result.verified.is_empty()
-        || result.search.plant_substep_s.is_some()
-        || result.search.plant_integrator.is_some()
-    {
+    if result.search.on_another_plant() {
         let plant = spec.base.scenario.plant;
         outln!(
             "searched on a plant step of {} s with {:?} (the scenario's: {} s with {:?}); its {} best candidates run again on the scenario's plant, worst-case cost there (search cost): {}",

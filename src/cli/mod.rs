@@ -247,6 +247,11 @@ pub struct IdentifyArgs {
     pub json: bool,
 }
 
+/// A plant integrator by its scenario-file name (`semi_implicit_euler`, `velocity_verlet`).
+fn parse_integrator(name: &str) -> Result<handoff::sim::plant::Integrator, String> {
+    serde_json::from_value(serde_json::Value::String(name.into())).map_err(|e| e.to_string())
+}
+
 #[derive(Args, Debug)]
 pub struct TuneArgs {
     #[command(flatten)]
@@ -275,8 +280,8 @@ pub struct TuneArgs {
     pub search_substep: Option<f64>,
     /// Search with this plant integrator (`plant.integrator`) instead of the scenario's, e.g.
     /// `velocity_verlet` with `--search-substep 3.4e-4`; checked again as `--search-substep` is.
-    #[arg(long, value_name = "NAME", value_parser = ["semi_implicit_euler", "velocity_verlet"])]
-    pub search_integrator: Option<String>,
+    #[arg(long, value_name = "NAME", value_parser = parse_integrator)]
+    pub search_integrator: Option<handoff::sim::plant::Integrator>,
     /// End the search when the spread (standard deviation) of Nelder–Mead's simplex costs falls
     /// below this; 0 spends the whole budget.
     #[arg(long, default_value_t = handoff::tune::DEFAULT_STOP_SPREAD)]
