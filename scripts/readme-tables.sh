@@ -36,6 +36,8 @@ fi
 if [ "$profile" = release ]; then cargo build --release --quiet; else cargo build --quiet; fi
 h=./target/$profile/handoff
 python3 scripts/fill-blocks.py "$h" --only "$only" "${pages[@]}"
+# docs/operators.md's handover-bound table and docs/figures/handover-bound.svg.
+[ -n "$only" ] || python3 scripts/handover-bound.py "$h" --write > /dev/null
 [ "$print" = 1 ] || exit 0
 
 show() {

@@ -186,6 +186,7 @@ fn row(index: usize, drop_estimate_n: f64, drop_truth_n: f64, settling_s: Option
         fault: None,
         metrics: Some(metrics(SignalSource::Truth, drop_truth_n, settling_s)),
         metrics_estimated: Some(metrics(SignalSource::Estimate, drop_estimate_n, settling_s)),
+        unavoidable_release_drop_n: None,
     }
 }
 

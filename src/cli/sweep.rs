@@ -82,6 +82,8 @@ pub struct SweepRow {
     metrics: Option<TransitionMetrics>,
     /// The same from the controller's estimates (the paper's measure).
     metrics_estimated: Option<TransitionMetrics>,
+    /// D_lat: the drop the gantry's latency makes unavoidable (docs/operators.md), N.
+    unavoidable_release_drop_n: Option<f64>,
 }
 
 /// Most points a sweep grid may have (the product of its value counts). A larger grid is refused
@@ -226,6 +228,7 @@ fn run_job(
         fault: summary.fault,
         metrics: summary.transitions.into_iter().next(),
         metrics_estimated: summary.transitions_estimated.into_iter().next(),
+        unavoidable_release_drop_n: summary.unavoidable_release_drop_n,
     })
 }
 
@@ -286,6 +289,7 @@ fn print_population_rows(args: &SweepArgs, rows: &[SweepRow], operators: usize) 
                     fault: row.fault.clone(),
                     metrics: row.metrics.clone(),
                     metrics_estimated: row.metrics_estimated.clone(),
+                    unavoidable_release_drop_n: row.unavoidable_release_drop_n,
                 })
             })
             .collect();

@@ -189,8 +189,10 @@ pub struct ControllerState {
     /// [`Diagnostics::environment_port_energy_j`] and [`Diagnostics::actuator_port_energy_j`]).
     pub environment_port: passivity::PassivityObserver,
     pub actuator_port: passivity::PassivityObserver,
-    /// F_h at the latest switch to AutM (the release feed-forward's reference).
+    /// F_h at the latest switch to AutM (the release feed-forward's reference): the raw reading
+    /// the feed-forward compares with, and the conditioned one the admittance keeps seeing.
     pub human_force_at_switch_n: Axes,
+    pub conditioned_human_force_at_switch_n: Axes,
     pub observers: [MomentumObserver; 3],
     pub motion: [MotionCommand; 3],
     pub inner: [InnerLoopJoint; 3],
@@ -370,6 +372,7 @@ impl Controller {
         );
         if s.transition.switched_this_step && s.transition.target == Mode::Autonomous {
             s.human_force_at_switch_n = measurement.human_force_n;
+            s.conditioned_human_force_at_switch_n = sensed.human_force_n;
         }
         Diagnostics {
             phi: s.transition.phi,
@@ -462,8 +465,16 @@ impl Controller {
         let torque = match self.kind {
             ControllerKind::ForcePosition => force_position_axis(p, axis, &mut s.motion[axis], d),
             ControllerKind::Proposed | ControllerKind::Vac => {
-                unified_axis(p, axis, &mut s.motion[axis], &mut s.inner[axis], measurement, d)
-                    + release_feedforward_torque(p, axis, d, measurement, s)
+                let held_human_force_n = s.conditioned_human_force_at_switch_n[axis];
+                unified_axis(
+                    p,
+                    axis,
+                    &mut s.motion[axis],
+                    &mut s.inner[axis],
+                    measurement,
+                    held_human_force_n,
+                    d,
+                ) + release_feedforward_torque(p, axis, d, measurement, s)
             }
         };
         d.command_position_m[axis] = s.motion[axis].position_m;
@@ -547,9 +558,11 @@ fn unified_axis(
     motion: &mut MotionCommand,
     inner: &mut InnerLoopJoint,
     measurement: &Measurement,
+    held_human_force_n: f64,
     d: &mut Diagnostics,
 ) -> f64 {
     let (phi, environment, desired_force) = (d.phi, d.environment_force_n[axis], d.desired_force_n[axis]);
+    let human_force = admittance_human_force(p, axis, d, held_human_force_n);
     let law = DampingLaw {
         base_ns_per_m: p.outer.damping_base_ns_per_m[axis],
         min_ns_per_m: p.outer.damping_min_ns_per_m[axis],
@@ -557,11 +570,11 @@ fn unified_axis(
         alpha_environment_per_n: p.outer.alpha_environment_per_n[axis],
         alpha_transition_per_n: p.outer.alpha_transition_per_n[axis],
     };
-    let damping = outer::variable_damping(&law, phi, d.human_force_n[axis], environment, desired_force);
+    let damping = outer::variable_damping(&law, phi, human_force, environment, desired_force);
     let target_force = outer::modified_target_force(
         phi,
         p.outer.human_force_gain[axis],
-        d.human_force_n[axis],
+        human_force,
         desired_force,
         environment,
     );
@@ -636,6 +649,20 @@ fn release_feedforward_torque(
     // it over the actuation delay was tried: it trades a little of the drop for more overshoot.)
     let released_n = state.human_force_at_switch_n[axis] - measurement.human_force_n[axis];
     p.model.transmission_m_per_rad[axis] * gain * weight * released_n
+}
+
+/// The hand force the admittance (eqs. 9-10) sees. With the release feed-forward on a
+/// contacting axis, the part of F_h let go since the switch is already handed to the motor, so
+/// the admittance keeps seeing F_h(t_s) for that part: otherwise a release during Φ's ramp
+/// would count twice, as the motor's push and as a (1 − Φ) K_h F_h that falls and retracts x_m.
+fn admittance_human_force(p: &ControllerParams, axis: usize, d: &Diagnostics, held_human_force_n: f64) -> f64 {
+    let live = d.human_force_n[axis];
+    let gain = p.transition.release_feedforward;
+    if gain == 0.0 || p.transition.axis_roles[axis] != AxisRole::Contacting {
+        return live;
+    }
+    let weight = if d.target_mode == Mode::Autonomous { 1.0 } else { d.phi };
+    live + gain * weight * (held_human_force_n - live)
 }
 
 /// The force-position baseline of one axis (see [`baselines`]); gravity fed forward. Returns τ.

@@ -8,6 +8,7 @@ use crate::common::files::FileError;
 use crate::control::ControllerKind;
 use crate::eval::metrics::{self, SignalSource, TransitionMetrics};
 use crate::eval::record::{Event, Record};
+use crate::eval::release_bound::ReleaseBoundMeter;
 use crate::eval::verdict::{self, Expectations, Verdict};
 use crate::host::backend::BackendFault;
 use crate::host::control_loop::{ControlLoop, Sample};
@@ -48,6 +49,11 @@ pub struct RunSummary {
     /// The same, from the controller's estimates (measured position, F̂_en): what the paper's
     /// robot, with one F/T sensor at the wrist, could measure.
     pub transitions_estimated: Vec<TransitionMetrics>,
+    /// D_lat: the largest part of the hand's press let go within one sensing-to-acting latency
+    /// after a switch to AutM, N (the simulated truth; `None` without truth or a switch): the
+    /// drop no controller of this gantry avoids without predicting the hand
+    /// ([`release_bound`](crate::eval::release_bound)).
+    pub unavoidable_release_drop_n: Option<f64>,
     /// Warnings that do not make the run unstable: a transition in which the passivity observer
     /// saw the controller generate energy (more than [`GENERATED_ENERGY_WARNING_J`]). Not part
     /// of the verdict: a passive controller is sufficient for stability, not necessary, and the
@@ -230,6 +236,7 @@ pub struct RunSummarizer {
     sample_time_s: f64,
     judge: verdict::Judge,
     meter: metrics::TransitionMeter,
+    release_bound: ReleaseBoundMeter,
     first_fault: Option<Fault>,
     samples: usize,
 }
@@ -243,6 +250,7 @@ impl RunSummarizer {
             sample_time_s: params.sample_time_s,
             judge: verdict::Judge::new(&params, expectations(&setup.scenario)),
             meter: metrics::TransitionMeter::new(&params),
+            release_bound: ReleaseBoundMeter::new(&params, &setup.scenario.plant),
             first_fault: None,
             samples: 0,
         }
@@ -252,6 +260,7 @@ impl RunSummarizer {
     pub fn push(&mut self, sample: &Sample) {
         self.judge.push(sample);
         self.meter.push(sample);
+        self.release_bound.push(sample);
         if self.first_fault.is_none() {
             self.first_fault = sample.fault;
         }
@@ -289,6 +298,7 @@ impl RunSummarizer {
             transitions: if truth_available { truth } else { Vec::new() },
             warnings: passivity_warnings(&estimate),
             transitions_estimated: estimate,
+            unavoidable_release_drop_n: self.release_bound.finish(),
         }
     }
 }

@@ -4,6 +4,7 @@
 //! - [`metrics`]: the transition's figures (force drop, overshoot, settling, swings).
 //! - [`verdict`]: whether a run stayed stable, and why not.
 //! - [`population`]: runs over an operator population, and the spread of their metrics.
+//! - [`release_bound`]: the part of a handover's drop the gantry's latency makes unavoidable.
 //! - [`record`]: the per-sample record and its CSV.
 //! - [`history`]: a session's samples, columnar, for plots and scrubbing.
 //! - [`ablation`]: the extended preset with each extension off in turn.
@@ -18,4 +19,5 @@ pub mod link_run;
 pub mod metrics;
 pub mod population;
 pub mod record;
+pub mod release_bound;
 pub mod verdict;

@@ -29,6 +29,8 @@ pub struct OperatorRow {
     pub metrics: Option<TransitionMetrics>,
     /// The same from the controller's estimates.
     pub metrics_estimated: Option<TransitionMetrics>,
+    /// D_lat of the run (see [`crate::eval::release_bound`]), N.
+    pub unavoidable_release_drop_n: Option<f64>,
 }
 
 impl OperatorRow {
@@ -81,6 +83,7 @@ pub fn run_operator(
         fault: summary.fault,
         metrics: summary.transitions.into_iter().next(),
         metrics_estimated: summary.transitions_estimated.into_iter().next(),
+        unavoidable_release_drop_n: summary.unavoidable_release_drop_n,
     })
 }
 
