@@ -216,14 +216,17 @@ pub fn periodic_oscillation(values: &[f64], dt_s: f64) -> Option<Periodicity> {
         return None;
     }
     let max_lag = PERIODIC_MAX_LAG_SAMPLES.min(n / 4);
-    let correlation = |lag: usize| {
+    // Every lag's correlation once: the search below reads each up to three times.
+    let mut correlations = [0.0; PERIODIC_MAX_LAG_SAMPLES + 1];
+    for (lag, c) in correlations.iter_mut().enumerate().take(max_lag + 1) {
         let sum: f64 = residual[..n - lag]
             .iter()
             .zip(&residual[lag..])
             .map(|(a, b)| a * b)
             .sum();
-        sum / power * n as f64 / (n - lag) as f64
-    };
+        *c = sum / power * n as f64 / (n - lag) as f64;
+    }
+    let correlation = |lag: usize| correlations[lag];
     let first_negative = (1..max_lag).find(|&lag| correlation(lag) < 0.0)?;
     // The first local maximum that reaches the threshold is the period; the later ones are its
     // multiples (and may be a hair higher).

@@ -719,7 +719,17 @@ fn sustained_oscillations(
             AxisRole::Contacting => ("contact force", SUSTAINED_OSCILLATION_FORCE_N, "N", 1.0),
             AxisRole::PositionMaintaining => ("position", SUSTAINED_OSCILLATION_POSITION_M, "mm", 1e3),
         };
-        let Some(periodic) = metrics::periodic_oscillation(&values(axis), dt_s) else {
+        let values = values(axis);
+        // The least-squares line of a signal within a band of width w spans at most 1.5 w, so
+        // the detrended residual's peak to peak is at most 2.5 w: a stretch below this needs no
+        // search (the search is most of a run's cost otherwise).
+        let (lo, hi) = values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+            (lo.min(v), hi.max(v))
+        });
+        if 2.5 * (hi - lo) < least {
+            continue;
+        }
+        let Some(periodic) = metrics::periodic_oscillation(&values, dt_s) else {
             continue;
         };
         // Decaying to less than half within half a second is a ring that dies out, as for a
