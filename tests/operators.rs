@@ -182,6 +182,7 @@ fn row(index: usize, drop_estimate_n: f64, drop_truth_n: f64, settling_s: Option
             targets: Vec::new(),
             oscillations: Vec::new(),
             tares: Vec::new(),
+            payload_beyond_lift: None,
         },
         fault: None,
         metrics: Some(metrics(SignalSource::Truth, drop_truth_n, settling_s)),

@@ -7,8 +7,9 @@ use std::path::Path;
 
 use handoff::common::axes::AxisName;
 use handoff::control::ControllerKind;
+use handoff::control::{TARE_MIN_SPEED_M_PER_S, TareFailure};
 use handoff::eval::experiments;
-use handoff::eval::verdict::OnTarget;
+use handoff::eval::verdict;
 use handoff::params::Preset;
 use handoff::sim::operator::OperatorAction;
 use handoff::sim::scenario::{RunSetup, Scenario};
@@ -18,22 +19,23 @@ fn preset(name: &str) -> Preset {
 }
 
 /// The tare procedure added to a shipped scenario before its approach in free space: the
-/// operator presses Tare and lifts the tool by a couple of centimetres; the approach that follows
-/// in the script is the downward half.
+/// operator presses Tare and lifts the tool by a centimetre, slowly (under the tare's 0.3 m/s²)
+/// and as hard as it takes (a heavier tool is pulled harder until it comes up); the approach that
+/// follows in the script is the downward half.
 fn tare_procedure(file: &str) -> [OperatorAction; 2] {
-    let (at_s, lift_to_m, duration_s) = match file {
+    let (at_s, duration_s) = match file {
         // The approach starts at 0.5 s from z = 0.08 m.
-        "exp2.json" => (0.1, 0.095, 0.35),
+        "exp2.json" => (0.05, 0.45),
         // The approach starts at 3.0 s from z = 0.1 m (after the X/Y move).
-        "exp3.json" => (2.5, 0.115, 0.45),
+        "exp3.json" => (2.5, 0.45),
         _ => unreachable!("{file}"),
     };
     [
         OperatorAction::Tare { at_s },
-        OperatorAction::Move {
+        OperatorAction::Lift {
             at_s,
             axis: AxisName::Z,
-            to_m: lift_to_m,
+            by_m: 0.01,
             duration_s,
         },
     ]
@@ -117,45 +119,84 @@ fn a_tare_that_never_sees_the_tool_move_up_does_not_finish() {
     let outcome = experiments::run(&setup, ControllerKind::Proposed).unwrap();
     let last = outcome.record.samples.last().unwrap();
     assert_eq!(last.controller.payload_estimate_kg, 0.0);
+    let tares = &outcome.summary.verdict.tares;
+    assert_eq!(tares.len(), 1, "{tares:?}");
+    assert_eq!(tares[0].failure, Some(TareFailure::ToolDidNotMoveUp));
+    assert!(
+        tares[0].detail.contains("the tool did not move up"),
+        "{}",
+        tares[0].detail
+    );
+}
+
+/// The exp2 run with `payload_kg` on the tool, a tare procedure before the approach, and Z's
+/// static and Coulomb friction set to `friction_n`.
+fn tared_exp2_with_z_friction(payload_kg: f64, friction_n: f64) -> RunSetup {
+    let mut setup = with_payload(preset("extended.json"), "exp2.json", payload_kg, true);
+    // Coulomb first when lowering (it may not exceed the static level), static first when raising.
+    let fields = if friction_n < setup.scenario.plant.coulomb_friction_n.z {
+        ["coulomb_friction_n", "static_friction_n"]
+    } else {
+        ["static_friction_n", "coulomb_friction_n"]
+    };
+    for field in fields {
+        setup.set(&format!("plant.{field}.z={friction_n}")).unwrap();
+    }
+    setup
 }
 
 /// The bar for the tare: for every payload Z can lift (0-8 kg is within the drive's
-/// 9.3 kg, see docs/verdicts.md) and Z friction up to 8 N, the run either ends with the true force
-/// within 5 % of F_d, or says why not: the tare names the way the tool did not move, or the
-/// verdict is not stable (with its reason) or off target (with both figures). Never silently. It
-/// does not claim that the 5 % is met: the printout gives, per case, what happens.
+/// 9.46 kg at 8 N of friction, see docs/verdicts.md), with Z friction from none to 8 N, the
+/// tare finishes and finds the payload's weight within 5 % (1 N at the least: the on-target
+/// check's tolerance), and the run stays stable. The contact force it then gives is printed
+/// beside it, and where it misses 5 % the verdict says so with both figures (off target).
 #[test]
-fn a_tare_finishes_within_5_percent_or_says_why_it_did_not_for_0_to_8_kg() {
-    let mut silent = Vec::new();
-    for friction_n in [4.0, 8.0] {
-        for payload_kg in [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0] {
-            let mut setup = with_payload(preset("extended.json"), "exp2.json", payload_kg, true);
-            // Static first: the Coulomb level may not exceed it.
-            for field in ["static_friction_n", "coulomb_friction_n"] {
-                setup.set(&format!("plant.{field}.z={friction_n}")).unwrap();
-            }
+fn a_tare_finds_every_liftable_payload_within_5_percent_with_z_friction_up_to_8_n() {
+    for friction_n in [0.0, 8.0] {
+        for payload_kg in [0.0, 2.0, 4.0, 6.0, 8.0] {
+            let setup = tared_exp2_with_z_friction(payload_kg, friction_n);
+            let liftable_kg = setup.scenario.plant.liftable_payload_kg(TARE_MIN_SPEED_M_PER_S);
+            assert!(
+                payload_kg < liftable_kg,
+                "{payload_kg} kg is beyond {liftable_kg:.2} kg"
+            );
             let outcome = experiments::run(&setup, ControllerKind::Proposed).unwrap();
             let v = &outcome.summary.verdict;
-            let tare = v
-                .tares
-                .first()
-                .map_or("no tare outcome".to_string(), |t| t.detail.clone());
             let error = outcome.summary.first().and_then(|m| m.steady_state_error_pct);
+            let contact = v.targets.iter().find(|t| t.axis == "z").map(|t| t.detail.clone());
             println!(
-                "{payload_kg} kg, Z friction {friction_n} N: {tare}; stable {}, {:?}, true ss error {error:?} %",
-                v.stable, v.on_target
+                "{payload_kg} kg, Z friction {friction_n} N: {:?}; {:?}; true ss error {error:.2?} %; {contact:?}",
+                v.tares.iter().map(|t| &t.detail).collect::<Vec<_>>(),
+                v.on_target
             );
-            let finished = v.tares.first().is_some_and(|t| t.payload_kg.is_some());
-            let within = error.is_some_and(|e| e <= 5.0);
-            let said_why =
-                v.tares.iter().any(|t| t.failure.is_some()) || !v.stable || v.on_target == OnTarget::OffTarget;
-            if finished && !within && !said_why {
-                silent.push(format!("{payload_kg} kg, {friction_n} N: {tare}, error {error:?} %"));
-            }
-            if !finished && !said_why {
-                silent.push(format!("{payload_kg} kg, {friction_n} N: {tare}"));
-            }
+            assert!(v.stable, "{payload_kg} kg, {friction_n} N: {:?}", v.reasons);
+            assert_eq!(v.tares.len(), 1, "{:?}", v.tares);
+            let found_kg = v.tares[0].payload_kg.expect("the tare finished");
+            let g = setup.scenario.plant.gravity_m_per_s2;
+            let (found_n, true_n) = (found_kg * g, payload_kg * g);
+            assert!(
+                (found_n - true_n).abs() <= verdict::force_tolerance_n(true_n),
+                "{payload_kg} kg, {friction_n} N: the tare found {found_kg:.3} kg"
+            );
+            assert!(v.payload_beyond_lift.is_none());
         }
     }
-    assert!(silent.is_empty(), "silent tare outcomes: {silent:#?}");
+}
+
+/// Above what Z can lift, the verdict says so, in the tare's outcome too; the tool cannot be
+/// lifted far enough for long enough by the drive, and whatever the tare found, the reason is
+/// named.
+#[test]
+fn a_payload_beyond_what_z_can_lift_is_reported_as_such() {
+    let setup = tared_exp2_with_z_friction(10.0, 8.0);
+    let outcome = experiments::run(&setup, ControllerKind::Proposed).unwrap();
+    let v = &outcome.summary.verdict;
+    println!("10 kg: {:?}; stable {}, {:?}", v.tares, v.stable, v.reasons);
+    let lift = v.payload_beyond_lift.expect("reported");
+    assert_eq!(lift.payload_kg, 10.0);
+    assert!((lift.liftable_kg - 9.46).abs() < 0.01, "{}", lift.liftable_kg);
+    assert!(!v.tares.is_empty());
+    for tare in &v.tares {
+        assert!(tare.detail.contains("exceeds what Z can lift"), "{}", tare.detail);
+    }
 }

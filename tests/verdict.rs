@@ -192,6 +192,7 @@ fn judge(samples: &[Sample], presses: &[f64]) -> Verdict {
         &ControllerParams::paper(),
         &Expectations {
             switch_presses_s: presses.to_vec(),
+            payload_lift: None,
         },
         None,
     )

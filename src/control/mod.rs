@@ -20,7 +20,8 @@ use inner::{InnerGains, InnerLoopJoint, JointCommand, SecondParameter};
 use observer::{JointModel, MomentumObserver};
 use outer::{DampingLaw, DesiredMotion, MotionCommand, TargetImpedance};
 pub use tare::{
-    PayloadTare, TARE_GIVE_UP_S, TARE_MAX_ACCELERATION_M_PER_S2, TARE_MIN_SPEED_M_PER_S, TareFailure, TareSample,
+    PayloadTare, TARE_BLEND_S, TARE_GIVE_UP_S, TARE_MAX_ACCELERATION_M_PER_S2, TARE_MIN_SPEED_M_PER_S, TareFailure,
+    TareSample,
 };
 pub use transition::{Mode, Phase, TransitionState};
 
@@ -445,7 +446,7 @@ impl Controller {
                 command_acceleration_m_per_s2: s.motion[axis].acceleration_m_per_s2,
                 augmentation: d.target_mode == Mode::Augmentation && d.phi == 0.0,
             });
-            d.environment_force_n[axis] -= s.tare.force_n;
+            d.environment_force_n[axis] -= s.tare.removed_force_n();
         }
     }
 

@@ -15,13 +15,22 @@ pub const TARE_MAX_ACCELERATION_M_PER_S2: f64 = 0.3;
 /// tool that sags instead of lifting, an operator who did not hear).
 pub const TARE_GIVE_UP_S: f64 = 10.0;
 
+/// Time over which a new tare's weight is blended into F̂_en. Until a tare finishes the
+/// operator carries the untared weight through the admittance (K_h F_h balances it, eq. 9);
+/// removed at once, that weight would leave the operator's whole lifting force unbalanced and
+/// the tool would jump up (with 6 kg on the tool the drive's 3 N·m was exceeded within a
+/// sample). Over half a second, a few of the operator's reaction times, the hand eases off as
+/// the tool gets lighter, as it does with any lift assist.
+pub const TARE_BLEND_S: f64 = 0.5;
+
 /// Why a tare ended without a new payload: the old tare stays.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TareFailure {
-    /// No sample moving up at the tare's speed and acceleration in AgM within [`TARE_GIVE_UP_S`].
+    /// Not enough samples moving up at the tare's speed and acceleration in AgM within
+    /// [`TARE_GIVE_UP_S`] (half the tare time's worth).
     ToolDidNotMoveUp,
-    /// No sample moving down.
+    /// Not enough moving down.
     ToolDidNotMoveDown,
     /// Neither.
     ToolDidNotMove,
@@ -64,6 +73,11 @@ pub struct PayloadTare {
     give_up_in_samples: u32,
     /// Why the latest tare gave up, if it did (cleared by the next request).
     pub failure: Option<TareFailure>,
+    /// The force removed before the latest tare finished, N: blended out over [`TARE_BLEND_S`].
+    blend_from_n: f64,
+    /// Samples of the blend still to go, and its length.
+    blend_left_samples: u32,
+    blend_samples: u32,
 }
 
 /// Standard gravity, for reading a tared force as a mass.
@@ -102,7 +116,18 @@ impl PayloadTare {
         self.count = [0; 2];
         self.per_direction = per_direction;
         self.give_up_in_samples = ((TARE_GIVE_UP_S / dt_s).round() as u32).max(1);
+        self.blend_samples = ((TARE_BLEND_S / dt_s).round() as u32).max(1);
         self.failure = None;
+    }
+
+    /// The force removed from F̂_en this sample, N: the tare's `force_n`, reached along a
+    /// linear blend over [`TARE_BLEND_S`] from the one before it.
+    pub fn removed_force_n(&self) -> f64 {
+        if self.blend_left_samples == 0 {
+            return self.force_n;
+        }
+        let left = f64::from(self.blend_left_samples) / f64::from(self.blend_samples);
+        self.force_n + (self.blend_from_n - self.force_n) * left
     }
 
     /// True while a tare is collecting samples.
@@ -112,14 +137,16 @@ impl PayloadTare {
 
     /// Adds one sample to a tare under way, if it shows the weight.
     pub(super) fn observe(&mut self, sample: &TareSample) {
+        self.blend_left_samples = self.blend_left_samples.saturating_sub(1);
         if !self.under_way() {
             return;
         }
         if self.give_up_in_samples == 0 {
-            self.failure = Some(match self.remaining_samples.map(|left| left == self.per_direction) {
-                [true, true] => TareFailure::ToolDidNotMove,
+            // A direction is missing when its half did not fill (a few samples are not enough).
+            self.failure = Some(match self.remaining_samples.map(|left| left > 0) {
                 [true, false] => TareFailure::ToolDidNotMoveUp,
-                _ => TareFailure::ToolDidNotMoveDown,
+                [false, true] => TareFailure::ToolDidNotMoveDown,
+                _ => TareFailure::ToolDidNotMove,
             });
             self.remaining_samples = [0, 0];
             return;
@@ -137,6 +164,8 @@ impl PayloadTare {
         self.remaining_samples[direction] -= 1;
         if !self.under_way() {
             let mean = |d: usize| self.sum_n[d] / f64::from(self.count[d]);
+            self.blend_from_n = self.removed_force_n();
+            self.blend_left_samples = self.blend_samples;
             self.force_n = 0.5 * (mean(0) + mean(1));
         }
     }
@@ -150,7 +179,7 @@ impl PayloadTare {
         f64::from(done) / f64::from(2 * self.per_direction)
     }
 
-    /// The tare as it stands, with any averaging under way abandoned.
+    /// The tare as it stands, with any averaging and blend under way abandoned.
     pub fn finished(self) -> Self {
         Self {
             force_n: self.force_n,
@@ -193,6 +222,34 @@ mod tests {
         }
         assert!(!tare.under_way());
         assert!((tare.payload_kg() - 2.0).abs() < 1e-12, "{}", tare.payload_kg());
+    }
+
+    #[test]
+    fn a_finished_tare_is_blended_into_the_force_over_half_a_second() {
+        let (weight, dt) = (-60.0, 0.002);
+        let mut tare = PayloadTare::default();
+        tare.start(0.2, dt);
+        for v in [0.05, -0.05] {
+            for _ in 0..50 {
+                tare.observe(&sample(weight, v));
+            }
+        }
+        assert!(!tare.under_way());
+        assert_eq!(tare.force_n, weight, "the tare's value is whole at once");
+        assert_eq!(tare.removed_force_n(), 0.0, "but nothing is removed yet");
+        let blend = (TARE_BLEND_S / dt) as usize;
+        for _ in 0..blend / 2 {
+            tare.observe(&sample(0.0, 0.0));
+        }
+        assert!(
+            (tare.removed_force_n() - 0.5 * weight).abs() < 1e-9,
+            "{}",
+            tare.removed_force_n()
+        );
+        for _ in 0..blend / 2 {
+            tare.observe(&sample(0.0, 0.0));
+        }
+        assert_eq!(tare.removed_force_n(), weight);
     }
 
     #[test]

@@ -5,10 +5,10 @@ use std::time::Instant;
 use serde::Serialize;
 
 use crate::common::files::FileError;
-use crate::control::ControllerKind;
+use crate::control::{ControllerKind, TARE_MIN_SPEED_M_PER_S};
 use crate::eval::metrics::{self, SignalSource, TransitionMetrics};
 use crate::eval::record::{Event, Record};
-use crate::eval::verdict::{self, Expectations, Verdict};
+use crate::eval::verdict::{self, Expectations, PayloadLift, Verdict};
 use crate::host::backend::BackendFault;
 use crate::host::control_loop::{ControlLoop, Sample};
 use crate::host::safety::Fault;
@@ -197,6 +197,10 @@ pub fn expectations(scenario: &Scenario) -> Expectations {
             .filter(|a| matches!(a, OperatorAction::Switch { .. }))
             .map(OperatorAction::at_s)
             .collect(),
+        payload_lift: Some(PayloadLift {
+            payload_kg: scenario.plant.payload_kg,
+            liftable_kg: scenario.plant.liftable_payload_kg(TARE_MIN_SPEED_M_PER_S),
+        }),
     }
 }
 

@@ -120,6 +120,31 @@ pub struct Verdict {
     pub oscillations: Vec<Oscillation>,
     /// How each payload tare of the run ended.
     pub tares: Vec<TareOutcome>,
+    /// From the truth: the payload on the tool is heavier than the vertical drive can lift
+    /// (whatever the tare says, with or without one).
+    pub payload_beyond_lift: Option<PayloadLift>,
+}
+
+/// A payload and what the vertical drive can lift (from the plant's torque limit, pulley,
+/// moving mass and friction, `PlantParams::liftable_payload_kg`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PayloadLift {
+    pub payload_kg: f64,
+    pub liftable_kg: f64,
+}
+
+impl PayloadLift {
+    pub fn exceeds(&self) -> bool {
+        self.payload_kg > self.liftable_kg
+    }
+
+    /// In words.
+    pub fn detail(&self) -> String {
+        format!(
+            "the payload ({:.2} kg) exceeds what Z can lift ({:.2} kg from its torque limit, pulley, moving mass and friction)",
+            self.payload_kg, self.liftable_kg
+        )
+    }
 }
 
 /// How a payload tare ended: with the payload it found, or with the reason it gave up, or cut
@@ -217,6 +242,8 @@ impl Verdict {
 pub struct Expectations {
     /// Times at which the scenario presses the mode switch.
     pub switch_presses_s: Vec<f64>,
+    /// The simulated payload and what Z can lift, judged only where the run has the truth.
+    pub payload_lift: Option<PayloadLift>,
 }
 
 /// Judges a run. `end_fault` is a fault stop that ended the run without a recorded sample (the
@@ -460,6 +487,15 @@ impl Judge {
                 detail: "the payload tare was still under way when the run ended".to_string(),
             });
         }
+        let payload_beyond_lift = self
+            .expected
+            .payload_lift
+            .filter(|lift| self.any_truth && lift.exceeds());
+        if let Some(lift) = payload_beyond_lift {
+            for tare in &mut self.tares {
+                tare.detail = format!("{}; {}", tare.detail, lift.detail());
+            }
+        }
         let source = if self.any_truth {
             SignalSource::Truth
         } else {
@@ -522,6 +558,7 @@ impl Judge {
                 oscillations_estimate
             },
             tares: self.tares,
+            payload_beyond_lift,
         }
     }
 }

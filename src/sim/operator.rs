@@ -23,6 +23,16 @@ pub enum OperatorAction {
         to_m: f64,
         duration_s: f64,
     },
+    /// Lift the holder by `by_m` along `axis` over `duration_s` (minimum jerk), as hard as it
+    /// takes: unlike [`OperatorAction::Move`], which moves the hand, the operator watches the
+    /// holder and keeps raising the hand while the holder lags the path (a heavy tool is lifted
+    /// until it comes up, not by a fixed hand stroke). Ends a press on that axis.
+    Lift {
+        at_s: f64,
+        axis: AxisName,
+        by_m: f64,
+        duration_s: f64,
+    },
     /// Press toward −`axis` and regulate the read force to `force_n`, reached over `ramp_s`.
     Press {
         at_s: f64,
@@ -48,6 +58,7 @@ impl OperatorAction {
     pub fn at_s(&self) -> f64 {
         match *self {
             OperatorAction::Move { at_s, .. }
+            | OperatorAction::Lift { at_s, .. }
             | OperatorAction::Press { at_s, .. }
             | OperatorAction::Switch { at_s, .. }
             | OperatorAction::Tare { at_s }
@@ -200,6 +211,23 @@ impl OperatorScript {
                         });
                     }
                 }
+                OperatorAction::Lift {
+                    axis, by_m, duration_s, ..
+                } => {
+                    time(field("duration_s"), duration_s)?;
+                    let travel = travel_max_m[axis.index()] - travel_min_m[axis.index()];
+                    if !(by_m.is_finite() && by_m.abs() <= travel) {
+                        return Err(ActionError {
+                            field: field("by_m"),
+                            value: by_m,
+                            unit: "m",
+                            rule: format!(
+                                "must lie within ±{travel} m, the travel of axis {}",
+                                crate::common::axes::AXIS_NAMES[axis.index()]
+                            ),
+                        });
+                    }
+                }
                 OperatorAction::Press { force_n, ramp_s, .. } => {
                     time(field("ramp_s"), ramp_s)?;
                     if !(force_n.is_finite() && (0.0..=self.max_force_n).contains(&force_n)) {
@@ -243,7 +271,20 @@ enum AxisGoal {
         ramp_s: f64,
         start_force_n: f64,
     },
+    /// The holder's path from where it was at the start: the hand follows it in closed loop.
+    Lift {
+        from_m: f64,
+        by_m: f64,
+        start_s: f64,
+        duration_s: f64,
+    },
 }
+
+/// How fast a lifting operator closes the gap between the holder and the path they mean it to
+/// follow, 1/s: the hand's reference rises by this fraction of the gap per second on top of the
+/// path's own speed. 10 /s closes a gap within a few tenths of a second, the pace of a hand
+/// that feels the tool come up (and well inside the loop's own bandwidth).
+pub const LIFT_TRACKING_GAIN_PER_S: f64 = 10.0;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Grip {
@@ -329,7 +370,7 @@ impl ScriptedOperator {
         self.tare_pressed = false;
         self.start_due_actions(time_s, &perceived, holder_position_m);
         let previous = self.reference_m;
-        self.follow_goals(time_s, dt_s, &perceived);
+        self.follow_goals(time_s, dt_s, &perceived, holder_position_m);
         self.reference_velocity_m_per_s = (self.reference_m - previous) / dt_s;
         let engagement = self.advance_grip(time_s, dt_s);
         if engagement == 0.0 {
@@ -377,8 +418,9 @@ impl ScriptedOperator {
     }
 
     /// Moves each axis's reference toward its goal: held, along a minimum-jerk move, or pushed
-    /// at a speed proportional to the perceived force error while pressing.
-    fn follow_goals(&mut self, time_s: f64, dt_s: f64, perceived: &Axes) {
+    /// at a speed proportional to the perceived force error while pressing, or raised along a
+    /// lift's path plus the holder's lag behind it.
+    fn follow_goals(&mut self, time_s: f64, dt_s: f64, perceived: &Axes, holder_position_m: &Axes) {
         for axis in 0..3 {
             self.reference_m[axis] = match self.goals[axis] {
                 AxisGoal::Hold => self.reference_m[axis],
@@ -397,6 +439,18 @@ impl ScriptedOperator {
                     let ramp = ((time_s - start_s) / ramp_s.max(dt_s)).clamp(0.0, 1.0);
                     let wanted = -(start_force_n + (target_n - start_force_n) * ramp);
                     let speed = (self.script.press_gain_m_per_s_per_n * (wanted - perceived[axis]))
+                        .clamp(-self.script.max_hand_speed_m_per_s, self.script.max_hand_speed_m_per_s);
+                    self.reference_m[axis] + speed * dt_s
+                }
+                AxisGoal::Lift {
+                    from_m,
+                    by_m,
+                    start_s,
+                    duration_s,
+                } => {
+                    let path = |t: f64| from_m + by_m * minimum_jerk((t - start_s) / duration_s.max(dt_s));
+                    let path_speed = (path(time_s) - path(time_s - dt_s)) / dt_s;
+                    let speed = (path_speed + LIFT_TRACKING_GAIN_PER_S * (path(time_s) - holder_position_m[axis]))
                         .clamp(-self.script.max_hand_speed_m_per_s, self.script.max_hand_speed_m_per_s);
                     self.reference_m[axis] + speed * dt_s
                 }
@@ -450,6 +504,17 @@ impl ScriptedOperator {
                 self.goals[i] = AxisGoal::Move {
                     from_m: self.reference_m[i],
                     to_m,
+                    start_s: time_s,
+                    duration_s,
+                };
+            }
+            OperatorAction::Lift {
+                axis, by_m, duration_s, ..
+            } => {
+                let i = axis.index();
+                self.goals[i] = AxisGoal::Lift {
+                    from_m: holder_position_m[i],
+                    by_m,
                     start_s: time_s,
                     duration_s,
                 };
@@ -527,6 +592,33 @@ mod tests {
             }
         }
         assert!((hand.reference_position_m.x - 0.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_lift_keeps_raising_the_hand_while_the_holder_lags_and_stops_once_it_follows() {
+        let lift = |holder: &dyn Fn(f64) -> f64| {
+            let s = script(vec![OperatorAction::Lift {
+                at_s: 0.0,
+                axis: AxisName::Z,
+                by_m: 0.02,
+                duration_s: 0.4,
+            }]);
+            let mut op = ScriptedOperator::new(s, Axes::new(0.0, 0.0, 0.1), 0.002);
+            let mut reference = 0.0;
+            for k in 0..=500 {
+                let t = k as f64 * 0.002;
+                let z = Axes::new(0.0, 0.0, holder(t));
+                reference = op.step(t, 0.002, &Axes::zeros(), &z).reference_position_m.z;
+            }
+            reference
+        };
+        // A holder that follows the path exactly: the hand moves as a Move would, by 2 cm.
+        let follows = |t: f64| 0.1 + 0.02 * minimum_jerk(t / 0.4);
+        assert!((lift(&follows) - 0.12).abs() < 1e-3, "{}", lift(&follows));
+        // A holder that stays put (a tool too heavy to come up): the hand keeps rising, far past
+        // the 2 cm of the path, at up to the hand's top speed.
+        let stuck = lift(&|_| 0.1);
+        assert!(stuck > 0.1 + 0.1, "{stuck}");
     }
 
     #[test]
