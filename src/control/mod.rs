@@ -67,6 +67,7 @@ impl ControllerKind {
             p.transition.release_feedforward = 0.0;
             p.transition.latch_command_position = false;
             p.inner.bumpless_transfer = false;
+            p.inner.passivity_damping_max_ns_per_m = Axes::zeros();
         }
         if self == ControllerKind::Vac {
             p.outer.alpha_transition_per_n = Axes::zeros();
@@ -160,6 +161,11 @@ pub struct Diagnostics {
     /// flowed from the mechanism into the controller over the last second, −T Σ τ q̇. Below zero
     /// the motors put that much into the mechanism.
     pub actuator_port_energy_j: f64,
+    /// The passivity controller's damping at the tool this sample, N·s/m (0 when it does not
+    /// act; see [`passivity::DrivePassivity`]).
+    pub passivity_damping_ns_per_m: Axes,
+    /// Its observers' energy, J, per axis (eq. PO; negative: generated and not yet dissipated).
+    pub drive_energy_j: Axes,
 }
 
 /// One sample's result.
@@ -190,6 +196,8 @@ pub struct ControllerState {
     /// [`Diagnostics::environment_port_energy_j`] and [`Diagnostics::actuator_port_energy_j`]).
     pub environment_port: passivity::PassivityObserver,
     pub actuator_port: passivity::PassivityObserver,
+    /// The passivity controllers of the drives (the extension, when it is on).
+    pub drives: [passivity::DrivePassivity; 3],
     /// F_h at the latest switch to AutM (the release feed-forward's reference).
     pub human_force_at_switch_n: Axes,
     pub observers: [MomentumObserver; 3],
@@ -296,6 +304,7 @@ impl Controller {
         for axis in 0..3 {
             d.torque_nm[axis] = self.axis_torque(p, axis, measurement, &mut d);
         }
+        self.control_passivity(p, measurement, &commanded, &mut d);
         d.payload_estimate_kg = self.state.tare.payload_kg();
         d.payload_tare_under_way = self.state.tare.under_way();
         d.payload_tare_progress = self.state.tare.progress();
@@ -471,6 +480,44 @@ impl Controller {
         d.command_velocity_m_per_s[axis] = s.motion[axis].velocity_m_per_s;
         d.adaptive_parameters[axis] = s.inner[axis].parameters;
         torque
+    }
+
+    /// The drives' passivity observers (eq. PO) over the sample just ended, for the unified law;
+    /// with the extension on, the damper of eq. (PC) added to each torque.
+    fn control_passivity(
+        &mut self,
+        p: &ControllerParams,
+        measurement: &Measurement,
+        acted: &Axes,
+        d: &mut Diagnostics,
+    ) {
+        if self.kind == ControllerKind::ForcePosition {
+            return;
+        }
+        let s = &mut self.state;
+        for axis in 0..3 {
+            let j = p.model.transmission_m_per_rad[axis];
+            let velocity = measurement.joint_velocity_rad_per_s[axis];
+            let sample = passivity::DriveSample {
+                acted_torque_nm: acted[axis],
+                position_rad: measurement.joint_position_rad[axis],
+                velocity_rad_per_s: velocity,
+                human_force_n: measurement.human_force_n[axis],
+                source_force_n: d.target_force_n[axis] - d.environment_force_n[axis],
+                tared_force_n: if axis == VERTICAL_AXIS {
+                    s.tare.removed_force_n()
+                } else {
+                    0.0
+                },
+            };
+            d.drive_energy_j[axis] = s.drives[axis].observe(&joint_model(p, axis), j, &sample);
+            let max_ns_per_m = p.inner.passivity_damping_max_ns_per_m[axis];
+            if max_ns_per_m > 0.0 {
+                let damping = s.drives[axis].damping_nm_s_per_rad(velocity, max_ns_per_m * j * j, p.sample_time_s);
+                d.passivity_damping_ns_per_m[axis] = damping / (j * j);
+                d.torque_nm[axis] -= damping * velocity;
+            }
+        }
     }
 
     /// The passivity observers of the ports where energy can be made (Hannaford and Ryu, 2002):

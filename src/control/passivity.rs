@@ -10,6 +10,8 @@
 //! The window is the last [`WINDOW_SAMPLES`] samples (1 s at the paper's 2 ms), so an old
 //! dissipation cannot hide a new generation for ever, which a plain running sum would.
 
+use super::observer::JointModel;
+
 /// Samples in the sliding window.
 pub const WINDOW_SAMPLES: usize = 500;
 
@@ -64,6 +66,101 @@ impl PassivityObserver {
     /// zero, else 0.
     pub fn generated_j(&self) -> f64 {
         (-self.window_sum_j).max(0.0)
+    }
+}
+
+/// The energy one drive's loop may keep in hand beyond the kinetic energy of its mechanism
+/// (½ M̂ q̇², which the source gave and may take back), J: what it dissipated beyond this is not
+/// kept as credit against a later generation. Hannaford and Ryu's running sum keeps all of it, so
+/// a second of free-space motion (the admittance's B̂_d ẋ², about 0.5 J at 5 cm/s) would let a
+/// contact limit cycle (0.25 J a second at 1e6 N/m) run for two seconds before any damping; a
+/// millijoule is the energy of a 5 kg tool at 2 cm/s, the noise of a touch-down.
+pub const DRIVE_RESERVE_MAX_J: f64 = 1.0e-3;
+
+/// One sample of one drive, as its passivity controller sees it. Forces act on the tool along
+/// the axis; joint values are at the motor shaft, x = J q.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DriveSample {
+    /// The torque that acted over the sample just ended: the command sent `actuation_delay`
+    /// samples before it, the passivity controller's own torque included.
+    pub acted_torque_nm: f64,
+    /// q and q̇ at the end of the sample.
+    pub position_rad: f64,
+    pub velocity_rad_per_s: f64,
+    /// The F/T reading: the operator's force on the tool.
+    pub human_force_n: f64,
+    /// The source the unified law passes on, F_ta − F̂_en = (1 − Φ) K_h F_h + Φ F_d (eq. 9).
+    pub source_force_n: f64,
+    /// The payload weight the tare removes from F̂_en (0 off the vertical axis).
+    pub tared_force_n: f64,
+}
+
+/// The Hannaford–Ryu passivity controller of one drive (Ryu, Kwon and Hannaford, "Stable
+/// teleoperation with time-domain passivity control", 2004): an observer of the energy the
+/// drive's loop (the inner loop with its delay, the observer's lag and the admittance together)
+/// puts into the world beyond what the admittance's source gave it, and a variable damper that
+/// dissipates whatever it has put in.
+///
+/// The observed energy, per sample, is the mechanism's balance solved for the external work,
+/// −F_en Δx = τ Δq − τ̂_f Δq − ĝ Δq − Δ(½ M̂ q̇²) + F_h Δx, against the work the admittance's
+/// source did, F_src Δx (with the tared weight a known potential, like ĝ):
+///
+///     E_n = E_{n−1} − [τ Δq − (τ̂_f + ĝ) Δq − Δ(½ M̂ q̇²) + (F_h + F_tare − F_src) Δx]   (PO)
+///
+/// Passive means E_n ≥ 0: the loop gave the world no more than the operator and the latched
+/// target force asked for. In steady motion the admittance leaves E rising by B̂_d ẋ² T; a
+/// contact limit cycle through the delayed inner loop drives it down. When it is below zero,
+/// the damper
+///
+///     α_n = −E_n / (T q̇_n²),   τ_PC = −min(α_n, α_max) q̇_n                             (PC)
+///
+/// takes the deficit out of the motion within a sample (bounded by α_max, so that a slow
+/// sample cannot ask for an unbounded torque). Its torque acts through the same delay as the
+/// command and is counted in `acted_torque_nm`, so the observer sees what it really did.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct DrivePassivity {
+    /// E_n, J: what the source and the world gave the drive's loop so far, less what it gave
+    /// the world: its kinetic energy plus what it dissipated, the latter at most
+    /// [`DRIVE_RESERVE_MAX_J`] (negative: generated).
+    pub energy_j: f64,
+    previous_position_rad: f64,
+    previous_velocity_rad_per_s: f64,
+    started: bool,
+}
+
+impl DrivePassivity {
+    /// Eq. (PO) over the sample just ended. Returns E_n.
+    pub fn observe(&mut self, model: &JointModel, transmission_m_per_rad: f64, s: &DriveSample) -> f64 {
+        if !self.started {
+            self.started = true;
+            self.previous_position_rad = s.position_rad;
+            self.previous_velocity_rad_per_s = s.velocity_rad_per_s;
+            return self.energy_j;
+        }
+        let moved_rad = s.position_rad - self.previous_position_rad;
+        let mean_velocity = 0.5 * (s.velocity_rad_per_s + self.previous_velocity_rad_per_s);
+        let kinetic = |v: f64| 0.5 * model.inertia_kg_m2 * v * v;
+        let stored_j = kinetic(s.velocity_rad_per_s) - kinetic(self.previous_velocity_rad_per_s);
+        let into_mechanism_j = s.acted_torque_nm * moved_rad
+            - (model.friction_torque(mean_velocity) + model.gravity_torque_nm) * moved_rad
+            - stored_j;
+        let unasked_force_n = s.human_force_n + s.tared_force_n - s.source_force_n;
+        let generated_j = into_mechanism_j + unasked_force_n * transmission_m_per_rad * moved_rad;
+        // The kinetic energy in the mechanism was given by the source and may go back to it:
+        // only what was dissipated beyond it is capped.
+        let cap_j = kinetic(s.velocity_rad_per_s) + DRIVE_RESERVE_MAX_J;
+        self.energy_j = (self.energy_j - generated_j).min(cap_j);
+        self.previous_position_rad = s.position_rad;
+        self.previous_velocity_rad_per_s = s.velocity_rad_per_s;
+        self.energy_j
+    }
+
+    /// Eq. (PC): the damping that takes the deficit out, N·m·s/rad, 0 ..= `max_nm_s_per_rad`.
+    pub fn damping_nm_s_per_rad(&self, velocity_rad_per_s: f64, max_nm_s_per_rad: f64, dt_s: f64) -> f64 {
+        if self.energy_j >= 0.0 || velocity_rad_per_s == 0.0 {
+            return 0.0;
+        }
+        (-self.energy_j / (dt_s * velocity_rad_per_s * velocity_rad_per_s)).min(max_nm_s_per_rad)
     }
 }
 
@@ -151,5 +248,91 @@ mod tests {
             observer.update(0.0, 1.0, DT);
         }
         assert_eq!(observer.generated_j(), 0.0);
+    }
+
+    /// A Z drive (the simulated gantry's nominal model, viscous friction only) moved by a
+    /// torque `torque(k, v)` and the external force `external_n(k)` on the tool, integrated
+    /// exactly as the observer counts (trapezoidal position, mean-speed friction); `source_n(k)`
+    /// is what the admittance's source asks. Returns the observer and the last speed.
+    fn drive_z(
+        samples: usize,
+        torque: impl Fn(usize, f64) -> f64,
+        external_n: impl Fn(usize) -> f64,
+        human_n: impl Fn(usize) -> f64,
+        source_n: impl Fn(usize) -> f64,
+    ) -> (DrivePassivity, JointModel, f64) {
+        let model = JointModel {
+            inertia_kg_m2: 0.0021,
+            viscous_friction_nm_s_per_rad: 0.008,
+            coulomb_friction_nm: 0.0,
+            gravity_torque_nm: 0.981,
+            coulomb_band_rad_per_s: 1.0,
+        };
+        let j = 0.02;
+        let mut pc = DrivePassivity::default();
+        let (mut q, mut v) = (0.0_f64, 0.0_f64);
+        let sample = |k: usize, tau: f64, q: f64, v: f64| DriveSample {
+            acted_torque_nm: tau,
+            position_rad: q,
+            velocity_rad_per_s: v,
+            human_force_n: human_n(k),
+            source_force_n: source_n(k),
+            tared_force_n: 0.0,
+        };
+        pc.observe(&model, j, &sample(0, 0.0, q, v));
+        for k in 0..samples {
+            let tau = torque(k, v);
+            let external_nm = j * (external_n(k) + human_n(k));
+            // m (v' − v) / T = τ − ĝ − b (v + v') / 2 + τ_ext, solved for v'.
+            let (m, b) = (model.inertia_kg_m2, model.viscous_friction_nm_s_per_rad);
+            let v_new = (m * v / DT + tau - model.gravity_torque_nm - 0.5 * b * v + external_nm) / (m / DT + 0.5 * b);
+            q += 0.5 * (v + v_new) * DT;
+            v = v_new;
+            pc.observe(&model, j, &sample(k, tau, q, v));
+        }
+        (pc, model, v)
+    }
+
+    #[test]
+    fn a_drive_that_amplifies_the_operator_as_the_source_asks_generates_nothing() {
+        // K_h = 3: the motor holds gravity and adds twice the hand force (the friction is left to
+        // dissipate); the operator pushes the tool up and down (±2 N over a second), nothing
+        // else touches it. The energy the source gave is in the tool's motion and the friction.
+        let hand = |k: usize| 2.0 * (k as f64 * DT * std::f64::consts::TAU).sin();
+        let mut lowest = f64::INFINITY;
+        for samples in [100, 250, 400, 500] {
+            let (pc, _, _) = drive_z(
+                samples,
+                |k, _| 0.981 + 0.02 * 2.0 * hand(k),
+                |_| 0.0,
+                hand,
+                |k| 3.0 * hand(k),
+            );
+            lowest = lowest.min(pc.energy_j);
+        }
+        assert!(lowest >= -1e-12, "{lowest}");
+        assert_eq!(
+            DrivePassivity {
+                energy_j: lowest.min(0.0),
+                ..DrivePassivity::default()
+            }
+            .damping_nm_s_per_rad(1.0, 1.0, DT),
+            0.0
+        );
+    }
+
+    #[test]
+    fn a_drive_that_pushes_into_the_world_unasked_generates_and_the_damper_takes_out_the_deficit() {
+        // The world pushes back with 10 N; the motor drives the tool into it anyway, with no
+        // source asking: it gives the world 10 N · Δx.
+        let push = |_: usize, v: f64| 0.981 + 0.008 * v + 0.02 * 10.0 + 0.002;
+        let (pc, _, v) = drive_z(50, push, |_| -10.0, |_| 0.0, |_| 0.0);
+        assert!(pc.energy_j < -1e-4, "{}", pc.energy_j);
+        let unbounded = pc.damping_nm_s_per_rad(v, f64::INFINITY, DT);
+        assert!(
+            (unbounded * v * v * DT + pc.energy_j).abs() < 1e-15,
+            "one sample's damping dissipates the deficit"
+        );
+        assert_eq!(pc.damping_nm_s_per_rad(v, 0.01, DT), 0.01, "bounded by α_max");
     }
 }

@@ -116,6 +116,11 @@ pub struct InnerLoopParams {
     /// does not step the robot's own force. Files written before it was a flag hold 0 or 1.
     #[serde(default, deserialize_with = "legacy::flag")]
     pub bumpless_transfer: bool,
+    /// Extension beyond the paper, 0 (off) by default: the largest damping, at the tool, that
+    /// the passivity controller of each drive may add to dissipate the energy its loop generated
+    /// (`control::passivity::DrivePassivity`).
+    #[serde(default = "Axes::zeros")]
+    pub passivity_damping_max_ns_per_m: Axes,
 }
 
 /// Generalized-momentum observer, eqs. (3)-(4).
