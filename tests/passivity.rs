@@ -1,35 +1,44 @@
-//! The drives' passivity observers and the passivity controller (a Hannaford–Ryu variable
-//! damper, `control::passivity::DrivePassivity`) on the 64 Hz contact limit cycle of a stiff,
-//! friction-free Z with one sample of actuation delay, and on the shipped transitions.
+//! The drives' passivity observers and the passivity controller (`control::passivity::
+//! DrivePassivity`: a Hannaford–Ryu observer, and a controller that withdraws the inner loop's
+//! sliding feedback in proportion to the energy it finds generated) on the 64 Hz contact limit
+//! cycle of a stiff, friction-free Z with one sample of actuation delay, and on the shipped
+//! transitions.
 //!
 //! What the physics gives: the observer sees the limit cycle's energy and next to none in the
-//! shipped runs; the damper does not make the limit cycle stable. Its torque acts through the
-//! loop's lag (the actuation delay, the zero-order hold and the encoder difference: two samples,
-//! 4 ms, about 92° at 64 Hz), so at that frequency it is no damper: it adds to the generated
-//! energy, and bounds large enough to matter make the delayed loop itself unstable (docs/model.md).
+//! shipped runs; the controller takes the generated energy out (the actuator port's 0.23 J to
+//! 0.2 mJ) and shrinks the 189 N cycle to an 11 N one at 77 Hz, but that one persists, and the
+//! touch-down still bounces for 0.21 s: the verdict stays NOT STABLE. With an untared payload it
+//! does harm, so it ships off in both presets (docs/model.md).
 
 use std::path::Path;
 
-use handoff::common::axes::Axes;
+use handoff::common::axes::{Axes, AxisName};
 use handoff::control::ControllerKind;
 use handoff::eval::experiments::{self, RunOutcome};
-use handoff::eval::verdict::OnTarget;
+use handoff::eval::verdict::{FindingKind, OnTarget};
 use handoff::params::Preset;
+use handoff::sim::operator::OperatorAction;
 use handoff::sim::scenario::{RunSetup, Scenario};
 
 fn extended() -> Preset {
     Preset::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/extended.json")).unwrap()
 }
 
-/// The extended preset with the passivity controller on: the largest damping each drive's
-/// delayed loop keeps well inside its stability bound, (K_s + α_max J²) T / M̂ ≤ 1/2
-/// (docs/model.md): 4800, 1500 and 300 N·s/m on X, Y and Z.
-const DAMPING_MAX_NS_PER_M: [f64; 3] = [4800.0, 1500.0, 300.0];
+/// k_PC of the runs with the passivity controller on: all of the sliding feedback withdrawn at
+/// a 1 mJ deficit (docs/model.md).
+const FADE_PER_J: f64 = 1000.0;
 
+/// A shipped run on the extended preset (the passivity controller off, as it ships) or with the
+/// controller on; on the limit-cycle contact, or as shipped.
 fn run(file: &str, passivity_controller: bool, limit_cycle: bool) -> RunOutcome {
     let mut preset = extended();
+    assert_eq!(
+        preset.controller.inner.passivity_fade_per_j,
+        Axes::zeros(),
+        "off in extended.json"
+    );
     if passivity_controller {
-        preset.controller.inner.passivity_damping_max_ns_per_m = Axes::from_row_slice(&DAMPING_MAX_NS_PER_M);
+        preset.controller.inner.passivity_fade_per_j = Axes::repeat(FADE_PER_J);
     }
     let mut setup = RunSetup {
         preset,
@@ -72,34 +81,52 @@ fn the_drive_observer_sees_the_limit_cycles_energy_and_next_to_none_in_the_shipp
     for file in ["exp2.json", "exp3.json"] {
         let shipped_low_j = lowest_drive_energy_after_the_switch_j(&run(file, false, false));
         println!("{file}: Z drive observer down to {shipped_low_j:.5} J");
-        // Under a hundredth of the limit cycle's deficit (measured: +1.0 mJ on exp2, -1.2 mJ on exp3, a
-        // touch-down's worth, against -0.86 J).
+        // Under a hundredth of the limit cycle's deficit (measured: −0.04 mJ on exp2, −2.1 mJ on
+        // exp3, a touch-down's worth, against −0.77 J).
         assert!(shipped_low_j > 1e-2 * cycle_low_j, "{file}: {shipped_low_j}");
     }
 }
 
-/// The issue asked for a damper that makes the limit cycle stable; this one does not, and the
-/// claim here is what it does instead, so that a better one shows up as a failure to update.
+/// The largest sustained oscillation of the true contact force, peak to peak, N (0 if none).
+fn largest_contact_oscillation_n(outcome: &RunOutcome) -> f64 {
+    outcome
+        .summary
+        .verdict
+        .oscillations
+        .iter()
+        .filter(|o| o.axis == "z")
+        .map(|o| o.peak_to_peak)
+        .fold(0.0, f64::max)
+}
+
+/// The issue asked for a controller that makes the limit cycle stable; this one takes out the
+/// energy and most of the cycle but not all of it, and the claim here is what it does, so that a
+/// better one shows up as a failure to update.
 #[test]
-fn the_passivity_controller_does_not_stabilize_the_limit_cycle_through_the_loops_delay() {
-    let off = run("exp2.json", false, true);
-    let on = run("exp2.json", true, true);
+fn the_passivity_controller_takes_the_limit_cycles_energy_out_but_an_11_n_cycle_remains() {
+    let (off, on) = (run("exp2.json", false, true), run("exp2.json", true, true));
     let generated = |o: &RunOutcome| o.summary.first().unwrap().actuator_energy_generated_j;
+    let (cycle_off, cycle_on) = (largest_contact_oscillation_n(&off), largest_contact_oscillation_n(&on));
     println!(
-        "limit cycle: actuator port {:.3} J generated without the passivity controller, {:.3} J with it; reasons with it: {:?}",
+        "limit cycle: actuator port {:.4} J → {:.4} J generated, contact force cycle {cycle_off:.1} → {cycle_on:.1} N \
+         peak to peak; reasons with the controller: {:?}",
         generated(&off),
         generated(&on),
         on.summary.verdict.reasons.iter().map(|r| &r.detail).collect::<Vec<_>>()
     );
-    assert!(!on.summary.verdict.stable);
-    assert!(generated(&on) >= generated(&off), "it took energy out");
-    let damped = on
+    assert!(generated(&on) < 0.01 * generated(&off));
+    assert!(cycle_off > 150.0 && cycle_on < 0.1 * cycle_off);
+    let faded = on
         .record
         .samples
         .iter()
-        .filter(|s| s.controller.passivity_damping_ns_per_m.z > 0.0)
+        .filter(|s| s.controller.passivity_feedback_kept.z < 1.0)
         .count();
-    assert!(damped > on.record.samples.len() / 4, "it acted: {damped} samples");
+    assert!(faded > 0, "it acted");
+    assert!(
+        !on.summary.verdict.stable,
+        "it is stable now: update this claim and docs/model.md"
+    );
 }
 
 #[test]
@@ -110,22 +137,60 @@ fn with_the_passivity_controller_on_the_shipped_exp2_and_exp3_stay_stable_on_tar
         assert!(v.stable, "{file}: {:?}", v.reasons);
         assert_eq!(v.on_target, OnTarget::OnTarget, "{file}: {:?}", v.targets);
         let (a, b) = (off.summary.first().unwrap(), on.summary.first().unwrap());
-        println!(
-            "{file}: settled true force {:?} → {:?} N, true ss error {:?} → {:?} %",
-            a.settled_force_n, b.settled_force_n, a.steady_state_error_pct, b.steady_state_error_pct
-        );
         let (ea, eb) = (
             off.summary.first_estimated().unwrap(),
             on.summary.first_estimated().unwrap(),
         );
+        // Measured: the estimated overshoot of exp3 moves most, 0.09 → 0.22 N; a third of a
+        // newton is 0.6 % of the 55 N contact.
         for (name, x, y) in [
             ("settled true force", a.settled_force_n, b.settled_force_n),
             ("estimated force drop", ea.force_drop_n, eb.force_drop_n),
             ("estimated force overshoot", ea.force_overshoot_n, eb.force_overshoot_n),
         ] {
             let (x, y) = (x.unwrap(), y.unwrap());
-            // A tenth of a newton: a fifth of a percent of the 55 N contact.
-            assert!((x - y).abs() < 0.1, "{file} {name}: {x} → {y}");
+            println!("{file} {name}: {x:.3} → {y:.3} N");
+            assert!((x - y).abs() < 0.33, "{file} {name}: {x} → {y}");
         }
     }
+}
+
+/// Why it ships off: with an unknown payload the observer's credit is wrong. A 4 kg untared
+/// payload falls at the start against the operator's pull, which the admittance amplifies by
+/// K_h = 3 (its source), while the momentum observer has not yet seen the weight; the drive's
+/// observer reads that as the loop working against its source, the controller withdraws K_s s,
+/// the tool falls further and the next correction passes the drive's 3 N·m.
+#[test]
+fn with_the_passivity_controller_on_an_untared_4_kg_payload_with_a_tare_ends_in_a_fault_stop() {
+    let mut setup = RunSetup {
+        preset: extended(),
+        scenario: Scenario::shipped("exp2.json").unwrap(),
+    };
+    setup.set("plant.payload_kg=4").unwrap();
+    setup.set("plant.coulomb_friction_n.z=0").unwrap();
+    setup.set("plant.static_friction_n.z=0").unwrap();
+    let actions = &mut setup.scenario.operator.actions;
+    actions.push(OperatorAction::Tare { at_s: 0.05 });
+    actions.push(OperatorAction::Lift {
+        at_s: 0.05,
+        axis: AxisName::Z,
+        by_m: 0.01,
+        duration_s: 0.45,
+    });
+    actions.sort_by(|a, b| a.at_s().total_cmp(&b.at_s()));
+    let off = experiments::run(&setup, ControllerKind::Proposed).unwrap();
+    setup.preset.controller.inner.passivity_fade_per_j = Axes::repeat(FADE_PER_J);
+    let on = experiments::run(&setup, ControllerKind::Proposed).unwrap();
+    let fault = |o: &RunOutcome| {
+        o.summary
+            .verdict
+            .reasons
+            .iter()
+            .any(|r| r.kind == FindingKind::FaultStop)
+    };
+    println!(
+        "4 kg with a tare, on: {:?}",
+        on.summary.verdict.reasons.first().map(|r| &r.detail)
+    );
+    assert!(fault(&on) && !fault(&off), "off: {:?}", off.summary.verdict.reasons);
 }

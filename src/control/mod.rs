@@ -67,7 +67,7 @@ impl ControllerKind {
             p.transition.release_feedforward = 0.0;
             p.transition.latch_command_position = false;
             p.inner.bumpless_transfer = false;
-            p.inner.passivity_damping_max_ns_per_m = Axes::zeros();
+            p.inner.passivity_fade_per_j = Axes::zeros();
         }
         if self == ControllerKind::Vac {
             p.outer.alpha_transition_per_n = Axes::zeros();
@@ -161,9 +161,9 @@ pub struct Diagnostics {
     /// flowed from the mechanism into the controller over the last second, −T Σ τ q̇. Below zero
     /// the motors put that much into the mechanism.
     pub actuator_port_energy_j: f64,
-    /// The passivity controller's damping at the tool this sample, N·s/m (0 when it does not
-    /// act; see [`passivity::DrivePassivity`]).
-    pub passivity_damping_ns_per_m: Axes,
+    /// The passivity controller's λ this sample: the fraction of the sliding feedback K_s s
+    /// kept (eq. PC; 1 when it does not act; see [`passivity::DrivePassivity`]).
+    pub passivity_feedback_kept: Axes,
     /// Its observers' energy, J, per axis (eq. PO; negative: generated and not yet dissipated).
     pub drive_energy_j: Axes,
 }
@@ -196,7 +196,7 @@ pub struct ControllerState {
     /// [`Diagnostics::environment_port_energy_j`] and [`Diagnostics::actuator_port_energy_j`]).
     pub environment_port: passivity::PassivityObserver,
     pub actuator_port: passivity::PassivityObserver,
-    /// The passivity controllers of the drives (the extension, when it is on).
+    /// The drives' passivity observers and controllers (see [`passivity::DrivePassivity`]).
     pub drives: [passivity::DrivePassivity; 3],
     /// F_h at the latest switch to AutM (the release feed-forward's reference).
     pub human_force_at_switch_n: Axes,
@@ -283,8 +283,9 @@ impl Controller {
     /// The stages run in the paper's order, as ros2_controllers' `AdmittanceRule::update` calls
     /// its own: sense (x = J q, conditioned F_h), the transition (Φ, x_d, F_d: eqs. 13-14), the
     /// force estimate per axis (eqs. 3-4, the F_h lag option and the payload tare), the unified
-    /// law per axis (eqs. 9-12 and 19-25), the passivity observer (eqs. 15-17), and the record of
-    /// the torque sent for the observer's actuation delay.
+    /// law per axis (eqs. 9-12 and 19-25) with the passivity controller's share of its sliding
+    /// feedback (eqs. PO and PC, [`passivity::DrivePassivity`]), the passivity observers
+    /// (eqs. 15-17), and the record of the torque sent for the observer's actuation delay.
     pub fn step(&mut self, params: &ControllerParams, measurement: &Measurement, requested: Mode) -> ControlOutput {
         // The proposed scheme runs on `params` as they are: no copy of them every sample.
         let adjusted;
@@ -301,10 +302,11 @@ impl Controller {
         for axis in 0..3 {
             self.estimate_environment_force(p, axis, measurement, commanded[axis], &mut d);
         }
+        self.observe_drives(p, measurement, &commanded, &mut d);
         for axis in 0..3 {
             d.torque_nm[axis] = self.axis_torque(p, axis, measurement, &mut d);
         }
-        self.control_passivity(p, measurement, &commanded, &mut d);
+        self.record_drive_sources(&d);
         d.payload_estimate_kg = self.state.tare.payload_kg();
         d.payload_tare_under_way = self.state.tare.under_way();
         d.payload_tare_progress = self.state.tare.progress();
@@ -482,41 +484,38 @@ impl Controller {
         torque
     }
 
-    /// The drives' passivity observers (eq. PO) over the sample just ended, for the unified law;
-    /// with the extension on, the damper of eq. (PC) added to each torque.
-    fn control_passivity(
-        &mut self,
-        p: &ControllerParams,
-        measurement: &Measurement,
-        acted: &Axes,
-        d: &mut Diagnostics,
-    ) {
+    /// The drives' passivity observers (eq. PO) over the sample just ended, for the unified law,
+    /// and the fraction λ of each sliding feedback the passivity controller keeps (eq. PC; 1 with
+    /// the extension off).
+    fn observe_drives(&mut self, p: &ControllerParams, measurement: &Measurement, acted: &Axes, d: &mut Diagnostics) {
+        d.passivity_feedback_kept = Axes::repeat(1.0);
         if self.kind == ControllerKind::ForcePosition {
             return;
         }
-        let s = &mut self.state;
         for axis in 0..3 {
-            let j = p.model.transmission_m_per_rad[axis];
-            let velocity = measurement.joint_velocity_rad_per_s[axis];
             let sample = passivity::DriveSample {
                 acted_torque_nm: acted[axis],
                 position_rad: measurement.joint_position_rad[axis],
-                velocity_rad_per_s: velocity,
+                velocity_rad_per_s: measurement.joint_velocity_rad_per_s[axis],
                 human_force_n: measurement.human_force_n[axis],
-                source_force_n: d.target_force_n[axis] - d.environment_force_n[axis],
-                tared_force_n: if axis == VERTICAL_AXIS {
-                    s.tare.removed_force_n()
-                } else {
-                    0.0
-                },
             };
-            d.drive_energy_j[axis] = s.drives[axis].observe(&joint_model(p, axis), j, &sample);
-            let max_ns_per_m = p.inner.passivity_damping_max_ns_per_m[axis];
-            if max_ns_per_m > 0.0 {
-                let damping = s.drives[axis].damping_nm_s_per_rad(velocity, max_ns_per_m * j * j, p.sample_time_s);
-                d.passivity_damping_ns_per_m[axis] = damping / (j * j);
-                d.torque_nm[axis] -= damping * velocity;
-            }
+            let drive = &mut self.state.drives[axis];
+            d.drive_energy_j[axis] =
+                drive.observe(&joint_model(p, axis), p.model.transmission_m_per_rad[axis], &sample);
+            d.passivity_feedback_kept[axis] = drive.feedback_kept(p.inner.passivity_fade_per_j[axis]);
+        }
+    }
+
+    /// What the unified law asked of each drive this sample, for its observer's next sample.
+    fn record_drive_sources(&mut self, d: &Diagnostics) {
+        let s = &mut self.state;
+        for axis in 0..3 {
+            let tared_n = if axis == VERTICAL_AXIS {
+                s.tare.removed_force_n()
+            } else {
+                0.0
+            };
+            s.drives[axis].record_source(d.target_force_n[axis] - d.environment_force_n[axis], tared_n);
         }
     }
 
@@ -636,7 +635,8 @@ fn unified_axis(
     let gains = InnerGains {
         velocity_gain_per_s: p.inner.velocity_gain_per_s[axis],
         position_gain_per_s: p.inner.position_gain_per_s[axis],
-        sliding_gain_nm_s_per_rad: p.inner.sliding_gain_nm_s_per_rad[axis],
+        // The passivity controller's share of it (eq. PC).
+        sliding_gain_nm_s_per_rad: d.passivity_feedback_kept[axis] * p.inner.sliding_gain_nm_s_per_rad[axis],
         adaptation_gain: [
             p.inner.adaptation_gain_inertia[axis],
             p.inner.adaptation_gain_second[axis],

@@ -11,6 +11,7 @@
 //! dissipation cannot hide a new generation for ever, which a plain running sum would.
 
 use super::observer::JointModel;
+use super::tare::STANDARD_GRAVITY_M_PER_S2;
 
 /// Samples in the sliding window.
 pub const WINDOW_SAMPLES: usize = 500;
@@ -69,14 +70,6 @@ impl PassivityObserver {
     }
 }
 
-/// The energy one drive's loop may keep in hand beyond the kinetic energy of its mechanism
-/// (½ M̂ q̇², which the source gave and may take back), J: what it dissipated beyond this is not
-/// kept as credit against a later generation. Hannaford and Ryu's running sum keeps all of it, so
-/// a second of free-space motion (the admittance's B̂_d ẋ², about 0.5 J at 5 cm/s) would let a
-/// contact limit cycle (0.25 J a second at 1e6 N/m) run for two seconds before any damping; a
-/// millijoule is the energy of a 5 kg tool at 2 cm/s, the noise of a touch-down.
-pub const DRIVE_RESERVE_MAX_J: f64 = 1.0e-3;
-
 /// One sample of one drive, as its passivity controller sees it. Forces act on the tool along
 /// the axis; joint values are at the motor shaft, x = J q.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -89,42 +82,42 @@ pub struct DriveSample {
     pub velocity_rad_per_s: f64,
     /// The F/T reading: the operator's force on the tool.
     pub human_force_n: f64,
-    /// The source the unified law passes on, F_ta − F̂_en = (1 − Φ) K_h F_h + Φ F_d (eq. 9).
-    pub source_force_n: f64,
-    /// The payload weight the tare removes from F̂_en (0 off the vertical axis).
-    pub tared_force_n: f64,
 }
 
-/// The Hannaford–Ryu passivity controller of one drive (Ryu, Kwon and Hannaford, "Stable
-/// teleoperation with time-domain passivity control", 2004): an observer of the energy the
+/// The passivity controller of one drive: a Hannaford–Ryu passivity observer of the energy the
 /// drive's loop (the inner loop with its delay, the observer's lag and the admittance together)
-/// puts into the world beyond what the admittance's source gave it, and a variable damper that
-/// dissipates whatever it has put in.
+/// puts into the world beyond what the admittance's source gave it, and an energy-tank
+/// controller that withdraws the loop's own damper when it has.
 ///
 /// The observed energy, per sample, is the mechanism's balance solved for the external work,
 /// −F_en Δx = τ Δq − τ̂_f Δq − ĝ Δq − Δ(½ M̂ q̇²) + F_h Δx, against the work the admittance's
 /// source did, F_src Δx (with the tared weight a known potential, like ĝ):
 ///
-///     E_n = E_{n−1} − [τ Δq − (τ̂_f + ĝ) Δq − Δ(½ M̂ q̇²) + (F_h + F_tare − F_src) Δx]   (PO)
+///     E_n = min(E_{n−1} − [τ Δq − (τ̂_f + ĝ) Δq − Δ(½ M̂ q̇²) + (F_h + F_tare − F_src) J Δq], ½ M̂ q̇_n²)   (PO)
 ///
-/// Passive means E_n ≥ 0: the loop gave the world no more than the operator and the latched
-/// target force asked for. In steady motion the admittance leaves E rising by B̂_d ẋ² T; a
-/// contact limit cycle through the delayed inner loop drives it down. When it is below zero,
-/// the damper
+/// E is what the source and the world gave the loop less what it gave the world, capped at the
+/// kinetic energy the source may take back: dissipation is not banked as credit, so a second of
+/// free motion (≈ 0.5 J of admittance damping) cannot hide a contact limit cycle (0.25 J a
+/// second). Passive means E_n ≥ 0.
 ///
-///     α_n = −E_n / (T q̇_n²),   τ_PC = −min(α_n, α_max) q̇_n                             (PC)
+/// The controller (eq. PC). Below zero, the loop's sliding feedback is kept in the fraction
 ///
-/// takes the deficit out of the motion within a sample (bounded by α_max, so that a slow
-/// sample cannot ask for an unbounded torque). Its torque acts through the same delay as the
-/// command and is counted in `acted_torque_nm`, so the observer sees what it really did.
+///     λ_n = clamp(1 + k_PC E_n, 0, 1),   τ = Y â − λ_n K_s s                        (PC)
+///
+/// Hannaford and Ryu's own controller adds a damper α = −E / (T q̇²); through the loop's lag
+/// (the actuation delay, the hold and the encoder difference: 4 ms, about 92° at the 64 Hz of a
+/// stiff contact) that damper is no damper and fed the cycle it was meant to stop. What makes
+/// the energy is the same kind of delayed damper, K_s s, so the controller takes it back
+/// instead, as an energy tank does (Ferraguti, Preda, Secchi, Fantuzzi 2013).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct DrivePassivity {
-    /// E_n, J: what the source and the world gave the drive's loop so far, less what it gave
-    /// the world: its kinetic energy plus what it dissipated, the latter at most
-    /// [`DRIVE_RESERVE_MAX_J`] (negative: generated).
+    /// E_n, J (negative: generated).
     pub energy_j: f64,
     previous_position_rad: f64,
     previous_velocity_rad_per_s: f64,
+    /// F_src and F_tare of the sample under way, N (the unified law's of the previous step).
+    source_force_n: f64,
+    tared_force_n: f64,
     started: bool,
 }
 
@@ -139,28 +132,33 @@ impl DrivePassivity {
         }
         let moved_rad = s.position_rad - self.previous_position_rad;
         let mean_velocity = 0.5 * (s.velocity_rad_per_s + self.previous_velocity_rad_per_s);
-        let kinetic = |v: f64| 0.5 * model.inertia_kg_m2 * v * v;
+        // The tared payload moves with the tool: its mass, −F_tare / g, is the model's too.
+        let payload_kg = (-self.tared_force_n / STANDARD_GRAVITY_M_PER_S2).max(0.0);
+        let inertia = model.inertia_kg_m2 + payload_kg * transmission_m_per_rad * transmission_m_per_rad;
+        let kinetic = |v: f64| 0.5 * inertia * v * v;
         let stored_j = kinetic(s.velocity_rad_per_s) - kinetic(self.previous_velocity_rad_per_s);
         let into_mechanism_j = s.acted_torque_nm * moved_rad
             - (model.friction_torque(mean_velocity) + model.gravity_torque_nm) * moved_rad
             - stored_j;
-        let unasked_force_n = s.human_force_n + s.tared_force_n - s.source_force_n;
+        let unasked_force_n = s.human_force_n + self.tared_force_n - self.source_force_n;
         let generated_j = into_mechanism_j + unasked_force_n * transmission_m_per_rad * moved_rad;
-        // The kinetic energy in the mechanism was given by the source and may go back to it:
-        // only what was dissipated beyond it is capped.
-        let cap_j = kinetic(s.velocity_rad_per_s) + DRIVE_RESERVE_MAX_J;
-        self.energy_j = (self.energy_j - generated_j).min(cap_j);
+        self.energy_j = (self.energy_j - generated_j).min(kinetic(s.velocity_rad_per_s));
         self.previous_position_rad = s.position_rad;
         self.previous_velocity_rad_per_s = s.velocity_rad_per_s;
         self.energy_j
     }
 
-    /// Eq. (PC): the damping that takes the deficit out, N·m·s/rad, 0 ..= `max_nm_s_per_rad`.
-    pub fn damping_nm_s_per_rad(&self, velocity_rad_per_s: f64, max_nm_s_per_rad: f64, dt_s: f64) -> f64 {
-        if self.energy_j >= 0.0 || velocity_rad_per_s == 0.0 {
-            return 0.0;
-        }
-        (-self.energy_j / (dt_s * velocity_rad_per_s * velocity_rad_per_s)).min(max_nm_s_per_rad)
+    /// What the unified law asks for over the next sample: its source F_src = F_ta − F̂_en =
+    /// (1 − Φ) K_h F_h + Φ F_d (eq. 9) and the weight the tare removes, N.
+    pub fn record_source(&mut self, source_force_n: f64, tared_force_n: f64) {
+        self.source_force_n = source_force_n;
+        self.tared_force_n = tared_force_n;
+    }
+
+    /// Eq. (PC): λ, the fraction of the sliding feedback kept, 0 ..= 1, with `fade_per_j` = k_PC
+    /// (0: off, λ = 1).
+    pub fn feedback_kept(&self, fade_per_j: f64) -> f64 {
+        (1.0 + fade_per_j * self.energy_j.min(0.0)).clamp(0.0, 1.0)
     }
 }
 
@@ -276,8 +274,6 @@ mod tests {
             position_rad: q,
             velocity_rad_per_s: v,
             human_force_n: human_n(k),
-            source_force_n: source_n(k),
-            tared_force_n: 0.0,
         };
         pc.observe(&model, j, &sample(0, 0.0, q, v));
         for k in 0..samples {
@@ -288,6 +284,7 @@ mod tests {
             let v_new = (m * v / DT + tau - model.gravity_torque_nm - 0.5 * b * v + external_nm) / (m / DT + 0.5 * b);
             q += 0.5 * (v + v_new) * DT;
             v = v_new;
+            pc.record_source(source_n(k), 0.0);
             pc.observe(&model, j, &sample(k, tau, q, v));
         }
         (pc, model, v)
@@ -311,28 +308,30 @@ mod tests {
             lowest = lowest.min(pc.energy_j);
         }
         assert!(lowest >= -1e-12, "{lowest}");
-        assert_eq!(
-            DrivePassivity {
-                energy_j: lowest.min(0.0),
-                ..DrivePassivity::default()
-            }
-            .damping_nm_s_per_rad(1.0, 1.0, DT),
-            0.0
-        );
+        let passive = DrivePassivity {
+            energy_j: lowest.min(0.0),
+            ..DrivePassivity::default()
+        };
+        assert_eq!(passive.feedback_kept(1000.0), 1.0, "the whole feedback is kept");
     }
 
     #[test]
-    fn a_drive_that_pushes_into_the_world_unasked_generates_and_the_damper_takes_out_the_deficit() {
+    fn a_drive_that_pushes_into_the_world_unasked_generates_and_its_feedback_fades_with_the_deficit() {
         // The world pushes back with 10 N; the motor drives the tool into it anyway, with no
-        // source asking: it gives the world 10 N · Δx.
+        // source asking: it gives the world 10 N · Δx, which is what the observer finds.
         let push = |_: usize, v: f64| 0.981 + 0.008 * v + 0.02 * 10.0 + 0.002;
         let (pc, _, v) = drive_z(50, push, |_| -10.0, |_| 0.0, |_| 0.0);
-        assert!(pc.energy_j < -1e-4, "{}", pc.energy_j);
-        let unbounded = pc.damping_nm_s_per_rad(v, f64::INFINITY, DT);
+        let travelled_m = 0.02 * v * 50.0 * DT * 0.5;
+        assert!(pc.energy_j < -1e-5, "{}", pc.energy_j);
         assert!(
-            (unbounded * v * v * DT + pc.energy_j).abs() < 1e-15,
-            "one sample's damping dissipates the deficit"
+            (pc.energy_j + 10.0 * travelled_m).abs() < 0.1 * 10.0 * travelled_m,
+            "{} J against 10 N over {travelled_m} m",
+            pc.energy_j
         );
-        assert_eq!(pc.damping_nm_s_per_rad(v, 0.01, DT), 0.01, "bounded by α_max");
+        // Eq. (PC): the fraction kept falls linearly with the deficit, to none at 1 / k_PC.
+        let deficit = -pc.energy_j;
+        assert!((pc.feedback_kept(0.5 / deficit) - 0.5).abs() < 1e-12);
+        assert_eq!(pc.feedback_kept(2.0 / deficit), 0.0);
+        assert_eq!(pc.feedback_kept(0.0), 1.0, "off");
     }
 }

@@ -81,7 +81,7 @@ pub struct PayloadTare {
 }
 
 /// Standard gravity, for reading a tared force as a mass.
-const STANDARD_GRAVITY_M_PER_S2: f64 = 9.80665;
+pub(super) const STANDARD_GRAVITY_M_PER_S2: f64 = 9.80665;
 
 /// What one sample offers a tare on the vertical axis.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -207,7 +207,7 @@ pub fn for_display(sample: &Sample, transmission_m_per_rad: &Axes) -> Sample {
             port_energy_j: f64::NAN,
             environment_port_energy_j: f64::NAN,
             actuator_port_energy_j: f64::NAN,
-            passivity_damping_ns_per_m: nan,
+            passivity_feedback_kept: nan,
             drive_energy_j: nan,
         },
         ..*sample

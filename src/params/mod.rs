@@ -116,11 +116,12 @@ pub struct InnerLoopParams {
     /// does not step the robot's own force. Files written before it was a flag hold 0 or 1.
     #[serde(default, deserialize_with = "legacy::flag")]
     pub bumpless_transfer: bool,
-    /// Extension beyond the paper, 0 (off) by default: the largest damping, at the tool, that
-    /// the passivity controller of each drive may add to dissipate the energy its loop generated
-    /// (`control::passivity::DrivePassivity`).
+    /// Extension beyond the paper, 0 (off) by default: the fraction of each drive's sliding
+    /// feedback K_s s its passivity controller withdraws per joule its loop generated, by the
+    /// drive's passivity observer, 1/J (`control::passivity::DrivePassivity`). A gain, so that
+    /// a gain ramp turning it on passes through gentle values.
     #[serde(default = "Axes::zeros")]
-    pub passivity_damping_max_ns_per_m: Axes,
+    pub passivity_fade_per_j: Axes,
 }
 
 /// Generalized-momentum observer, eqs. (3)-(4).
