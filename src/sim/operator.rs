@@ -163,20 +163,9 @@ pub const MAX_ACTION_TIME_S: f64 = 24.0 * 3600.0;
 impl OperatorScript {
     /// Checks every scripted action against the machine it will drive: times and durations
     /// finite and within a day, a press the arm can apply (0 ..= `max_force_n`), a move that
-    /// ends inside the travel. Returns the offending field, its value and the rule it breaks.
+    /// ends inside the travel, a lift within it. Returns the offending field, its value and the
+    /// rule it breaks.
     pub fn validate_actions(&self, travel_min_m: &Axes, travel_max_m: &Axes) -> Result<(), ActionError> {
-        let time = |field: String, value: f64| {
-            if value.is_finite() && (0.0..=MAX_ACTION_TIME_S).contains(&value) {
-                Ok(())
-            } else {
-                Err(ActionError {
-                    field,
-                    value,
-                    unit: "s",
-                    rule: format!("must be a time in 0 ..= {MAX_ACTION_TIME_S} s"),
-                })
-            }
-        };
         // The hand's drift belongs to its habits, but is checked here, beside the other limits
         // of what the hand can do that the scenario's range table does not hold.
         for (axis, name) in crate::common::axes::AXIS_NAMES.iter().enumerate() {
@@ -191,62 +180,81 @@ impl OperatorScript {
             }
         }
         for (index, action) in self.actions.iter().enumerate() {
-            let field = |name: &str| format!("operator.actions[{index}].{name}");
-            time(field("at_s"), action.at_s())?;
-            match *action {
-                OperatorAction::Move {
-                    axis, to_m, duration_s, ..
-                } => {
-                    time(field("duration_s"), duration_s)?;
-                    let (min, max) = (travel_min_m[axis.index()], travel_max_m[axis.index()]);
-                    if !(to_m.is_finite() && (min..=max).contains(&to_m)) {
-                        return Err(ActionError {
-                            field: field("to_m"),
-                            value: to_m,
-                            unit: "m",
-                            rule: format!(
-                                "is outside the travel of axis {}, {min} ..= {max} m",
-                                crate::common::axes::AXIS_NAMES[axis.index()]
-                            ),
-                        });
-                    }
-                }
-                OperatorAction::Lift {
-                    axis, by_m, duration_s, ..
-                } => {
-                    time(field("duration_s"), duration_s)?;
-                    let travel = travel_max_m[axis.index()] - travel_min_m[axis.index()];
-                    if !(by_m.is_finite() && by_m.abs() <= travel) {
-                        return Err(ActionError {
-                            field: field("by_m"),
-                            value: by_m,
-                            unit: "m",
-                            rule: format!(
-                                "must lie within ±{travel} m, the travel of axis {}",
-                                crate::common::axes::AXIS_NAMES[axis.index()]
-                            ),
-                        });
-                    }
-                }
-                OperatorAction::Press { force_n, ramp_s, .. } => {
-                    time(field("ramp_s"), ramp_s)?;
-                    if !(force_n.is_finite() && (0.0..=self.max_force_n).contains(&force_n)) {
-                        return Err(ActionError {
-                            field: field("force_n"),
-                            value: force_n,
-                            unit: "N",
-                            rule: format!(
-                                "must lie in 0 ..= {} N (operator.max_force_n, what the arm can apply)",
-                                self.max_force_n
-                            ),
-                        });
-                    }
-                }
-                OperatorAction::Switch { .. }
-                | OperatorAction::Tare { .. }
-                | OperatorAction::Release { .. }
-                | OperatorAction::Grab { .. } => {}
+            self.validate_action(index, action, travel_min_m, travel_max_m)?;
+        }
+        Ok(())
+    }
+
+    /// The checks of [`validate_actions`](Self::validate_actions) for the `index`-th action.
+    fn validate_action(
+        &self,
+        index: usize,
+        action: &OperatorAction,
+        travel_min_m: &Axes,
+        travel_max_m: &Axes,
+    ) -> Result<(), ActionError> {
+        let time = |field: String, value: f64| {
+            if value.is_finite() && (0.0..=MAX_ACTION_TIME_S).contains(&value) {
+                Ok(())
+            } else {
+                Err(ActionError {
+                    field,
+                    value,
+                    unit: "s",
+                    rule: format!("must be a time in 0 ..= {MAX_ACTION_TIME_S} s"),
+                })
             }
+        };
+        let field = |name: &str| format!("operator.actions[{index}].{name}");
+        let axis_name = |axis: AxisName| crate::common::axes::AXIS_NAMES[axis.index()];
+        time(field("at_s"), action.at_s())?;
+        match *action {
+            OperatorAction::Move {
+                axis, to_m, duration_s, ..
+            } => {
+                time(field("duration_s"), duration_s)?;
+                let (min, max) = (travel_min_m[axis.index()], travel_max_m[axis.index()]);
+                if !(to_m.is_finite() && (min..=max).contains(&to_m)) {
+                    return Err(ActionError {
+                        field: field("to_m"),
+                        value: to_m,
+                        unit: "m",
+                        rule: format!("is outside the travel of axis {}, {min} ..= {max} m", axis_name(axis)),
+                    });
+                }
+            }
+            OperatorAction::Lift {
+                axis, by_m, duration_s, ..
+            } => {
+                time(field("duration_s"), duration_s)?;
+                let travel = travel_max_m[axis.index()] - travel_min_m[axis.index()];
+                if !(by_m.is_finite() && by_m.abs() <= travel) {
+                    return Err(ActionError {
+                        field: field("by_m"),
+                        value: by_m,
+                        unit: "m",
+                        rule: format!("must lie within ±{travel} m, the travel of axis {}", axis_name(axis)),
+                    });
+                }
+            }
+            OperatorAction::Press { force_n, ramp_s, .. } => {
+                time(field("ramp_s"), ramp_s)?;
+                if !(force_n.is_finite() && (0.0..=self.max_force_n).contains(&force_n)) {
+                    return Err(ActionError {
+                        field: field("force_n"),
+                        value: force_n,
+                        unit: "N",
+                        rule: format!(
+                            "must lie in 0 ..= {} N (operator.max_force_n, what the arm can apply)",
+                            self.max_force_n
+                        ),
+                    });
+                }
+            }
+            OperatorAction::Switch { .. }
+            | OperatorAction::Tare { .. }
+            | OperatorAction::Release { .. }
+            | OperatorAction::Grab { .. } => {}
         }
         Ok(())
     }
