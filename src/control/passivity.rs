@@ -10,6 +10,9 @@
 //! The window is the last [`WINDOW_SAMPLES`] samples (1 s at the paper's 2 ms), so an old
 //! dissipation cannot hide a new generation for ever, which a plain running sum would.
 
+use super::observer::JointModel;
+use super::tare::STANDARD_GRAVITY_M_PER_S2;
+
 /// Samples in the sliding window.
 pub const WINDOW_SAMPLES: usize = 500;
 
@@ -64,6 +67,98 @@ impl PassivityObserver {
     /// zero, else 0.
     pub fn generated_j(&self) -> f64 {
         (-self.window_sum_j).max(0.0)
+    }
+}
+
+/// One sample of one drive, as its passivity controller sees it. Forces act on the tool along
+/// the axis; joint values are at the motor shaft, x = J q.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DriveSample {
+    /// The torque that acted over the sample just ended: the command sent `actuation_delay`
+    /// samples before it, the passivity controller's own torque included.
+    pub acted_torque_nm: f64,
+    /// q and q̇ at the end of the sample.
+    pub position_rad: f64,
+    pub velocity_rad_per_s: f64,
+    /// The F/T reading: the operator's force on the tool.
+    pub human_force_n: f64,
+}
+
+/// The passivity controller of one drive: a Hannaford–Ryu passivity observer of the energy the
+/// drive's loop (the inner loop with its delay, the observer's lag and the admittance together)
+/// puts into the world beyond what the admittance's source gave it, and an energy-tank
+/// controller that withdraws the loop's own damper when it has.
+///
+/// The observed energy, per sample, is the mechanism's balance solved for the external work,
+/// −F_en Δx = τ Δq − τ̂_f Δq − ĝ Δq − Δ(½ M̂ q̇²) + F_h Δx, against the work the admittance's
+/// source did, F_src Δx (with the tared weight a known potential, like ĝ):
+///
+///     E_n = min(E_{n−1} − [τ Δq − (τ̂_f + ĝ) Δq − Δ(½ M̂ q̇²) + (F_h + F_tare − F_src) J Δq], ½ M̂ q̇_n²)   (PO)
+///
+/// E is what the source and the world gave the loop less what it gave the world, capped at the
+/// kinetic energy the source may take back: dissipation is not banked as credit, so a second of
+/// free motion (≈ 0.5 J of admittance damping) cannot hide a contact limit cycle (0.25 J a
+/// second). Passive means E_n ≥ 0.
+///
+/// The controller (eq. PC). Below zero, the loop's sliding feedback is kept in the fraction
+///
+///     λ_n = clamp(1 + k_PC E_n, 0, 1),   τ = Y â − λ_n K_s s                        (PC)
+///
+/// Hannaford and Ryu's own controller adds a damper α = −E / (T q̇²); through the loop's lag
+/// (the actuation delay, the hold and the encoder difference: 4 ms, about 92° at the 64 Hz of a
+/// stiff contact) that damper is no damper and fed the cycle it was meant to stop. What makes
+/// the energy is the same kind of delayed damper, K_s s, so the controller takes it back
+/// instead, as an energy tank does (Ferraguti, Preda, Secchi, Fantuzzi 2013).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct DrivePassivity {
+    /// E_n, J (negative: generated).
+    pub energy_j: f64,
+    previous_position_rad: f64,
+    previous_velocity_rad_per_s: f64,
+    /// F_src and F_tare of the sample under way, N (the unified law's of the previous step).
+    source_force_n: f64,
+    tared_force_n: f64,
+    started: bool,
+}
+
+impl DrivePassivity {
+    /// Eq. (PO) over the sample just ended. Returns E_n.
+    pub fn observe(&mut self, model: &JointModel, transmission_m_per_rad: f64, s: &DriveSample) -> f64 {
+        if !self.started {
+            self.started = true;
+            self.previous_position_rad = s.position_rad;
+            self.previous_velocity_rad_per_s = s.velocity_rad_per_s;
+            return self.energy_j;
+        }
+        let moved_rad = s.position_rad - self.previous_position_rad;
+        let mean_velocity = 0.5 * (s.velocity_rad_per_s + self.previous_velocity_rad_per_s);
+        // The tared payload moves with the tool: its mass, −F_tare / g, is the model's too.
+        let payload_kg = (-self.tared_force_n / STANDARD_GRAVITY_M_PER_S2).max(0.0);
+        let inertia = model.inertia_kg_m2 + payload_kg * transmission_m_per_rad * transmission_m_per_rad;
+        let kinetic = |v: f64| 0.5 * inertia * v * v;
+        let stored_j = kinetic(s.velocity_rad_per_s) - kinetic(self.previous_velocity_rad_per_s);
+        let into_mechanism_j = s.acted_torque_nm * moved_rad
+            - (model.friction_torque(mean_velocity) + model.gravity_torque_nm) * moved_rad
+            - stored_j;
+        let unasked_force_n = s.human_force_n + self.tared_force_n - self.source_force_n;
+        let generated_j = into_mechanism_j + unasked_force_n * transmission_m_per_rad * moved_rad;
+        self.energy_j = (self.energy_j - generated_j).min(kinetic(s.velocity_rad_per_s));
+        self.previous_position_rad = s.position_rad;
+        self.previous_velocity_rad_per_s = s.velocity_rad_per_s;
+        self.energy_j
+    }
+
+    /// What the unified law asks for over the next sample: its source F_src = F_ta − F̂_en =
+    /// (1 − Φ) K_h F_h + Φ F_d (eq. 9) and the weight the tare removes, N.
+    pub fn record_source(&mut self, source_force_n: f64, tared_force_n: f64) {
+        self.source_force_n = source_force_n;
+        self.tared_force_n = tared_force_n;
+    }
+
+    /// Eq. (PC): λ, the fraction of the sliding feedback kept, 0 ..= 1, with `fade_per_j` = k_PC
+    /// (0: off, λ = 1).
+    pub fn feedback_kept(&self, fade_per_j: f64) -> f64 {
+        (1.0 + fade_per_j * self.energy_j.min(0.0)).clamp(0.0, 1.0)
     }
 }
 
@@ -151,5 +246,92 @@ mod tests {
             observer.update(0.0, 1.0, DT);
         }
         assert_eq!(observer.generated_j(), 0.0);
+    }
+
+    /// A Z drive (the simulated gantry's nominal model, viscous friction only) moved by a
+    /// torque `torque(k, v)` and the external force `external_n(k)` on the tool, integrated
+    /// exactly as the observer counts (trapezoidal position, mean-speed friction); `source_n(k)`
+    /// is what the admittance's source asks. Returns the observer and the last speed.
+    fn drive_z(
+        samples: usize,
+        torque: impl Fn(usize, f64) -> f64,
+        external_n: impl Fn(usize) -> f64,
+        human_n: impl Fn(usize) -> f64,
+        source_n: impl Fn(usize) -> f64,
+    ) -> (DrivePassivity, JointModel, f64) {
+        let model = JointModel {
+            inertia_kg_m2: 0.0021,
+            viscous_friction_nm_s_per_rad: 0.008,
+            coulomb_friction_nm: 0.0,
+            gravity_torque_nm: 0.981,
+            coulomb_band_rad_per_s: 1.0,
+        };
+        let j = 0.02;
+        let mut pc = DrivePassivity::default();
+        let (mut q, mut v) = (0.0_f64, 0.0_f64);
+        let sample = |k: usize, tau: f64, q: f64, v: f64| DriveSample {
+            acted_torque_nm: tau,
+            position_rad: q,
+            velocity_rad_per_s: v,
+            human_force_n: human_n(k),
+        };
+        pc.observe(&model, j, &sample(0, 0.0, q, v));
+        for k in 0..samples {
+            let tau = torque(k, v);
+            let external_nm = j * (external_n(k) + human_n(k));
+            // m (v' − v) / T = τ − ĝ − b (v + v') / 2 + τ_ext, solved for v'.
+            let (m, b) = (model.inertia_kg_m2, model.viscous_friction_nm_s_per_rad);
+            let v_new = (m * v / DT + tau - model.gravity_torque_nm - 0.5 * b * v + external_nm) / (m / DT + 0.5 * b);
+            q += 0.5 * (v + v_new) * DT;
+            v = v_new;
+            pc.record_source(source_n(k), 0.0);
+            pc.observe(&model, j, &sample(k, tau, q, v));
+        }
+        (pc, model, v)
+    }
+
+    #[test]
+    fn a_drive_that_amplifies_the_operator_as_the_source_asks_generates_nothing() {
+        // K_h = 3: the motor holds gravity and adds twice the hand force (the friction is left to
+        // dissipate); the operator pushes the tool up and down (±2 N over a second), nothing
+        // else touches it. The energy the source gave is in the tool's motion and the friction.
+        let hand = |k: usize| 2.0 * (k as f64 * DT * std::f64::consts::TAU).sin();
+        let mut lowest = f64::INFINITY;
+        for samples in [100, 250, 400, 500] {
+            let (pc, _, _) = drive_z(
+                samples,
+                |k, _| 0.981 + 0.02 * 2.0 * hand(k),
+                |_| 0.0,
+                hand,
+                |k| 3.0 * hand(k),
+            );
+            lowest = lowest.min(pc.energy_j);
+        }
+        assert!(lowest >= -1e-12, "{lowest}");
+        let passive = DrivePassivity {
+            energy_j: lowest.min(0.0),
+            ..DrivePassivity::default()
+        };
+        assert_eq!(passive.feedback_kept(1000.0), 1.0, "the whole feedback is kept");
+    }
+
+    #[test]
+    fn a_drive_that_pushes_into_the_world_unasked_generates_and_its_feedback_fades_with_the_deficit() {
+        // The world pushes back with 10 N; the motor drives the tool into it anyway, with no
+        // source asking: it gives the world 10 N · Δx, which is what the observer finds.
+        let push = |_: usize, v: f64| 0.981 + 0.008 * v + 0.02 * 10.0 + 0.002;
+        let (pc, _, v) = drive_z(50, push, |_| -10.0, |_| 0.0, |_| 0.0);
+        let travelled_m = 0.02 * v * 50.0 * DT * 0.5;
+        assert!(pc.energy_j < -1e-5, "{}", pc.energy_j);
+        assert!(
+            (pc.energy_j + 10.0 * travelled_m).abs() < 0.1 * 10.0 * travelled_m,
+            "{} J against 10 N over {travelled_m} m",
+            pc.energy_j
+        );
+        // Eq. (PC): the fraction kept falls linearly with the deficit, to none at 1 / k_PC.
+        let deficit = -pc.energy_j;
+        assert!((pc.feedback_kept(0.5 / deficit) - 0.5).abs() < 1e-12);
+        assert_eq!(pc.feedback_kept(2.0 / deficit), 0.0);
+        assert_eq!(pc.feedback_kept(0.0), 1.0, "off");
     }
 }
