@@ -67,7 +67,8 @@
 #define HANDOFF_MODE_AUTONOMOUS 1
 
 /**
- * A controller on the target: the loop, a gain ramp in progress, and what it was created from.
+ * A controller on the target: the loop, a gain ramp in progress, and what it was created from
+ * (the Rust `TargetController` of src/host/target.rs, which the stand-in machine runs too).
  */
 typedef struct HandoffController HandoffController;
 

@@ -18,16 +18,12 @@
 
 use std::ffi::{CStr, c_char};
 
-use sha2::{Digest, Sha256};
-
 use crate::common::axes::Axes;
-use crate::common::fixed_text::FaultText;
-use crate::common::signals::{ActuatorCommand, Measurement};
+use crate::common::signals::Measurement;
 use crate::control::{ControllerKind, Mode};
-use crate::host::backend::{Backend, BackendFault};
 use crate::host::control_loop::ControlLoop;
-use crate::host::safety::FaultReason;
-use crate::params::{GainRamp, Preset};
+pub use crate::host::target::preset_checksum;
+use crate::host::target::{TargetController, TargetStep};
 
 /// The version of this ABI; a target checks it against the header it was built with.
 pub const HANDOFF_ABI_VERSION: u32 = 1;
@@ -115,43 +111,10 @@ pub struct HandoffStatus {
     pub payload_estimate_kg: f64,
 }
 
-/// The machine's I/O is the caller's: this backend is never read or written, it only gives the
-/// [`ControlLoop`] a machine to name.
-struct CallerIo;
-
-impl Backend for CallerIo {
-    fn describe(&self) -> String {
-        "the target's own I/O (C API)".into()
-    }
-
-    fn read(&mut self) -> Result<Measurement, BackendFault> {
-        Err(BackendFault::Link(FaultText::new(
-            "the C API passes measurements to update",
-        )))
-    }
-
-    fn write(&mut self, _command: &ActuatorCommand) -> Result<(), BackendFault> {
-        Err(BackendFault::Link(FaultText::new(
-            "the C API returns commands from update",
-        )))
-    }
-}
-
-/// A controller on the target: the loop, a gain ramp in progress, and what it was created from.
+/// A controller on the target: the loop, a gain ramp in progress, and what it was created from
+/// (the Rust `TargetController` of src/host/target.rs, which the stand-in machine runs too).
 pub struct HandoffController {
-    control: ControlLoop,
-    ramp: Option<GainRamp>,
-    preset_name: String,
-    preset_checksum: String,
-}
-
-/// The SHA-256 of a preset's canonical JSON (as [`Preset::to_json`] writes it), in hex: the same
-/// figure `handoff export` prints, so a user can see that the target runs what they tuned.
-pub fn preset_checksum(preset: &Preset) -> String {
-    Sha256::digest(preset.to_json().as_bytes())
-        .iter()
-        .map(|byte| format!("{byte:02x}"))
-        .collect()
+    target: TargetController,
 }
 
 fn controller_kind(code: u32) -> Option<ControllerKind> {
@@ -166,18 +129,12 @@ fn controller_kind(code: u32) -> Option<ControllerKind> {
 impl HandoffController {
     /// A controller from a preset's JSON text.
     pub fn from_json(json: &str, kind: ControllerKind) -> Result<Self, String> {
-        let preset = Preset::from_json(json, "preset").map_err(|error| error.to_string())?;
-        Ok(Self {
-            control: ControlLoop::new(Box::new(CallerIo), kind, preset.controller),
-            ramp: None,
-            preset_checksum: preset_checksum(&preset),
-            preset_name: preset.name,
-        })
+        let target = TargetController::from_json(json, kind).map_err(|error| error.to_string())?;
+        Ok(Self { target })
     }
 
     /// One sample: the ramp, then the loop's update. Does not allocate.
     pub fn step(&mut self, measurement: &HandoffMeasurement) -> (HandoffCommand, HandoffStatus) {
-        let ramping = self.advance_ramp();
         let measurement = Measurement {
             joint_position_rad: Axes::from(measurement.joint_position_rad),
             joint_velocity_rad_per_s: Axes::from(measurement.joint_velocity_rad_per_s),
@@ -186,7 +143,11 @@ impl HandoffController {
             switch_pressed: measurement.switch_pressed,
             tare_pressed: measurement.tare_pressed,
         };
-        let (sample, command) = self.control.update(&measurement, None);
+        let TargetStep {
+            sample,
+            command,
+            ramping,
+        } = self.target.step(&measurement);
         let d = &sample.controller;
         let status = HandoffStatus {
             time_s: sample.time_s,
@@ -209,45 +170,22 @@ impl HandoffController {
         (command, status)
     }
 
-    /// Moves the running parameters one sample along the ramp; true while it is under way.
-    fn advance_ramp(&mut self) -> bool {
-        let Some(ramp) = &mut self.ramp else { return false };
-        let (params, arrived) = ramp.advance(self.control.params.sample_time_s);
-        self.control.params = params;
-        if arrived {
-            self.ramp = None;
-        }
-        !arrived
-    }
-
     /// New parameters from a preset's JSON, reached over `ramp_s` (0: at the next sample). The
     /// sample time cannot change on a running controller. A refused set leaves the running one.
     pub fn set_params(&mut self, json: &str, ramp_s: f64) -> Result<(), String> {
-        if !(ramp_s.is_finite() && (0.0..=60.0).contains(&ramp_s)) {
-            return Err(format!("ramp_s = {ramp_s}: must lie in [0, 60] s"));
-        }
-        let preset = Preset::from_json(json, "parameters").map_err(|error| error.to_string())?;
-        let running = self.ramp.as_ref().map_or(self.control.params, |ramp| *ramp.target());
-        if preset.controller.sample_time_s != running.sample_time_s {
-            return Err(format!(
-                "parameters: controller.sample_time_s = {} s differs from the running {} s (create a new controller to change it)",
-                preset.controller.sample_time_s, running.sample_time_s
-            ));
-        }
-        if ramp_s > 0.0 {
-            self.ramp = Some(GainRamp::new(self.control.params, preset.controller, ramp_s));
-        } else {
-            self.ramp = None;
-            self.control.params = preset.controller;
-        }
-        self.preset_checksum = preset_checksum(&preset);
-        self.preset_name = preset.name;
-        Ok(())
+        self.target
+            .set_params_json(json, "parameters", ramp_s)
+            .map_err(|error| error.to_string())
+    }
+
+    /// The Rust controller inside, for tests and for hosts written in Rust.
+    pub fn target(&self) -> &TargetController {
+        &self.target
     }
 
     /// The loop inside, for tests and for hosts written in Rust.
     pub fn control_loop(&self) -> &ControlLoop {
-        &self.control
+        self.target.control_loop()
     }
 }
 
@@ -456,7 +394,7 @@ pub unsafe extern "C" fn handoff_controller_request_mode(controller: *mut Handof
     // SAFETY: the caller's promise.
     unsafe {
         on_controller(controller, |c| {
-            c.control.request_mode(mode);
+            c.target.request_mode(mode);
             HANDOFF_OK
         })
     }
@@ -471,7 +409,7 @@ pub unsafe extern "C" fn handoff_controller_tare(controller: *mut HandoffControl
     // SAFETY: the caller's promise.
     unsafe {
         on_controller(controller, |c| {
-            c.control.tare_payload();
+            c.target.tare();
             HANDOFF_OK
         })
     }
@@ -486,7 +424,7 @@ pub unsafe extern "C" fn handoff_controller_emergency_stop(controller: *mut Hand
     // SAFETY: the caller's promise.
     unsafe {
         on_controller(controller, |c| {
-            c.control.trip(FaultReason::EmergencyStop);
+            c.target.emergency_stop();
             HANDOFF_OK
         })
     }
@@ -501,7 +439,7 @@ pub unsafe extern "C" fn handoff_controller_reset_fault(controller: *mut Handoff
     // SAFETY: the caller's promise.
     unsafe {
         on_controller(controller, |c| {
-            c.control.reset_fault();
+            c.target.reset_fault();
             HANDOFF_OK
         })
     }
@@ -520,7 +458,7 @@ pub unsafe extern "C" fn handoff_controller_fault_text(
     // SAFETY: the caller's promise.
     unsafe {
         controller_text(controller, buffer, capacity, |c| {
-            c.control
+            c.target
                 .fault()
                 .map(|fault| fault.reason.to_string())
                 .unwrap_or_default()
@@ -539,7 +477,7 @@ pub unsafe extern "C" fn handoff_controller_preset_name(
     capacity: usize,
 ) -> i32 {
     // SAFETY: the caller's promise.
-    unsafe { controller_text(controller, buffer, capacity, |c| c.preset_name.clone()) }
+    unsafe { controller_text(controller, buffer, capacity, |c| c.target.preset_name().to_string()) }
 }
 
 /// The SHA-256 (64 hex digits) of the preset the controller runs, as `handoff export` prints
@@ -554,46 +492,27 @@ pub unsafe extern "C" fn handoff_controller_preset_checksum(
     capacity: usize,
 ) -> i32 {
     // SAFETY: the caller's promise.
-    unsafe { controller_text(controller, buffer, capacity, |c| c.preset_checksum.clone()) }
+    unsafe { controller_text(controller, buffer, capacity, |c| c.target.preset_checksum().to_string()) }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::params::Preset;
 
     fn paper() -> HandoffController {
         HandoffController::from_json(&Preset::paper().to_json(), ControllerKind::Proposed).unwrap()
     }
 
     #[test]
-    fn a_refused_parameter_set_names_the_field_and_leaves_the_running_one() {
+    fn a_refused_parameter_set_is_reported_in_words_and_leaves_the_running_one() {
         let mut controller = paper();
-        let before = controller.control.params;
+        let before = *controller.target().params();
         let mut preset = Preset::paper();
         preset.controller.outer.damping_base_ns_per_m.z = -1.0;
         let message = controller.set_params(&preset.to_json(), 0.0).unwrap_err();
         assert!(message.contains("damping_base_ns_per_m"), "{message}");
-        preset = Preset::paper();
-        preset.controller.sample_time_s = 0.001;
-        let message = controller.set_params(&preset.to_json(), 0.0).unwrap_err();
-        assert!(message.contains("sample_time_s"), "{message}");
-        assert_eq!(controller.control.params, before);
-    }
-
-    #[test]
-    fn new_parameters_are_reached_through_the_ramp_in_ramp_s_of_samples() {
-        let mut controller = paper();
-        let target = Preset::extended();
-        controller.set_params(&target.to_json(), 0.1).unwrap();
-        let samples = (0.1 / controller.control.params.sample_time_s).round() as usize;
-        let (mut ramping, mut steps) = (true, 0);
-        while ramping {
-            ramping = controller.step(&HandoffMeasurement::default()).1.ramping;
-            steps += 1;
-        }
-        assert_eq!(steps, samples);
-        assert_eq!(controller.control.params, target.controller);
-        assert_eq!(controller.preset_name, target.name);
+        assert_eq!(*controller.target().params(), before);
     }
 
     #[test]
