@@ -9,8 +9,10 @@
 //! - [`ablation`]: the extended preset with each extension off in turn.
 //! - [`delay_tolerance`]: the link delay the running gains tolerate, found by simulation.
 //! - [`link_run`]: a scenario's controller side run over the UDP link.
+//! - [`attach_run`]: a scenario run with the controller on the machine, judged from its telemetry.
 
 pub mod ablation;
+pub mod attach_run;
 pub mod delay_tolerance;
 pub mod experiments;
 pub mod history;

@@ -9,8 +9,8 @@
 
 use sha2::{Digest, Sha256};
 
-use crate::common::fixed_text::FaultText;
 use crate::common::files::FileError;
+use crate::common::fixed_text::FaultText;
 use crate::common::signals::{ActuatorCommand, Measurement};
 use crate::control::{ControllerKind, Mode};
 use crate::host::backend::{Backend, BackendFault};
@@ -71,11 +71,15 @@ impl Backend for CallerIo {
     }
 
     fn read(&mut self) -> Result<Measurement, BackendFault> {
-        Err(BackendFault::Link(FaultText::new("the target passes measurements to update")))
+        Err(BackendFault::Link(FaultText::new(
+            "the target passes measurements to update",
+        )))
     }
 
     fn write(&mut self, _command: &ActuatorCommand) -> Result<(), BackendFault> {
-        Err(BackendFault::Link(FaultText::new("the target returns commands from update")))
+        Err(BackendFault::Link(FaultText::new(
+            "the target returns commands from update",
+        )))
     }
 }
 
@@ -237,13 +241,19 @@ mod tests {
         let before = *controller.params();
         let mut preset = Preset::paper();
         preset.controller.outer.damping_base_ns_per_m.z = -1.0;
-        let error = controller.set_params_json(&preset.to_json(), "parameters", 0.0).unwrap_err();
+        let error = controller
+            .set_params_json(&preset.to_json(), "parameters", 0.0)
+            .unwrap_err();
         assert!(error.field().unwrap().contains("damping_base_ns_per_m"), "{error}");
         preset = Preset::paper();
         preset.controller.sample_time_s = 0.001;
         let error = controller.set_params(preset, "parameters", 0.0).unwrap_err();
         assert_eq!(error.field().as_deref(), Some("controller.sample_time_s"), "{error}");
-        assert!(controller.set_params(Preset::extended(), "parameters", f64::NAN).is_err());
+        assert!(
+            controller
+                .set_params(Preset::extended(), "parameters", f64::NAN)
+                .is_err()
+        );
         assert_eq!(*controller.params(), before);
         assert_eq!(controller.preset_checksum(), preset_checksum(&Preset::paper()));
     }

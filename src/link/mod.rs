@@ -8,10 +8,18 @@
 //! - [`netft`]: the ATI Net F/T client (RDT over UDP, calibration over HTTP).
 //! - [`readable`]: waiting for a socket by a precise deadline.
 //! - [`stand_in`]: the machine side of the link with the simulated gantry behind it.
+//! - [`tuner_protocol`]: the tuner mode's packets (requests, telemetry, status).
+//! - [`tuner_machine`]: the stand-in machine running the controller itself (tuner mode).
+//! - [`tuner_client`]: the desktop's end of the tuner mode.
+//! - [`tick_timer`]: the machine's period errors and late control steps.
 
 pub mod auth;
 pub mod netft;
 pub mod protocol;
 pub mod readable;
 pub mod stand_in;
+pub mod tick_timer;
+pub mod tuner_client;
+pub mod tuner_machine;
+pub mod tuner_protocol;
 pub mod udp;

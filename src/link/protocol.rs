@@ -123,6 +123,9 @@ pub enum DecodeError {
     WrongMagic,
     #[error("protocol version {found}, this build speaks {PROTOCOL_VERSION}")]
     WrongVersion { found: u16 },
+    /// A field of a tuner packet (docs/protocol.md, "Tuner mode") outside its domain.
+    #[error("field `{field}`: {reason}")]
+    BadField { field: &'static str, reason: &'static str },
 }
 
 // Byte offsets, as in docs/protocol.md.
@@ -153,16 +156,16 @@ mod command_offset {
     pub const TORQUE: usize = 16;
 }
 
-fn put_u16(out: &mut [u8], at: usize, v: u16) {
+pub(super) fn put_u16(out: &mut [u8], at: usize, v: u16) {
     out[at..at + 2].copy_from_slice(&v.to_le_bytes());
 }
-fn put_u32(out: &mut [u8], at: usize, v: u32) {
+pub(super) fn put_u32(out: &mut [u8], at: usize, v: u32) {
     out[at..at + 4].copy_from_slice(&v.to_le_bytes());
 }
-fn put_u64(out: &mut [u8], at: usize, v: u64) {
+pub(super) fn put_u64(out: &mut [u8], at: usize, v: u64) {
     out[at..at + 8].copy_from_slice(&v.to_le_bytes());
 }
-fn put_axes(out: &mut [u8], at: usize, v: &Axes) {
+pub(super) fn put_axes(out: &mut [u8], at: usize, v: &Axes) {
     for axis in 0..3 {
         out[at + 8 * axis..at + 8 * axis + 8].copy_from_slice(&v[axis].to_le_bytes());
     }
@@ -170,16 +173,16 @@ fn put_axes(out: &mut [u8], at: usize, v: &Axes) {
 
 // The getters take a slice already checked to be the packet's full length, so the fixed-size
 // conversions below cannot fail; `unwrap_or` keeps the code panic-free regardless.
-fn get_u16(b: &[u8], at: usize) -> u16 {
+pub(super) fn get_u16(b: &[u8], at: usize) -> u16 {
     u16::from_le_bytes(b[at..at + 2].try_into().unwrap_or_default())
 }
-fn get_u32(b: &[u8], at: usize) -> u32 {
+pub(super) fn get_u32(b: &[u8], at: usize) -> u32 {
     u32::from_le_bytes(b[at..at + 4].try_into().unwrap_or_default())
 }
-fn get_u64(b: &[u8], at: usize) -> u64 {
+pub(super) fn get_u64(b: &[u8], at: usize) -> u64 {
     u64::from_le_bytes(b[at..at + 8].try_into().unwrap_or_default())
 }
-fn get_axes(b: &[u8], at: usize) -> Axes {
+pub(super) fn get_axes(b: &[u8], at: usize) -> Axes {
     Axes::from_fn(|axis, _| f64::from_le_bytes(b[at + 8 * axis..at + 8 * axis + 8].try_into().unwrap_or_default()))
 }
 

@@ -33,6 +33,7 @@ use crate::common::signals::PlantTruth;
 use crate::host::backend::Backend;
 use crate::link::auth::{LinkKey, TAG_LEN};
 use crate::link::protocol::{self, COMMAND_PACKET_LEN, CommandPacket, STATE_PACKET_LEN, StatePacket, flags, status};
+use crate::link::tick_timer::TickTimer;
 use crate::sim::gantry::SimulatedGantry;
 use crate::sim::scenario::Scenario;
 
@@ -174,6 +175,8 @@ pub struct GantrySimReport {
     pub sim_time_s: f64,
     /// Whether the host ever answered.
     pub started: bool,
+    /// The stand-in's own clock after the start: period errors and ticks late by a period.
+    pub ticks: crate::link::tick_timer::TickSummary,
     #[serde(skip)]
     pub truth: Vec<TruthSample>,
 }
@@ -246,6 +249,7 @@ pub fn serve(options: GantrySimOptions) -> Result<GantrySimReport, StandInError>
             break;
         }
         if machine.report.started {
+            machine.timer.record(machine.next_tick);
             // 1.–2. Apply the newest command and advance one sample.
             if machine.apply_and_advance()? == Advanced::PastTheEnd {
                 break;
@@ -263,6 +267,7 @@ pub fn serve(options: GantrySimOptions) -> Result<GantrySimReport, StandInError>
         machine.take_commands_until_next_tick()?;
     }
     machine.report.sim_time_s = machine.sim.time_s();
+    machine.report.ticks = machine.timer.summary();
     Ok(machine.report)
 }
 
@@ -357,6 +362,7 @@ struct StandIn<'a> {
     missed_in_row: u32,
     switch: LatchedButton,
     tare: LatchedButton,
+    timer: TickTimer,
     report: GantrySimReport,
 }
 
@@ -370,13 +376,14 @@ impl<'a> StandIn<'a> {
                 .reserve((end_s / options.sample_time_s).ceil() as usize + 1);
         }
         let clock = Instant::now();
+        // In range: the speed was checked to lie in [MIN_SPEED, MAX_SPEED].
+        let period = Duration::from_secs_f64(options.sample_time_s / options.speed);
         Self {
             options,
             socket,
             sim: SimulatedGantry::from_scenario(&options.scenario, options.sample_time_s),
             rng: ChaCha8Rng::seed_from_u64(options.drop_seed),
-            // In range: the speed was checked to lie in [MIN_SPEED, MAX_SPEED].
-            period: Duration::from_secs_f64(options.sample_time_s / options.speed),
+            period,
             end_s,
             clock,
             next_tick: clock,
@@ -393,6 +400,7 @@ impl<'a> StandIn<'a> {
             missed_in_row: 0,
             switch: LatchedButton::default(),
             tare: LatchedButton::default(),
+            timer: TickTimer::new(period, (end_s / options.sample_time_s).ceil() as usize + 1),
             report,
         }
     }

@@ -11,7 +11,9 @@ use handoff::eval::metrics::TransitionMetrics;
 use handoff::eval::record::CsvWriter;
 use handoff::eval::verdict::OnTarget;
 
+use attach::run_attached;
 use link::run_over_link;
+mod attach;
 mod link;
 
 use super::*;
@@ -36,8 +38,22 @@ pub struct RunArgs {
     /// the in-process simulation; the machine runs the plant and the operator.
     #[arg(long, visible_alias = "link", value_name = "udp://HOST:PORT")]
     pub backend: Option<String>,
-    /// With --backend: the local address to bind (default 127.0.0.1:5006 for a loopback machine).
-    #[arg(long, value_name = "ADDR", requires = "backend")]
+    /// Attach to a machine that runs the controller itself (`handoff gantry-sim --controller`,
+    /// docs/hardware.md "Tuner mode"): the metrics and verdict from its telemetry, its preset's
+    /// checksum beside the local one's.
+    #[arg(long, value_name = "udp://HOST:PORT", conflicts_with_all = ["backend", "operators"])]
+    pub attach: Option<String>,
+    /// With --attach: send the local preset to the machine before the run (validated here and on
+    /// the machine; reached over --ramp-s).
+    #[arg(long, requires = "attach")]
+    pub push_preset: bool,
+    /// With --push-preset: reach the pushed preset over this gain ramp, in (0, 60] s (default:
+    /// at the next sample).
+    #[arg(long, value_name = "SECONDS", requires = "push_preset", value_parser = seconds_up_to_60, allow_negative_numbers = true)]
+    pub ramp_s: Option<f64>,
+    /// With --backend or --attach: the local address to bind (default 127.0.0.1:5006 for a
+    /// loopback machine).
+    #[arg(long, value_name = "ADDR")]
     pub local: Option<std::net::SocketAddr>,
     /// With --backend: fault stop after this many sample times without a state packet
     /// (default 12: 24 ms at T = 2 ms), in 1 ..= 10000.
@@ -56,12 +72,13 @@ pub struct RunArgs {
     /// tolerate on this scenario in simulation, found before the run and printed).
     #[arg(long, value_name = "SAMPLES", requires = "backend", value_parser = clap::value_parser!(u32).range(0..=1000))]
     pub max_delay_samples: Option<u32>,
-    /// With --backend: how long the first state packet may take, in seconds (default 2).
-    #[arg(long, value_name = "SECONDS", requires = "backend", value_parser = seconds_up_to_3600, allow_negative_numbers = true)]
+    /// With --backend or --attach: how long the first state (or status) packet may take, in
+    /// seconds (default 2).
+    #[arg(long, value_name = "SECONDS", value_parser = seconds_up_to_3600, allow_negative_numbers = true)]
     pub startup_timeout_s: Option<f64>,
-    /// With --backend: authenticate every packet with this pre-shared key (a file holding the
-    /// key in hex, e.g. from `openssl rand -hex 32`); the machine needs the same key.
-    #[arg(long, value_name = "FILE", requires = "backend")]
+    /// With --backend or --attach: authenticate every packet with this pre-shared key (a file
+    /// holding the key in hex, e.g. from `openssl rand -hex 32`); the machine needs the same key.
+    #[arg(long, value_name = "FILE")]
     pub key: Option<PathBuf>,
     /// With --backend: read F_h from an ATI Net F/T (`netft://HOST[:RDT_PORT]`, RDT port 49152
     /// by default) instead of the state packet. Its calibration is read from the sensor's
@@ -106,6 +123,20 @@ pub(super) fn check_run_outputs(args: &RunArgs) -> anyhow::Result<()> {
 pub(super) fn run(args: RunArgs) -> anyhow::Result<Finished> {
     let setup = load_setup(&args.setup)?;
     check_run_outputs(&args)?;
+    if args.backend.is_none() && args.attach.is_none() {
+        for (given, name) in [
+            (args.local.is_some(), "--local"),
+            (args.startup_timeout_s.is_some(), "--startup-timeout-s"),
+            (args.key.is_some(), "--key"),
+        ] {
+            if given {
+                anyhow::bail!("{name} is for a machine: give --backend or --attach with it");
+            }
+        }
+    }
+    if let Some(url) = &args.attach {
+        return run_attached(&args, &setup, url);
+    }
     if let Some(url) = &args.backend {
         if args.operators.operators.is_some() {
             anyhow::bail!(
