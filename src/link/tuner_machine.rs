@@ -113,6 +113,9 @@ pub struct TunerMachineReport {
     pub preset_checksum: String,
     /// The latched fault at the end, in words.
     pub fault: Option<String>,
+    /// The plant's truth at the last control step (what a desktop cannot change).
+    #[serde(skip)]
+    pub final_truth: Option<PlantTruth>,
 }
 
 /// Runs the machine until the scenario (plus `linger_s`) is over, `stop` is set, or no desktop
@@ -237,6 +240,7 @@ impl<'a> TunerMachine<'a> {
         // The simulated gantry's read and write cannot fail.
         let measurement = self.sim.read().unwrap_or_default();
         let truth = self.sim.truth();
+        self.report.final_truth = truth;
         let step = self.target.step(&measurement);
         let _ = self.sim.write(&step.command);
         if step.sample.controller.switched {
