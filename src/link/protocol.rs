@@ -123,9 +123,6 @@ pub enum DecodeError {
     WrongMagic,
     #[error("protocol version {found}, this build speaks {PROTOCOL_VERSION}")]
     WrongVersion { found: u16 },
-    /// A field of a tuner packet (docs/protocol.md, "Tuner mode") outside its domain.
-    #[error("field `{field}`: {reason}")]
-    BadField { field: &'static str, reason: &'static str },
 }
 
 // Byte offsets, as in docs/protocol.md.

@@ -85,6 +85,8 @@ pub struct RequestOutcome {
 }
 
 /// What arrived from the machine.
+// Telemetry is nearly every packet: boxing it to shrink the enum would allocate per sample.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug, PartialEq)]
 pub enum Incoming {
     Telemetry(Telemetry),

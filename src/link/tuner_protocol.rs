@@ -13,8 +13,18 @@
 use crate::common::axes::Axes;
 use crate::control::TareFailure;
 use crate::link::protocol::{
-    DecodeError, PROTOCOL_VERSION, get_axes, get_u16, get_u32, get_u64, put_axes, put_u16, put_u32, put_u64,
+    self, PROTOCOL_VERSION, get_axes, get_u16, get_u32, get_u64, put_axes, put_u16, put_u32, put_u64,
 };
+
+/// Why bytes were not a tuner packet: a check the state and command packets make too (size,
+/// magic, version), or a field outside its domain, named.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum DecodeError {
+    #[error(transparent)]
+    Packet(#[from] protocol::DecodeError),
+    #[error("field `{field}`: {reason}")]
+    BadField { field: &'static str, reason: &'static str },
+}
 
 /// ASCII `HDTQ`: a tuner request (desktop → machine).
 pub const REQUEST_MAGIC: [u8; 4] = *b"HDTQ";
@@ -248,17 +258,18 @@ fn put_header(out: &mut [u8], magic: [u8; 4]) {
 
 fn check_header(bytes: &[u8], magic: [u8; 4]) -> Result<(), DecodeError> {
     if bytes.len() < 8 {
-        return Err(DecodeError::WrongSize {
+        return Err(protocol::DecodeError::WrongSize {
             found: bytes.len(),
             expected: 8,
-        });
+        }
+        .into());
     }
     if bytes[0..4] != magic {
-        return Err(DecodeError::WrongMagic);
+        return Err(protocol::DecodeError::WrongMagic.into());
     }
     let version = get_u16(bytes, 4);
     if version != PROTOCOL_VERSION {
-        return Err(DecodeError::WrongVersion { found: version });
+        return Err(protocol::DecodeError::WrongVersion { found: version }.into());
     }
     Ok(())
 }
@@ -267,10 +278,11 @@ fn check_len(bytes: &[u8], expected: usize) -> Result<(), DecodeError> {
     if bytes.len() == expected {
         Ok(())
     } else {
-        Err(DecodeError::WrongSize {
+        Err(protocol::DecodeError::WrongSize {
             found: bytes.len(),
             expected,
-        })
+        }
+        .into())
     }
 }
 
@@ -331,10 +343,11 @@ pub fn decode_request(bytes: &[u8]) -> Result<TunerRequest, DecodeError> {
     use request_kind::*;
     check_header(bytes, REQUEST_MAGIC)?;
     if bytes.len() < REQUEST_HEADER_LEN {
-        return Err(DecodeError::WrongSize {
+        return Err(protocol::DecodeError::WrongSize {
             found: bytes.len(),
             expected: REQUEST_HEADER_LEN,
-        });
+        }
+        .into());
     }
     let payload_len = get_u32(bytes, 24) as usize;
     if payload_len > MAX_REQUEST_PAYLOAD {
@@ -650,7 +663,10 @@ mod tests {
             },
         });
         params.push(b' ');
-        assert!(matches!(decode_request(&params), Err(DecodeError::WrongSize { .. })));
+        assert!(matches!(
+            decode_request(&params),
+            Err(DecodeError::Packet(protocol::DecodeError::WrongSize { .. }))
+        ));
     }
 
     #[test]
