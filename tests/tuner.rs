@@ -119,31 +119,40 @@ fn exp2_on_the_machine_is_judged_from_its_telemetry_exactly_as_in_process() {
     assert_eq!(run.summary.transitions_estimated.len(), 1, "Exp2 switches to AutM once");
 }
 
-/// Receives until `until` says stop (or 5 s pass), handing each telemetry sample to `seen`.
-fn receive_until(client: &mut TunerClient, mut seen: impl FnMut(&Telemetry, &mut TunerClient) -> bool) {
+/// Receives for at most 5 s, handing each packet's telemetry (if it was telemetry) to `step`
+/// until it returns something.
+fn wait_for<T>(
+    client: &mut TunerClient,
+    what: &str,
+    mut step: impl FnMut(Option<Telemetry>, &mut TunerClient) -> Option<T>,
+) -> T {
     let started = Instant::now();
     while started.elapsed() < Duration::from_secs(5) {
-        if let Some(Incoming::Telemetry(t)) = client.receive().unwrap()
-            && seen(&t, client)
-        {
-            return;
+        let telemetry = match client.receive().unwrap() {
+            Some(Incoming::Telemetry(t)) => Some(t),
+            _ => None,
+        };
+        if let Some(found) = step(telemetry, client) {
+            return found;
         }
     }
-    panic!("the machine's telemetry did not show what the test waited for within 5 s");
+    panic!("{what} did not come within 5 s");
 }
 
-/// Waits for the outcome of the next request.
+/// Receives until the telemetry shows what `seen` waits for.
+fn receive_until(client: &mut TunerClient, mut seen: impl FnMut(&Telemetry, &mut TunerClient) -> bool) {
+    wait_for(client, "the telemetry the test waited for", |t, c| match t {
+        Some(t) if seen(&t, c) => Some(()),
+        _ => None,
+    });
+}
+
+/// Waits for the outcome of the next request, keeping the telemetry that arrives meanwhile.
 fn outcome(client: &mut TunerClient, telemetry: &mut Vec<Telemetry>) -> RequestOutcome {
-    let started = Instant::now();
-    while started.elapsed() < Duration::from_secs(5) {
-        if let Some(Incoming::Telemetry(t)) = client.receive().unwrap() {
-            telemetry.push(t);
-        }
-        if let Some(outcome) = client.take_outcomes().pop() {
-            return outcome;
-        }
-    }
-    panic!("no status acknowledged the request within 5 s");
+    wait_for(client, "a status acknowledging the request", |t, c| {
+        telemetry.extend(t);
+        c.take_outcomes().pop()
+    })
 }
 
 #[test]
@@ -248,4 +257,58 @@ fn a_desktop_that_stops_reading_or_vanishes_costs_no_control_step() {
         );
         assert_eq!(report.telemetry_sent + report.telemetry_unsent, steps(&setup));
     }
+}
+
+#[test]
+fn the_cli_attaches_pushes_the_local_preset_and_sets_the_two_checksums_side_by_side() {
+    let _guard = one_at_a_time();
+    let (machine, desktop) = (free_address(), free_address());
+    let (machine, desktop) = (machine.to_string(), desktop.to_string());
+    let handoff = env!("CARGO_BIN_EXE_handoff");
+    let gantry_sim = std::process::Command::new(handoff)
+        .args(["gantry-sim", "--controller", "--scenario", "exp2", "--speed", "10"])
+        .args(["--listen", &machine, "--peer", &desktop])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("gantry-sim starts");
+    let extended = concat!(env!("CARGO_MANIFEST_DIR"), "/presets/extended.json");
+    let attach = std::process::Command::new(handoff)
+        .args(["run", "--scenario", "exp2", "--preset", extended, "--push-preset"])
+        .args([
+            "--attach",
+            &format!("udp://{machine}"),
+            "--local",
+            &desktop,
+            "--startup-timeout-s",
+            "5",
+        ])
+        .output()
+        .expect("run --attach runs");
+    let machine_out = gantry_sim.wait_with_output().expect("gantry-sim ends");
+    let stdout = String::from_utf8_lossy(&attach.stdout);
+    assert_eq!(
+        attach.status.code(),
+        Some(0),
+        "{stdout}{}",
+        String::from_utf8_lossy(&attach.stderr)
+    );
+    let (paper, extended) = (preset_checksum(&Preset::paper()), preset_checksum(&Preset::extended()));
+    assert!(
+        stdout.contains(&format!(
+            "machine ran paper (sha256 {paper}) at the attach: DIFFERENT from the local preset's {extended}"
+        )),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains(&format!("machine runs extended (sha256 {extended}) at the end")),
+        "{stdout}"
+    );
+    assert!(stdout.contains("exp2 with proposed: stable, on target"), "{stdout}");
+    let machine_report = String::from_utf8_lossy(&machine_out.stdout);
+    assert!(machine_report.contains("7000 control steps"), "{machine_report}");
+    assert!(
+        machine_report.contains(&format!("runs extended (sha256 {extended})")),
+        "{machine_report}"
+    );
 }

@@ -2,20 +2,16 @@
 //! (`handoff gantry-sim --controller`): the metrics and verdict from its telemetry, and the
 //! checksum it runs beside the local preset's.
 
-use std::path::Path;
-
-use anyhow::Context;
 use serde::Serialize;
 
 use handoff::eval::attach_run::{AttachError, AttachRun};
 use handoff::eval::experiments::RunSummary;
-use handoff::eval::record::CsvWriter;
 use handoff::link::tuner_client::{TunerClient, TunerClientConfig};
 use handoff::link::udp::UdpLinkConfig;
 use handoff::sim::scenario::RunSetup;
 
 use super::super::*;
-use super::{RunArgs, print_summary};
+use super::{CsvTrace, RunArgs, print_summary};
 use crate::output::outln;
 
 /// `run --attach udp://...`: attach, optionally push the local preset, judge the telemetry.
@@ -33,28 +29,19 @@ pub(super) fn run_attached(args: &RunArgs, setup: &RunSetup, url: &str) -> anyho
     if args.push_preset {
         client.set_preset(&setup.preset, args.ramp_s.unwrap_or(0.0))?;
     }
-    let cannot_write = |path: &Path| format!("{}: cannot write", path.display());
-    let mut csv = match &args.csv {
-        Some(path) => Some(CsvWriter::create(path).with_context(|| cannot_write(path))?),
-        None => None,
-    };
+    let mut csv = CsvTrace::open(args.csv.as_deref())?;
     let run = handoff::eval::attach_run::run_attached(
         setup,
         args.controller,
         &mut client,
         |_, _| {},
-        |sample| match &mut csv {
-            Some(csv) => csv.write_sample(sample),
-            None => Ok(()),
-        },
+        |sample| csv.write(sample),
     )
-    .map_err(|error| match (error, &args.csv) {
-        (AttachError::Sink(error), Some(path)) => anyhow::Error::new(error).context(cannot_write(path)),
-        (error, _) => anyhow::anyhow!("{error}"),
+    .map_err(|error| match error {
+        AttachError::Sink(error) => csv.failed(error),
+        error => anyhow::anyhow!("{error}"),
     })?;
-    if let (Some(csv), Some(path)) = (csv, &args.csv) {
-        csv.finish(&[]).with_context(|| cannot_write(path))?;
-    }
+    csv.finish(&[])?;
     if args.json {
         print_attach_json(&run)?;
     } else {

@@ -1,20 +1,17 @@
 //! `run --backend udp://…`: the controller side of a scenario over the UDP link, and the Net F/T
 //! settings of `run --ft`.
 
-use std::path::Path;
-
-use anyhow::{Context, bail};
+use anyhow::bail;
 use serde::Serialize;
 
 use handoff::eval::experiments::{RunSummary, StreamError};
 use handoff::eval::link_run::StreamedLinkRun;
-use handoff::eval::record::CsvWriter;
 use handoff::link::netft::NetFtCalibration;
 use handoff::link::udp::UdpLinkConfig;
 use handoff::sim::scenario::RunSetup;
 
 use super::super::*;
-use super::{RunArgs, print_summary};
+use super::{CsvTrace, RunArgs, print_summary};
 use crate::output::outln;
 
 /// `run --backend udp://...`: the controller side of the scenario over the link.
@@ -38,31 +35,20 @@ pub(super) fn run_over_link(args: &RunArgs, setup: &RunSetup, url: &str) -> anyh
         }
     };
     link.max_command_delay_samples = Some(tolerance);
-    // As in process: the trace goes to a temporary file as the run goes, nothing is kept.
-    let cannot_write = |path: &Path| format!("{}: cannot write", path.display());
-    let mut csv = match &args.csv {
-        Some(path) => Some(CsvWriter::create(path).with_context(|| cannot_write(path))?),
-        None => None,
-    };
+    let mut csv = CsvTrace::open(args.csv.as_deref())?;
     let run = handoff::eval::link_run::run_streamed(
         setup,
         args.controller,
         link,
         handoff::host::safety::SafetyLimits::default(),
         key,
-        |sample, _sequence| match &mut csv {
-            Some(csv) => csv.write_sample(sample),
-            None => Ok(()),
-        },
+        |sample, _sequence| csv.write(sample),
     )
-    .map_err(|error| match (error, &args.csv) {
-        (StreamError::Sink(error), Some(path)) => anyhow::Error::new(error).context(cannot_write(path)),
-        (StreamError::Backend(fault), _) => anyhow::Error::new(*fault),
-        (error, _) => anyhow::anyhow!("{error}"),
+    .map_err(|error| match error {
+        StreamError::Sink(error) => csv.failed(error),
+        StreamError::Backend(fault) => anyhow::Error::new(*fault),
     })?;
-    if let (Some(csv), Some(path)) = (csv, &args.csv) {
-        csv.finish(&run.events).with_context(|| cannot_write(path))?;
-    }
+    csv.finish(&run.events)?;
     if args.json {
         print_link_json(args, &run, &link, tolerance, calibration.as_ref())?;
     } else {

@@ -109,6 +109,51 @@ pub struct RunArgs {
     pub ft_force_to_base: Option<String>,
 }
 
+/// The `--csv` trace of one run: written to a temporary file as the run goes (nothing is kept in
+/// memory) and renamed into place at the end.
+pub(super) struct CsvTrace<'a> {
+    path: Option<&'a Path>,
+    writer: Option<CsvWriter>,
+}
+
+impl<'a> CsvTrace<'a> {
+    pub(super) fn open(path: Option<&'a Path>) -> anyhow::Result<Self> {
+        let writer = match path {
+            Some(path) => Some(CsvWriter::create(path).with_context(|| Self::cannot_write(path))?),
+            None => None,
+        };
+        Ok(Self { path, writer })
+    }
+
+    fn cannot_write(path: &Path) -> String {
+        format!("{}: cannot write", path.display())
+    }
+
+    /// The sink of the run's samples.
+    pub(super) fn write(&mut self, sample: &handoff::host::control_loop::Sample) -> std::io::Result<()> {
+        match &mut self.writer {
+            Some(csv) => csv.write_sample(sample),
+            None => Ok(()),
+        }
+    }
+
+    /// A write error of the sink, with the file named.
+    pub(super) fn failed(&self, error: std::io::Error) -> anyhow::Error {
+        match self.path {
+            Some(path) => anyhow::Error::new(error).context(Self::cannot_write(path)),
+            None => error.into(),
+        }
+    }
+
+    /// The event lines, and the file renamed into place.
+    pub(super) fn finish(self, events: &[handoff::eval::record::Event]) -> anyhow::Result<()> {
+        if let (Some(csv), Some(path)) = (self.writer, self.path) {
+            csv.finish(events).with_context(|| Self::cannot_write(path))?;
+        }
+        Ok(())
+    }
+}
+
 /// Refuses, before anything runs, an output path that cannot be written or is one of the inputs
 /// (the preset, the scenario and the link's key file).
 pub(super) fn check_run_outputs(args: &RunArgs) -> anyhow::Result<()> {
@@ -153,24 +198,17 @@ pub(super) fn run(args: RunArgs) -> anyhow::Result<Finished> {
         }
         return run_population(&args, &setup, &operators);
     }
-    // The trace is streamed to a temporary file as the run goes and renamed into place at the end;
-    // the metrics and the verdict are computed as it goes too, so memory does not grow with the run.
-    let cannot_write = |path: &Path| format!("{}: cannot write", path.display());
-    let mut csv = match &args.csv {
-        Some(path) => Some(CsvWriter::create(path).with_context(|| cannot_write(path))?),
-        None => None,
-    };
-    let run = experiments::run_streamed(&setup, args.controller, |sample| match &mut csv {
-        Some(csv) => csv.write_sample(sample),
-        None => Ok(()),
-    })
-    .map_err(|error| match (error, &args.csv) {
-        (StreamError::Sink(error), Some(path)) => anyhow::Error::new(error).context(cannot_write(path)),
-        (error, _) => anyhow::anyhow!("run stopped: {error}"),
-    })?;
-    if let (Some(csv), Some(path)) = (csv, &args.csv) {
-        csv.finish(&run.events).with_context(|| cannot_write(path))?;
-    }
+    // The metrics and the verdict are computed as the run goes, as the trace is written, so
+    // memory does not grow with the run.
+    let mut csv = CsvTrace::open(args.csv.as_deref())?;
+    let run =
+        experiments::run_streamed(&setup, args.controller, |sample| csv.write(sample)).map_err(
+            |error| match error {
+                StreamError::Sink(error) => csv.failed(error),
+                error => anyhow::anyhow!("run stopped: {error}"),
+            },
+        )?;
+    csv.finish(&run.events)?;
     if args.json {
         outln!("{}", serde_json::to_string_pretty(&run.summary)?);
     } else {
