@@ -329,6 +329,7 @@ impl HandoffApp {
     }
 
     fn disconnect_link(&mut self) {
+        self.detach();
         if self.is_link() {
             self.release_link();
         }

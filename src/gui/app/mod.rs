@@ -29,6 +29,7 @@ use super::presets;
 use handoff::eval::history::{self, History};
 
 mod actions;
+mod attached;
 mod keys;
 mod run_views;
 mod runs;
@@ -122,6 +123,9 @@ pub struct HandoffApp {
     pub cursors: plots::Cursors,
     /// The Identify and Suggest gains windows and their jobs.
     pub fit: FitPanels,
+    /// Attached to a machine that runs the controller itself (the link form's "Attach to
+    /// controller on machine"): samples come from its telemetry, edits go to it.
+    attached: Option<attached::AttachSession>,
 }
 
 impl HandoffApp {
@@ -173,6 +177,7 @@ impl HandoffApp {
             show_export: false,
             cursors: plots::Cursors::default(),
             fit: FitPanels::default(),
+            attached: None,
         };
         if app.settings.compare_with.is_some() {
             app.apply(Action::Reset);
@@ -181,6 +186,34 @@ impl HandoffApp {
     }
 
     fn send(&mut self, command: Command) {
+        if let Some(session) = &self.attached {
+            use attached::AttachRequest;
+            let request = match command {
+                Command::SetParams { params, ramp_s } => {
+                    let mut preset = self.preset.clone();
+                    preset.controller = params;
+                    Some(AttachRequest::Params {
+                        preset: Box::new(preset),
+                        ramp_s,
+                    })
+                }
+                Command::ToggleMode => {
+                    session.toggle_mode();
+                    return;
+                }
+                Command::RequestMode(mode) => Some(AttachRequest::Mode(mode)),
+                Command::EmergencyStop => Some(AttachRequest::EmergencyStop),
+                Command::TarePayload => Some(AttachRequest::Tare),
+                Command::ResetFault => Some(AttachRequest::ResetFault),
+                // Pause, pace, plant, hand and a new rig are the local simulation's, paused
+                // underneath the attached run.
+                _ => None,
+            };
+            if let Some(request) = request {
+                session.send(request);
+                return;
+            }
+        }
         if let Err(command) = self.runtime.send(command) {
             self.error(format!("control thread busy, command dropped: {command:?}"));
         }
@@ -188,6 +221,10 @@ impl HandoffApp {
 
     /// Takes what the control thread produced since the last frame.
     pub fn poll_runtime(&mut self) {
+        if self.attached.is_some() {
+            self.poll_attached();
+            return;
+        }
         if self.runtime.is_manual() {
             self.runtime.step_manually(self.manual_steps_per_frame);
         }
@@ -453,7 +490,9 @@ impl HandoffApp {
             RunKind::Link(description) => Some(description.as_str()),
             _ => None,
         };
+        let tuner = self.attached.as_ref().map(|session| session.summary(&self.preset));
         let view = ToolbarView {
+            tuner: tuner.as_deref(),
             preset_name: &self.preset.name,
             preset_source: &self.preset_source,
             modified: self.params != self.preset.controller,

@@ -105,6 +105,10 @@ impl HandoffApp {
 
     /// Connects the UDP link from the form and hands it to the control thread.
     pub(super) fn connect_link(&mut self) {
+        if self.settings.link.attach {
+            self.attach_to_machine();
+            return;
+        }
         let mut config = match self.settings.link.config(self.params.sample_time_s) {
             Ok(config) => config,
             Err(e) => {

@@ -13,6 +13,7 @@ use egui::{Color32, RichText, Ui};
 use handoff::host::backend::LinkHealth;
 use handoff::link::auth::LinkKey;
 use handoff::link::netft::NetFtConfig;
+use handoff::link::tuner_client::TunerClientConfig;
 use handoff::link::udp::{HumanForceSource, UdpLinkConfig};
 use serde::{Deserialize, Serialize};
 
@@ -52,6 +53,9 @@ pub struct LinkSettings {
     /// A pre-shared key file (hex) that authenticates every packet; empty for none. The machine
     /// needs the same key (`gantry-sim --key`).
     pub key_file: String,
+    /// Attach to a machine that runs the controller itself (tuner mode, `gantry-sim
+    /// --controller`) instead of running the loop here.
+    pub attach: bool,
 }
 
 impl Default for LinkSettings {
@@ -70,6 +74,7 @@ impl Default for LinkSettings {
             netft_max_age_ms: handoff::link::netft::DEFAULT_MAX_AGE_S * 1e3,
             startup_timeout_s: UdpLinkConfig::new(UNSPECIFIED, UNSPECIFIED, 0.002).startup_timeout_s,
             key_file: String::new(),
+            attach: false,
         }
     }
 }
@@ -107,6 +112,17 @@ impl LinkSettings {
         Ok(config)
     }
 
+    /// The tuner client's configuration the form describes (its addresses, start-up time and
+    /// key), or what is wrong with it.
+    pub fn tuner_config(&self) -> Result<TunerClientConfig, String> {
+        let machine = address("machine address", &self.machine)?;
+        let local = address("local address", &self.local)?;
+        let mut config = TunerClientConfig::new(machine, local);
+        config.startup_timeout = std::time::Duration::from_secs_f64(self.startup_timeout_s.clamp(0.1, 3600.0));
+        config.key = self.key()?;
+        Ok(config)
+    }
+
     /// The key the form names, read from its file, or none when the field is empty.
     pub fn key(&self) -> Result<Option<LinkKey>, String> {
         let path = self.key_file.trim();
@@ -130,6 +146,8 @@ pub enum LinkRequest {
 pub struct LinkView<'a> {
     /// `Some(description)` while a link is the running backend.
     pub connected: Option<&'a str>,
+    /// While attached to a controller on the machine: what it runs, in one line.
+    pub tuner: Option<&'a str>,
     pub health: Option<LinkHealth>,
     /// Why the last connect failed.
     pub error: Option<&'a str>,
@@ -144,13 +162,28 @@ pub fn form(ui: &mut Ui, settings: &mut LinkSettings, view: &LinkView) -> Option
     let editable = view.connected.is_none();
     ui.horizontal_wrapped(|ui| {
         ui.add_enabled_ui(editable, |ui| {
+            ui.checkbox(&mut settings.attach, "Attach to controller on machine")
+                .on_hover_text(
+                    "Tuner mode: the machine runs the controller (`handoff gantry-sim --controller`, or a \
+                 target with the C library); the window shows its telemetry and sends gain edits, the \
+                 mode switch, tare and e-stop. A slow window then costs plot samples, never a control step",
+                );
             link_fields(ui, settings, view);
-            force_source_fields(ui, settings);
+            if !settings.attach {
+                force_source_fields(ui, settings);
+            }
         });
         request = link_buttons(ui, view);
     });
     if let Some(error) = view.error {
         ui.colored_label(ERROR_COLOR, format!("not connected: {error}"));
+    }
+    if let (Some(description), Some(tuner)) = (view.connected, view.tuner) {
+        ui.horizontal_wrapped(|ui| {
+            ui.label(RichText::new(format!("attached to {description}")).strong());
+            ui.separator();
+            ui.label(tuner);
+        });
     }
     if let (Some(description), Some(health)) = (view.connected, view.health) {
         ui.horizontal_wrapped(|ui| {

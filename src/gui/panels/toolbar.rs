@@ -23,6 +23,8 @@ pub struct ToolbarView<'a> {
     pub status: &'a LoopStatus,
     /// The connected link's description; `None` on the simulated gantry.
     pub link: Option<&'a str>,
+    /// While attached to a controller on the machine: what it runs, in one line.
+    pub tuner: Option<&'a str>,
     /// Why the last connect failed.
     pub link_error: Option<&'a str>,
     pub sample_time_s: f64,
@@ -174,6 +176,7 @@ fn run_stops(ui: &mut Ui, view: &ToolbarView, link: bool, actions: &mut Vec<Acti
 fn link_form(ui: &mut Ui, settings: &mut Settings, view: &ToolbarView, actions: &mut Vec<Action>) {
     let link_view = link::LinkView {
         connected: view.link,
+        tuner: view.tuner,
         health: view.status.health,
         error: view.link_error,
         sample_time_s: view.sample_time_s,
