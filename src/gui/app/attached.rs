@@ -354,15 +354,12 @@ mod tests {
         );
     }
 
-    /// The window attached to the controller on a (stand-in) machine running Exp2: the tuner line
-    /// shows the machine's preset, a slider edit reaches the machine (its checksum becomes the
-    /// edited set's), the switch button switches the machine's controller, and the whole of Exp2
-    /// arrives in the history.
-    #[test]
-    fn the_window_attached_runs_exp2_end_to_end_and_its_edits_reach_the_machine() {
+    type Window = egui_kittest::Harness<'static, crate::gui::app::HandoffApp>;
+
+    /// The window, its link form set to attach to a stand-in machine running Exp2 at 4×.
+    fn window_attached_to_exp2() -> (Window, std::thread::JoinHandle<tuner_machine::TunerMachineReport>) {
         use crate::gui::tests::{harness_of, settle};
         use egui_kittest::kittest::Queryable;
-        use handoff::host::target::preset_checksum;
         let free = || std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
         let (machine, desktop) = (free(), free());
         let mut options = TunerMachineOptions::new(
@@ -386,9 +383,20 @@ mod tests {
         harness.get_by_label("Connect").click();
         harness.step();
         assert!(harness.state().attached.is_some(), "{:?}", harness.state().link_error);
+        (harness, machine_thread)
+    }
+
+    /// The window attached to the controller on a (stand-in) machine running Exp2: the tuner line
+    /// shows the machine's preset, a slider edit reaches the machine (its checksum becomes the
+    /// edited set's), the switch button switches the machine's controller, and the whole of Exp2
+    /// arrives in the history.
+    #[test]
+    fn the_window_attached_runs_exp2_end_to_end_and_its_edits_reach_the_machine() {
+        use egui_kittest::kittest::Queryable;
+        use handoff::host::target::preset_checksum;
+        let (mut harness, machine_thread) = window_attached_to_exp2();
         let patience = std::time::Instant::now() + std::time::Duration::from_secs(30);
-        let step_until = |harness: &mut egui_kittest::Harness<'static, crate::gui::app::HandoffApp>,
-                          done: &dyn Fn(&crate::gui::app::HandoffApp) -> bool| {
+        let step_until = |harness: &mut Window, done: &dyn Fn(&crate::gui::app::HandoffApp) -> bool| {
             while !done(harness.state()) && std::time::Instant::now() < patience {
                 harness.step();
                 std::thread::sleep(std::time::Duration::from_millis(10));
