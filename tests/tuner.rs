@@ -312,3 +312,66 @@ fn the_cli_attaches_pushes_the_local_preset_and_sets_the_two_checksums_side_by_s
         "{machine_report}"
     );
 }
+
+/// Runs `handoff ARGS`: its exit code and stderr.
+fn handoff(args: &[&str]) -> (Option<i32>, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_handoff"))
+        .args(args)
+        .output()
+        .expect("the binary runs");
+    (out.status.code(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+#[test]
+fn options_of_the_tuner_mode_that_do_not_go_together_are_refused_by_name() {
+    let nobody = free_address().to_string();
+    let cases: [(&[&str], &str); 5] = [
+        (
+            &["run", "--scenario", "exp2", "--key", "link.key"],
+            "--key is for a machine",
+        ),
+        (&["run", "--scenario", "exp2", "--push-preset"], "--attach"),
+        (
+            &[
+                "gantry-sim",
+                "--controller",
+                "--listen",
+                "127.0.0.1:0",
+                "--scenario",
+                "exp2",
+                "--drop-probability",
+                "0.1",
+            ],
+            "--drop-probability",
+        ),
+        (
+            &[
+                "gantry-sim",
+                "--listen",
+                "127.0.0.1:0",
+                "--scenario",
+                "exp2",
+                "--law",
+                "vac",
+            ],
+            "--controller",
+        ),
+        (
+            &[
+                "run",
+                "--scenario",
+                "exp2",
+                "--attach",
+                &format!("udp://{nobody}"),
+                "--startup-timeout-s",
+                "0.3",
+            ],
+            "no status from the machine",
+        ),
+    ];
+    for (args, named) in cases {
+        let (code, stderr) = handoff(args);
+        assert_eq!(code, Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(named), "{args:?} names {named}: {stderr}");
+    }
+}
