@@ -316,6 +316,7 @@ impl<'a> TunerMachine<'a> {
             fault_code: self.target.fault().map_or(0, |f| f.reason.code()),
             max_period_error_us: (self.timer.max_error_s() * 1e6).min(f64::from(u32::MAX)) as u32,
             ramping: self.target.target_params() != *self.target.params(),
+            kind: self.options.kind,
             preset_name: self.target.preset_name().to_string(),
             preset_checksum: self.target.preset_checksum().to_string(),
             refused_field: self.refused_field.clone(),

@@ -11,7 +11,7 @@
 //! appended after these bytes.
 
 use crate::common::axes::Axes;
-use crate::control::TareFailure;
+use crate::control::{ControllerKind, TareFailure};
 use crate::link::protocol::{
     self, PROTOCOL_VERSION, get_axes, get_u16, get_u32, get_u64, put_axes, put_u16, put_u32, put_u64,
 };
@@ -198,6 +198,8 @@ pub struct TunerStatus {
     /// The largest period error so far, µs.
     pub max_period_error_us: u32,
     pub ramping: bool,
+    /// The control law the machine runs.
+    pub kind: ControllerKind,
     pub preset_name: String,
     pub preset_checksum: String,
     /// With `Refused`: the field, and the machine's words.
@@ -227,6 +229,7 @@ mod telemetry_offset {
 }
 
 mod status_offset {
+    pub const KIND: usize = 6;
     pub const SEQUENCE: usize = 8;
     pub const SESSION: usize = 12;
     pub const TIME: usize = 16;
@@ -542,6 +545,15 @@ pub fn tare_failure_of_code(code: u8) -> Option<TareFailure> {
     }
 }
 
+/// The status's `kind` code of a control law (the C API's `HANDOFF_KIND_*`).
+fn kind_code(kind: ControllerKind) -> u16 {
+    match kind {
+        ControllerKind::Proposed => 0,
+        ControllerKind::Vac => 1,
+        ControllerKind::ForcePosition => 2,
+    }
+}
+
 /// Status flag: a gain ramp is under way.
 const STATUS_RAMPING: u16 = 1 << 0;
 
@@ -550,6 +562,7 @@ pub fn encode_status(s: &TunerStatus) -> [u8; STATUS_PACKET_LEN] {
     use status_offset::*;
     let mut out = [0u8; STATUS_PACKET_LEN];
     put_header(&mut out, STATUS_MAGIC);
+    put_u16(&mut out, KIND, kind_code(s.kind));
     put_u32(&mut out, SEQUENCE, s.sequence);
     put_u32(&mut out, SESSION, s.session_id);
     put_f64(&mut out, TIME, s.time_s);
@@ -592,7 +605,19 @@ pub fn decode_status(bytes: &[u8]) -> Result<TunerStatus, DecodeError> {
             });
         }
     };
+    let kind = match get_u16(bytes, KIND) {
+        0 => ControllerKind::Proposed,
+        1 => ControllerKind::Vac,
+        2 => ControllerKind::ForcePosition,
+        _ => {
+            return Err(DecodeError::BadField {
+                field: "kind",
+                reason: "not 0 (proposed), 1 (vac) or 2 (force-position)",
+            });
+        }
+    };
     Ok(TunerStatus {
+        kind,
         sequence: get_u32(bytes, SEQUENCE),
         session_id: get_u32(bytes, SESSION),
         time_s: get_f64(bytes, TIME),
@@ -679,6 +704,7 @@ mod tests {
             refusal: "Φ".repeat(200),
             last_result: RequestResult::Refused,
             missed_control_steps: 7,
+            kind: ControllerKind::ForcePosition,
             fault: "emergency stop".into(),
             ..TunerStatus::default()
         };

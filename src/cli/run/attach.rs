@@ -26,6 +26,12 @@ pub(super) fn run_attached(args: &RunArgs, setup: &RunSetup, url: &str) -> anyho
         config.startup_timeout = std::time::Duration::from_secs_f64(timeout_s);
     }
     let mut client = TunerClient::connect(config)?;
+    let machine_kind = client.status().map(|s| s.kind).unwrap_or_default();
+    if machine_kind != args.controller {
+        anyhow::bail!(
+            "the machine runs the {machine_kind} controller: give --controller {machine_kind} to judge its run"
+        );
+    }
     if args.push_preset {
         client.set_preset(&setup.preset, args.ramp_s.unwrap_or(0.0))?;
     }
