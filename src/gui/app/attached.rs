@@ -305,11 +305,12 @@ mod tests {
     use handoff::link::tuner_machine::{self, TunerMachineOptions};
     use handoff::sim::scenario::Scenario;
 
-    #[test]
-    fn the_window_attached_gets_the_machines_samples_and_its_refusals() {
+    type MachineThread = std::thread::JoinHandle<tuner_machine::TunerMachineReport>;
+
+    /// A stand-in machine running Exp2 at 4× on loopback, its address, the desktop's, its thread.
+    fn exp2_machine(stop: Option<Arc<AtomicBool>>) -> (std::net::SocketAddr, std::net::SocketAddr, MachineThread) {
         let free = || std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
         let (machine, desktop) = (free(), free());
-        let stop = Arc::new(AtomicBool::new(false));
         let mut options = TunerMachineOptions::new(
             machine,
             desktop,
@@ -317,8 +318,19 @@ mod tests {
             Preset::paper(),
         );
         options.speed = 4.0;
-        options.stop = Some(stop.clone());
-        let machine_thread = std::thread::spawn(move || tuner_machine::serve(options).unwrap());
+        options.wait_for_desktop_s = Some(20.0);
+        options.stop = stop;
+        (
+            machine,
+            desktop,
+            std::thread::spawn(move || tuner_machine::serve(options).unwrap()),
+        )
+    }
+
+    #[test]
+    fn the_window_attached_gets_the_machines_samples_and_its_refusals() {
+        let stop = Arc::new(AtomicBool::new(false));
+        let (machine, desktop, machine_thread) = exp2_machine(Some(stop.clone()));
         let mut session = AttachSession::start(TunerClientConfig::new(machine, desktop)).unwrap();
         let mut bad = Preset::paper();
         bad.controller.outer.damping_base_ns_per_m.z = -1.0;
@@ -357,20 +369,10 @@ mod tests {
     type Window = egui_kittest::Harness<'static, crate::gui::app::HandoffApp>;
 
     /// The window, its link form set to attach to a stand-in machine running Exp2 at 4×.
-    fn window_attached_to_exp2() -> (Window, std::thread::JoinHandle<tuner_machine::TunerMachineReport>) {
+    fn window_attached_to_exp2() -> (Window, MachineThread) {
         use crate::gui::tests::{harness_of, settle};
         use egui_kittest::kittest::Queryable;
-        let free = || std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
-        let (machine, desktop) = (free(), free());
-        let mut options = TunerMachineOptions::new(
-            machine,
-            desktop,
-            Scenario::shipped("exp2.json").unwrap(),
-            Preset::paper(),
-        );
-        options.speed = 4.0;
-        options.wait_for_desktop_s = Some(20.0);
-        let machine_thread = std::thread::spawn(move || tuner_machine::serve(options).unwrap());
+        let (machine, desktop, machine_thread) = exp2_machine(None);
         let mut harness = harness_of(1400.0, 900.0, 0.25);
         settle(&mut harness, 2);
         harness.get_by_label("UDP link…").click();
