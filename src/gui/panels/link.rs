@@ -285,10 +285,12 @@ fn link_buttons(ui: &mut Ui, view: &LinkView) -> Option<LinkRequest> {
         {
             request = Some(LinkRequest::Disconnect);
         }
-        if ui
-            .button("Tare F/T")
-            .on_hover_text("Bias the force sensor (hand off the holder)")
-            .clicked()
+        // Attached, the machine's controller reads its own sensor: there is no F/T here to tare.
+        if view.tuner.is_none()
+            && ui
+                .button("Tare F/T")
+                .on_hover_text("Bias the force sensor (hand off the holder)")
+                .clicked()
         {
             request = Some(LinkRequest::Tare);
         }
