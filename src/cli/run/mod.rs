@@ -11,7 +11,9 @@ use handoff::eval::metrics::TransitionMetrics;
 use handoff::eval::record::CsvWriter;
 use handoff::eval::verdict::OnTarget;
 
+use attach::run_attached;
 use link::run_over_link;
+mod attach;
 mod link;
 
 use super::*;
@@ -36,8 +38,22 @@ pub struct RunArgs {
     /// the in-process simulation; the machine runs the plant and the operator.
     #[arg(long, visible_alias = "link", value_name = "udp://HOST:PORT")]
     pub backend: Option<String>,
-    /// With --backend: the local address to bind (default 127.0.0.1:5006 for a loopback machine).
-    #[arg(long, value_name = "ADDR", requires = "backend")]
+    /// Attach to a machine that runs the controller itself (`handoff gantry-sim --controller`,
+    /// docs/hardware.md "Tuner mode"): the metrics and verdict from its telemetry, its preset's
+    /// checksum beside the local one's.
+    #[arg(long, value_name = "udp://HOST:PORT", conflicts_with_all = ["backend", "operators"])]
+    pub attach: Option<String>,
+    /// With --attach: send the local preset to the machine before the run (validated here and on
+    /// the machine; reached over --ramp-s).
+    #[arg(long, requires = "attach")]
+    pub push_preset: bool,
+    /// With --push-preset: reach the pushed preset over this gain ramp, in (0, 60] s (default:
+    /// at the next sample).
+    #[arg(long, value_name = "SECONDS", requires = "push_preset", value_parser = seconds_up_to_60, allow_negative_numbers = true)]
+    pub ramp_s: Option<f64>,
+    /// With --backend or --attach: the local address to bind (default 127.0.0.1:5006 for a
+    /// loopback machine).
+    #[arg(long, value_name = "ADDR")]
     pub local: Option<std::net::SocketAddr>,
     /// With --backend: fault stop after this many sample times without a state packet
     /// (default 12: 24 ms at T = 2 ms), in 1 ..= 10000.
@@ -56,12 +72,13 @@ pub struct RunArgs {
     /// tolerate on this scenario in simulation, found before the run and printed).
     #[arg(long, value_name = "SAMPLES", requires = "backend", value_parser = clap::value_parser!(u32).range(0..=1000))]
     pub max_delay_samples: Option<u32>,
-    /// With --backend: how long the first state packet may take, in seconds (default 2).
-    #[arg(long, value_name = "SECONDS", requires = "backend", value_parser = seconds_up_to_3600, allow_negative_numbers = true)]
+    /// With --backend or --attach: how long the first state (or status) packet may take, in
+    /// seconds (default 2).
+    #[arg(long, value_name = "SECONDS", value_parser = seconds_up_to_3600, allow_negative_numbers = true)]
     pub startup_timeout_s: Option<f64>,
-    /// With --backend: authenticate every packet with this pre-shared key (a file holding the
-    /// key in hex, e.g. from `openssl rand -hex 32`); the machine needs the same key.
-    #[arg(long, value_name = "FILE", requires = "backend")]
+    /// With --backend or --attach: authenticate every packet with this pre-shared key (a file
+    /// holding the key in hex, e.g. from `openssl rand -hex 32`); the machine needs the same key.
+    #[arg(long, value_name = "FILE")]
     pub key: Option<PathBuf>,
     /// With --backend: read F_h from an ATI Net F/T (`netft://HOST[:RDT_PORT]`, RDT port 49152
     /// by default) instead of the state packet. Its calibration is read from the sensor's
@@ -92,6 +109,51 @@ pub struct RunArgs {
     pub ft_force_to_base: Option<String>,
 }
 
+/// The `--csv` trace of one run: written to a temporary file as the run goes (nothing is kept in
+/// memory) and renamed into place at the end.
+pub(super) struct CsvTrace<'a> {
+    path: Option<&'a Path>,
+    writer: Option<CsvWriter>,
+}
+
+impl<'a> CsvTrace<'a> {
+    pub(super) fn open(path: Option<&'a Path>) -> anyhow::Result<Self> {
+        let writer = match path {
+            Some(path) => Some(CsvWriter::create(path).with_context(|| Self::cannot_write(path))?),
+            None => None,
+        };
+        Ok(Self { path, writer })
+    }
+
+    fn cannot_write(path: &Path) -> String {
+        format!("{}: cannot write", path.display())
+    }
+
+    /// The sink of the run's samples.
+    pub(super) fn write(&mut self, sample: &handoff::host::control_loop::Sample) -> std::io::Result<()> {
+        match &mut self.writer {
+            Some(csv) => csv.write_sample(sample),
+            None => Ok(()),
+        }
+    }
+
+    /// A write error of the sink, with the file named.
+    pub(super) fn failed(&self, error: std::io::Error) -> anyhow::Error {
+        match self.path {
+            Some(path) => anyhow::Error::new(error).context(Self::cannot_write(path)),
+            None => error.into(),
+        }
+    }
+
+    /// The event lines, and the file renamed into place.
+    pub(super) fn finish(self, events: &[handoff::eval::record::Event]) -> anyhow::Result<()> {
+        if let (Some(csv), Some(path)) = (self.writer, self.path) {
+            csv.finish(events).with_context(|| Self::cannot_write(path))?;
+        }
+        Ok(())
+    }
+}
+
 /// Refuses, before anything runs, an output path that cannot be written or is one of the inputs
 /// (the preset, the scenario and the link's key file).
 pub(super) fn check_run_outputs(args: &RunArgs) -> anyhow::Result<()> {
@@ -106,6 +168,20 @@ pub(super) fn check_run_outputs(args: &RunArgs) -> anyhow::Result<()> {
 pub(super) fn run(args: RunArgs) -> anyhow::Result<Finished> {
     let setup = load_setup(&args.setup)?;
     check_run_outputs(&args)?;
+    if args.backend.is_none() && args.attach.is_none() {
+        for (given, name) in [
+            (args.local.is_some(), "--local"),
+            (args.startup_timeout_s.is_some(), "--startup-timeout-s"),
+            (args.key.is_some(), "--key"),
+        ] {
+            if given {
+                anyhow::bail!("{name} is for a machine: give --backend or --attach with it");
+            }
+        }
+    }
+    if let Some(url) = &args.attach {
+        return run_attached(&args, &setup, url);
+    }
     if let Some(url) = &args.backend {
         if args.operators.operators.is_some() {
             anyhow::bail!(
@@ -122,24 +198,17 @@ pub(super) fn run(args: RunArgs) -> anyhow::Result<Finished> {
         }
         return run_population(&args, &setup, &operators);
     }
-    // The trace is streamed to a temporary file as the run goes and renamed into place at the end;
-    // the metrics and the verdict are computed as it goes too, so memory does not grow with the run.
-    let cannot_write = |path: &Path| format!("{}: cannot write", path.display());
-    let mut csv = match &args.csv {
-        Some(path) => Some(CsvWriter::create(path).with_context(|| cannot_write(path))?),
-        None => None,
-    };
-    let run = experiments::run_streamed(&setup, args.controller, |sample| match &mut csv {
-        Some(csv) => csv.write_sample(sample),
-        None => Ok(()),
-    })
-    .map_err(|error| match (error, &args.csv) {
-        (StreamError::Sink(error), Some(path)) => anyhow::Error::new(error).context(cannot_write(path)),
-        (error, _) => anyhow::anyhow!("run stopped: {error}"),
-    })?;
-    if let (Some(csv), Some(path)) = (csv, &args.csv) {
-        csv.finish(&run.events).with_context(|| cannot_write(path))?;
-    }
+    // The metrics and the verdict are computed as the run goes, as the trace is written, so
+    // memory does not grow with the run.
+    let mut csv = CsvTrace::open(args.csv.as_deref())?;
+    let run =
+        experiments::run_streamed(&setup, args.controller, |sample| csv.write(sample)).map_err(
+            |error| match error {
+                StreamError::Sink(error) => csv.failed(error),
+                error => anyhow::anyhow!("run stopped: {error}"),
+            },
+        )?;
+    csv.finish(&run.events)?;
     if args.json {
         outln!("{}", serde_json::to_string_pretty(&run.summary)?);
     } else {
