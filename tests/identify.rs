@@ -222,3 +222,42 @@ fn identify_recovers_the_same_from_a_trace_recorded_over_the_udp_link() {
     assert_eq!(result.values.len(), 9);
     check_recovered("over UDP", &result);
 }
+
+#[test]
+#[ignore = "exploration"]
+fn explore_far() {
+    let mut machine = base();
+    machine.plant.moving_mass_kg = Axes::new(20.0, 12.0, 4.0);
+    machine.plant.viscous_friction_ns_per_m = Axes::new(50.0, 15.0, 25.0);
+    machine.plant.coulomb_friction_n = Axes::new(12.0, 3.0, 6.0);
+    machine.plant.static_friction_n = machine.plant.coulomb_friction_n;
+    let duration: f64 = std::env::var("DURATION").map_or(13.0, |v| v.parse().unwrap());
+    let (_, trace) = record_in_process(machine, duration);
+    let starts: usize = std::env::var("STARTS").map_or(48, |v| v.parse().unwrap());
+    let base = base();
+    let params: Vec<_> = [
+        "moving_mass_kg",
+        "viscous_friction_ns_per_m=0..200",
+        "coulomb_friction_n=0..40",
+    ]
+    .iter()
+    .flat_map(|key| identify::parse_fit(key, &base.plant).unwrap())
+    .collect();
+    let options = FitOptions {
+        global_starts: starts,
+        ..FitOptions::default()
+    };
+    let t = std::time::Instant::now();
+    let result = identify::identify(&base, &trace, &params, &options).unwrap();
+    println!(
+        "{:.1} s, {} replays",
+        t.elapsed().as_secs_f64(),
+        result.cost_evaluations
+    );
+    for v in &result.values {
+        println!("{} {:.4} ± {:?}", v.key, v.fitted, v.uncertainty);
+    }
+    for r in &result.residuals {
+        println!("{:?}", r);
+    }
+}

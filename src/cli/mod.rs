@@ -88,7 +88,8 @@ pub struct SetupArgs {
 pub enum Finished {
     Done,
     /// The run finished, and its verdict is not stable (exit status 3); for `tune`, the tuned
-    /// preset is worse than its start on the held-out operators.
+    /// preset is worse than its start on the held-out operators; for `identify`, the fit warns
+    /// of itself.
     Unstable,
     /// The run finished stable, but the part did not get what the controller believes it gives
     /// (exit status 4).
@@ -104,7 +105,7 @@ pub fn execute(command: Command) -> anyhow::Result<Finished> {
         Command::MergeShards(args) => sweep::merge_shards(args).map(|()| Finished::Done),
         Command::Ablation(args) => ablation::ablation(args).map(|()| Finished::Done),
         Command::GantrySim(args) => gantry_sim::gantry_sim(args).map(|()| Finished::Done),
-        Command::Identify(args) => identify::identify(args).map(|()| Finished::Done),
+        Command::Identify(args) => identify::identify(args),
         Command::Tune(args) => tune::tune(args),
         Command::Export(args) => export::export(args).map(|()| Finished::Done),
         Command::Params => {

@@ -31,10 +31,13 @@
 //! When `coulomb_friction_n.<axis>` is fitted and `static_friction_n.<axis>` is not, the static
 //! level follows it at the base scenario's ratio F_s / F_c (it must never lie below F_c).
 
+pub mod columns;
+mod global;
 mod optimiser;
 mod replay;
 mod trace;
 mod uncertainty;
+pub mod verdict;
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
@@ -50,6 +53,7 @@ pub use replay::{replay, replay_csv};
 use replay::{segment_samples, sse};
 pub use trace::{REQUIRED_COLUMNS, Trace};
 use uncertainty::segment_robust_uncertainty;
+use verdict::{Correlation, FitVerdict};
 
 /// Why an identification could not be done.
 #[derive(Debug, thiserror::Error)]
@@ -58,6 +62,8 @@ pub enum IdentifyError {
     Trace { source_name: String, message: String },
     #[error("--fit {key}: {message}")]
     Fit { key: String, message: String },
+    #[error("--columns `{entry}`: {message}")]
+    Columns { entry: String, message: String },
     #[error("optimiser: {0}")]
     Optimiser(String),
     #[error("cancelled")]
@@ -107,6 +113,10 @@ pub fn parse_fit(text: &str, base: &PlantParams) -> Result<Vec<FitParam>, Identi
         .collect())
 }
 
+/// Global starts per fit group by default: a few tens of short-segment replays, some 16 per
+/// parameter of a three-parameter axis.
+pub const DEFAULT_GLOBAL_STARTS: usize = 48;
+
 /// How the fit runs.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FitOptions {
@@ -115,6 +125,11 @@ pub struct FitOptions {
     pub segment_s: f64,
     /// Most Levenberg–Marquardt iterations per fit (one Jacobian each).
     pub max_iterations: u64,
+    /// Latin-hypercube starts of the global stage per fit group (0: none, the local fit starts
+    /// from the base plant).
+    pub global_starts: usize,
+    /// Seed of the global stage's starts.
+    pub seed: u64,
 }
 
 impl Default for FitOptions {
@@ -122,6 +137,8 @@ impl Default for FitOptions {
         Self {
             segment_s: 1.0,
             max_iterations: 50,
+            global_starts: DEFAULT_GLOBAL_STARTS,
+            seed: 1,
         }
     }
 }
@@ -149,6 +166,11 @@ pub struct AxisResidual {
     pub rms_after_m: f64,
     /// Standard deviation of the logged position, for scale.
     pub logged_std_m: f64,
+    /// The residual a perfect model would leave on this log (encoder quantisation, F/T noise;
+    /// see [`verdict::residual_floor_m`]), with the fitted plant.
+    pub floor_m: f64,
+    /// Whether a fitted value moves this axis (only then does its residual judge the fit).
+    pub fitted: bool,
 }
 
 /// What `identify` gives.
@@ -162,6 +184,11 @@ pub struct Identification {
     /// Levenberg–Marquardt iterations of the longest group.
     pub iterations: u64,
     pub segment_s: f64,
+    /// Starts the global stage scored per group, the base included.
+    pub global_starts: usize,
+    /// The correlation of every pair of free values fitted together.
+    pub correlations: Vec<Correlation>,
+    pub verdict: FitVerdict,
     #[serde(skip)]
     pub fitted_plant: PlantParams,
 }
@@ -245,9 +272,8 @@ pub fn identify_cancellable(
         .map(|(group, weights)| fit_group(base.plant, trace, group, weights, options, &watch))
         .collect::<Result<Vec<_>, _>>()?;
     let mut fitted_plant = base.plant;
-    let mut values = Vec::new();
-    let mut evaluations = 0;
-    let mut iterations = 0;
+    let (mut values, mut correlations) = (Vec::new(), Vec::new());
+    let (mut evaluations, mut iterations, mut starts) = (0, 0, 0);
     for fit in fits {
         for param in &fit.params {
             let value = fit.values.iter().find(|v| v.key == param.key).expect("fitted").fitted;
@@ -255,17 +281,23 @@ pub fn identify_cancellable(
             tie_static_friction(&mut fitted_plant, &base.plant, param, params);
         }
         values.extend(fit.values);
+        correlations.extend(fit.correlations);
         evaluations += fit.replays;
         iterations = iterations.max(fit.iterations);
+        starts = starts.max(fit.starts);
     }
     values.sort_by_key(|v| params.iter().position(|p| p.key == v.key));
+    let residuals = axis_residuals((&base.plant, &fitted_plant), trace, params, options, &logged_var);
     Ok(Identification {
+        verdict: verdict::verdict(&values, &residuals, &correlations),
         values,
-        residuals: axis_residuals(&base.plant, &fitted_plant, trace, options, &logged_var),
+        residuals,
         samples: trace.len(),
         cost_evaluations: evaluations,
         iterations,
         segment_s: options.segment_s,
+        global_starts: starts,
+        correlations,
         fitted_plant,
     })
 }
@@ -322,9 +354,9 @@ fn fit_groups(params: &[FitParam], logged_var: &Axes) -> Vec<(Vec<FitParam>, Axe
 
 /// RMS replay error per axis with the base and with the fitted plant, beside the logged spread.
 fn axis_residuals(
-    base: &PlantParams,
-    fitted: &PlantParams,
+    (base, fitted): (&PlantParams, &PlantParams),
     trace: &Trace,
+    params: &[FitParam],
     options: &FitOptions,
     logged_var: &Axes,
 ) -> Vec<AxisResidual> {
@@ -337,6 +369,8 @@ fn axis_residuals(
             rms_before_m: (before[axis] / n).sqrt(),
             rms_after_m: (after[axis] / n).sqrt(),
             logged_std_m: logged_var[axis].sqrt(),
+            floor_m: verdict::residual_floor_m(trace, fitted, axis, options.segment_s),
+            fitted: params.iter().any(|p| p.axis.is_none_or(|a| a == axis)),
         })
         .collect()
 }
@@ -344,11 +378,14 @@ fn axis_residuals(
 struct GroupFit {
     params: Vec<FitParam>,
     values: Vec<FittedValue>,
+    correlations: Vec<Correlation>,
     replays: u64,
     iterations: u64,
+    starts: usize,
 }
 
-/// Fits one group's parameters (Levenberg–Marquardt, coarse segments first).
+/// Fits one group's parameters: the global stage's multi-start, then Levenberg–Marquardt, coarse
+/// segments first.
 fn fit_group(
     base: PlantParams,
     trace: &Trace,
@@ -369,12 +406,13 @@ fn fit_group(
         watch,
     };
     let u: Vec<f64> = initial.iter().zip(&group.scale).map(|(v, s)| v / s).collect();
+    let start = global::global_start(&mut group, u, options)?;
     let (
         Stage {
             u, residuals, columns, ..
         },
         iterations,
-    ) = fit_coarse_to_fine(&mut group, u, options)?;
+    ) = fit_coarse_to_fine(&mut group, start.u, options)?;
     let values_now = group.to_values(&u);
     let best_values: Vec<f64> = values_now
         .iter()
@@ -400,16 +438,17 @@ fn fit_group(
             at_bound: at_bound[i],
         })
         .collect();
+    let keys: Vec<String> = params.iter().map(|p| p.key.clone()).collect();
     Ok(GroupFit {
+        correlations: verdict::correlations(&columns, &keys, &at_bound),
         params,
         values,
         replays: group.replays.load(Ordering::Relaxed),
         iterations,
+        starts: start.starts,
     })
 }
 
-/// Each parameter's unit in the optimiser's coordinates: its starting value, or a tenth of its
-/// range when it starts at 0 (so every coordinate moves by steps of order one).
 /// The base scenario with the fitted plant, named and described as fitted.
 pub fn fitted_scenario(base: &Scenario, identification: &Identification, source_name: &str) -> Scenario {
     let mut scenario = base.clone();
@@ -424,4 +463,3 @@ pub fn fitted_scenario(base: &Scenario, identification: &Identification, source_
     );
     scenario
 }
-

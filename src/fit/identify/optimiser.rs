@@ -66,6 +66,12 @@ impl Group<'_> {
         Some(r)
     }
 
+    /// The summed squared residual at `u`; `None` where the plant is not a valid one.
+    pub(super) fn cost(&self, u: &[f64]) -> Option<f64> {
+        self.watch.check().ok()?;
+        self.residuals(u).map(|r| dot(&r, &r))
+    }
+
     /// The forward-difference Jacobian of the residuals at `u`, one column per parameter, the
     /// columns replayed in parallel. A step that would leave the bounds is taken backwards.
     pub(super) fn jacobian(&self, u: &[f64], r: &[f64]) -> Result<Vec<Vec<f64>>, IdentifyError> {
@@ -101,12 +107,14 @@ const RELATIVE_COST_TOLERANCE: f64 = 1e-8;
 const STEP_TOLERANCE: f64 = 1e-6;
 
 /// Segment length of the first, coarse fit (see [`fit_group`]).
-const COARSE_SEGMENT_S: f64 = 0.1;
+pub(super) const COARSE_SEGMENT_S: f64 = 0.1;
 
 pub(super) fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
+/// Each parameter's unit in the optimiser's coordinates: its starting value, or a tenth of its
+/// range when it starts at 0 (so every coordinate moves by steps of order one).
 pub(super) fn parameter_scale(params: &[FitParam], initial: &[f64]) -> Vec<f64> {
     params
         .iter()
@@ -326,4 +334,3 @@ pub(super) fn levenberg_marquardt(group: &Group, u: Vec<f64>, max_iterations: u6
         iterations: fit.jacobians.get(),
     })
 }
-

@@ -21,6 +21,22 @@ fn replay_hand(force_n: &Axes, holder_m: &Axes) -> HandInput {
     }
 }
 
+/// The fraction of the way from its reading toward the hand force the F/T sensor's first-order
+/// filter moves over one sample, 1 − e^(−2π f_c T).
+pub(crate) fn sensor_filter_gain(cutoff_hz: f64, sample_time_s: f64) -> f64 {
+    1.0 - (-std::f64::consts::TAU * cutoff_hz * sample_time_s).exp()
+}
+
+/// The hand force over the interval from sample k to k + 1, the sensor's filter undone: with
+/// F[k + 1] = F[k] + a (F_h − F[k]) for a force held over the interval, F_h = F[k] + (F[k + 1] −
+/// F[k]) / a. At 200 Hz and 500 Hz samples (a = 0.92) it is nearly the reading at the end of the
+/// interval; a 20 Hz sensor (a = 0.22) lags the hand by 8 ms, which read as is would bias the
+/// masses by tens of per cent. It multiplies the sensor's noise by about √2 / a.
+pub(crate) fn unfiltered_force(trace: &Trace, k: usize, filter_gain: f64) -> Axes {
+    let (before, after) = (trace.human_force_n[k], trace.human_force_n[k + 1]);
+    before + (after - before) / filter_gain
+}
+
 /// Half-width of the window of the segment-start speed: a least-squares slope over ±4 samples
 /// (16 ms at 500 Hz) averages the encoder's quantisation (about 1 µm) down to a few µm/s, and over
 /// so short a window the speed's own change does not show (the window is symmetric, so the
@@ -55,6 +71,7 @@ pub fn replay(plant: &PlantParams, trace: &Trace, segment_s: f64) -> Vec<Axes> {
     let mut params = *plant;
     params.sensor.noise_std_n = 0.0;
     let delay = params.actuation_delay_samples as usize;
+    let filter_gain = sensor_filter_gain(params.sensor.filter_cutoff_hz, dt);
     let command = |k: usize| ActuatorCommand {
         joint_torque_nm: trace.torque_nm[k],
         enable: true,
@@ -82,9 +99,8 @@ pub fn replay(plant: &PlantParams, trace: &Trace, segment_s: f64) -> Vec<Axes> {
         }
         for (offset, slot) in chunk.iter_mut().enumerate() {
             let k = start + offset;
-            // The F/T reading at the end of the interval: the hand force over it, lagged only by
-            // the sensor's own filter (about the interval's middle at 200 Hz and 500 Hz).
-            let hand = replay_hand(&trace.human_force_n[k + 1], &sim.truth().position_m);
+            let force = unfiltered_force(trace, k, filter_gain);
+            let hand = replay_hand(&force, &sim.truth().position_m);
             sim.advance(&command(k), &hand, dt);
             *slot = sim.truth().position_m;
         }
@@ -131,4 +147,3 @@ pub fn replay_csv(trace: &Trace, replayed: &[Axes]) -> String {
     }
     String::from_utf8(csv.into_inner().expect("writing to memory")).expect("the CSV is UTF-8")
 }
-

@@ -1,8 +1,7 @@
 //! The trace a fit replays: the channels identification uses, read from a CSV.
 
-use std::collections::BTreeMap;
-
 use super::IdentifyError;
+use super::columns::{AXIS_CHANNELS, ColumnMap, ColumnSource};
 use crate::common::axes::{AXIS_NAMES, Axes};
 use crate::eval::record::Record;
 
@@ -18,8 +17,26 @@ pub struct Trace {
     pub human_force_n: Vec<Axes>,
 }
 
-/// The CSV columns a trace must have, per axis `x`, `y`, `z` (see docs/identify.md).
+/// The CSV columns a trace must have, per axis `x`, `y`, `z` (see docs/identify-tune.md).
 pub const REQUIRED_COLUMNS: [&str; 3] = ["x", "tau", "F_h_raw"];
+
+/// The field separator: a comma, or a semicolon or tab when the first line that is not a
+/// comment has no comma but one of those.
+fn delimiter(text: &str) -> u8 {
+    let header = text
+        .lines()
+        .find(|l| !l.trim().is_empty() && !l.trim_start().starts_with('#'))
+        .unwrap_or("");
+    if header.contains(',') {
+        b','
+    } else if header.contains(';') {
+        b';'
+    } else if header.contains('\t') {
+        b'\t'
+    } else {
+        b','
+    }
+}
 
 impl Trace {
     /// The trace of a recorded run.
@@ -38,6 +55,12 @@ impl Trace {
     /// fine). Columns other than `time`, `x_*`, `tau_*` and `F_h_raw_*` are ignored; their order
     /// does not matter.
     pub fn from_csv(text: &str, source_name: &str) -> Result<Self, IdentifyError> {
+        Self::from_csv_with(text, source_name, &ColumnMap::default())
+    }
+
+    /// [`Self::from_csv`] with the columns, units and signs of `map` (a log another tool wrote);
+    /// fields separated by commas, or by semicolons or tabs when the header has no comma.
+    pub fn from_csv_with(text: &str, source_name: &str, map: &ColumnMap) -> Result<Self, IdentifyError> {
         let error = |message: String| IdentifyError::Trace {
             source_name: source_name.into(),
             message,
@@ -45,6 +68,7 @@ impl Trace {
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let mut reader = csv::ReaderBuilder::new()
             .comment(Some(b'#'))
+            .delimiter(delimiter(text))
             .flexible(true)
             .trim(csv::Trim::All)
             .from_reader(text.as_bytes());
@@ -56,21 +80,29 @@ impl Trace {
         if names.iter().all(|n| n.is_empty()) {
             return Err(error("empty file, no header".into()));
         }
-        let column = |name: &str| {
-            names.iter().position(|n| *n == name).ok_or_else(|| {
+        let column = |source: &ColumnSource, channel: &str, meaning: &str| {
+            let found = header
+                .iter()
+                .position(|f| f == source.column)
+                .or_else(|| names.iter().position(|n| *n == source.column));
+            found.map(|i| (i, source.factor)).ok_or_else(|| {
+                let how = if source.mapped {
+                    format!("given for `{channel}` by --columns")
+                } else {
+                    format!("Handoff's name for `{channel}`; map another column with --columns {channel}=NAME")
+                };
                 error(format!(
-                    "no column `{name}` (see docs/identify.md for the columns a log needs)"
+                    "no column `{}` ({meaning}, which the fit needs; {how}; see docs/identify-tune.md)",
+                    source.column
                 ))
             })
         };
-        let time = column("time")?;
-        let mut axis_columns = BTreeMap::new();
-        for channel in REQUIRED_COLUMNS {
-            let mut indices = [0; 3];
-            for (axis, slot) in AXIS_NAMES.iter().zip(&mut indices) {
-                *slot = column(&format!("{channel}_{axis}"))?;
+        let time = column(&map.time, "time", "the time of the sample")?;
+        let mut axis_columns = [[(0, 1.0); 3]; 3];
+        for (c, (channel, _, meaning)) in AXIS_CHANNELS.iter().enumerate() {
+            for (a, axis) in AXIS_NAMES.iter().enumerate() {
+                axis_columns[c][a] = column(&map.axes[c][a], &format!("{channel}.{axis}"), meaning)?;
             }
-            axis_columns.insert(channel, indices);
         }
         let mut trace = Trace::default();
         for record in reader.records() {
@@ -89,32 +121,38 @@ impl Trace {
                     .count();
                 before.iter().filter(|&&b| b == b'\n').count() + 1 + skipped
             };
-            let value = |i: usize| -> Result<f64, IdentifyError> {
+            let value = |(i, factor): (usize, f64)| -> Result<f64, IdentifyError> {
                 let field = record.get(i).unwrap_or("");
-                field.parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| {
-                    error(format!(
-                        "line {}: column `{}` = `{field}` is not a finite number",
-                        line(),
-                        names[i]
-                    ))
-                })
+                field
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|v| v.is_finite())
+                    .map(|v| v * factor)
+                    .ok_or_else(|| {
+                        error(format!(
+                            "line {}: column `{}` = `{field}` is not a finite number",
+                            line(),
+                            names[i]
+                        ))
+                    })
             };
-            let axes = |channel: &str| -> Result<Axes, IdentifyError> {
+            let axes = |channel: usize| -> Result<Axes, IdentifyError> {
                 let [a, b, c] = axis_columns[channel];
                 Ok(Axes::new(value(a)?, value(b)?, value(c)?))
             };
             trace.time_s.push(value(time)?);
-            trace.position_m.push(axes("x")?);
-            trace.torque_nm.push(axes("tau")?);
-            trace.human_force_n.push(axes("F_h_raw")?);
+            trace.position_m.push(axes(0)?);
+            trace.torque_nm.push(axes(1)?);
+            trace.human_force_n.push(axes(2)?);
         }
         trace.check(source_name)?;
         Ok(trace)
     }
 
-    /// Reads and parses a CSV file: a regular file (a FIFO or a device is refused without
-    /// blocking) of at most [`MAX_TRACE_BYTES`](crate::common::files::MAX_TRACE_BYTES).
-    pub fn load(path: &std::path::Path) -> Result<(String, Self), IdentifyError> {
+    /// Reads and parses a CSV file with the columns of `map`: a regular file (a FIFO or a
+    /// device is refused without blocking) of at most
+    /// [`MAX_TRACE_BYTES`](crate::common::files::MAX_TRACE_BYTES).
+    pub fn load(path: &std::path::Path, map: &ColumnMap) -> Result<(String, Self), IdentifyError> {
         use crate::common::files::{FileError, MAX_TRACE_BYTES, read_input_up_to};
         let (name, text) = read_input_up_to(path, MAX_TRACE_BYTES).map_err(|error| match error {
             FileError::Io { source_name, error } => IdentifyError::Trace {
@@ -127,7 +165,7 @@ impl Trace {
                 message: other.to_string(),
             },
         })?;
-        let trace = Self::from_csv(&text, &name)?;
+        let trace = Self::from_csv_with(&text, &name, map)?;
         Ok((name, trace))
     }
 

@@ -150,6 +150,7 @@ impl IdentifyPanel {
         let options = FitOptions {
             segment_s: self.segment_s,
             max_iterations: self.max_iterations.max(1),
+            ..FitOptions::default()
         };
         // The fit only reads the scenario's plant; the excitation scenario names the result.
         let mut scenario = match Scenario::shipped("excitation.json") {
@@ -162,7 +163,7 @@ impl IdentifyPanel {
         scenario.plant = *base;
         let job = Job::spawn("identify", move |cancel, report| {
             let started = Instant::now();
-            let (source, trace) = Trace::load(&path)?;
+            let (source, trace) = Trace::load(&path, &identify::columns::ColumnMap::default())?;
             let identification = identify::identify_cancellable(&scenario, &trace, &params, &options, cancel, report)?;
             let line = |plant: &PlantParams| {
                 let replayed = identify::replay(plant, &trace, options.segment_s);
