@@ -31,6 +31,8 @@ pub struct IdentifyArgs {
     pub scenario: String,
     /// A plant field to fit, `KEY[=LO..HI]`, e.g. `moving_mass_kg.x=10..40`; a per-axis field
     /// without its axis fits all three; bounds default to the field's range (repeatable).
+    /// `sensor.filter_cutoff_hz` fits the F/T sensor's lag; `actuation_delay_samples[=LO..HI]`
+    /// scans the delay (0..3 by default), the whole fit once per delay.
     #[arg(long = "fit", value_name = "KEY[=LO..HI]", required = true)]
     pub fit: Vec<String>,
     /// Write the base scenario with the fitted plant here (atomically).
@@ -79,14 +81,19 @@ pub fn identify(args: IdentifyArgs) -> anyhow::Result<Finished> {
     };
     let (source_name, trace) = Trace::load(&args.csv, &columns)?;
     let mut params = Vec::new();
+    let mut delay_scan = None;
     for fit in &args.fit {
-        params.extend(identify::parse_fit(fit, &base.plant)?);
+        match identify::delay::parse_delay_fit(fit) {
+            Some(delays) => delay_scan = Some(delays?),
+            None => params.extend(identify::parse_fit(fit, &base.plant)?),
+        }
     }
     let options = FitOptions {
         segment_s: args.segment_s,
         max_iterations: args.max_iterations,
         global_starts: args.global_starts,
         seed: args.seed,
+        delay_scan,
     };
     let started = Instant::now();
     let result = identify::identify(&base, &trace, &params, &options)?;
@@ -161,6 +168,13 @@ fn print_identification(
         );
     }
     print_correlations(result);
+    for trial in &result.delay_scan {
+        outln!(
+            "  actuation delay {} samples: residual² {:.2} floors² summed over the fitted axes",
+            trial.delay_samples,
+            trial.residual_in_floors
+        );
+    }
     if result.verdict.trustworthy {
         outln!("verdict: the fit explains the log to within its floor; no value on a bound, none confounded");
     }

@@ -160,3 +160,25 @@ pub fn handoff_csv(rows: &[Row]) -> String {
     }
     text
 }
+
+/// The log as another tool might write it: a BOM, semicolons, time in ms, positions in mm with Y
+/// counted the other way, torques in mN·m, forces in N with Z the other way, its own names.
+pub fn foreign_csv(rows: &[Row]) -> String {
+    let mut text = String::from("\u{feff}t_ms;pos_x_mm;pos_y_mm;pos_z_mm;trq_x;trq_y;trq_z;fx;fy;fz;status\n");
+    for row in rows {
+        let [x, y, z] = row.position_m.map(|p| p * 1e3);
+        let [tx, ty, tz] = row.torque_nm.map(|t| t * 1e3);
+        let [fx, fy, fz] = row.force_n;
+        text += &format!(
+            "{};{x};{};{z};{tx};{ty};{tz};{fx};{fy};{};ok\n",
+            row.time_s * 1e3,
+            -y,
+            -fz
+        );
+    }
+    text
+}
+
+/// The `--columns` map of [`foreign_csv`].
+pub const FOREIGN_COLUMNS: &str = "time=t_ms[ms],x.x=pos_x_mm[mm],x.y=-pos_y_mm[mm],x.z=pos_z_mm[mm],\
+    tau.x=trq_x[mNm],tau.y=trq_y[mNm],tau.z=trq_z[mNm],F_h_raw.x=fx,F_h_raw.y=fy,F_h_raw.z=-fz";

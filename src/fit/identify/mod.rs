@@ -32,6 +32,7 @@
 //! level follows it at the base scenario's ratio F_s / F_c (it must never lie below F_c).
 
 pub mod columns;
+pub mod delay;
 mod global;
 mod optimiser;
 mod replay;
@@ -130,6 +131,9 @@ pub struct FitOptions {
     pub global_starts: usize,
     /// Seed of the global stage's starts.
     pub seed: u64,
+    /// The actuation delays (samples, inclusive) to scan, the whole fit once per delay; `None`
+    /// keeps the base scenario's (`--fit actuation_delay_samples[=LO..HI]`, see [`delay`]).
+    pub delay_scan: Option<(u32, u32)>,
 }
 
 impl Default for FitOptions {
@@ -139,6 +143,7 @@ impl Default for FitOptions {
             max_iterations: 50,
             global_starts: DEFAULT_GLOBAL_STARTS,
             seed: 1,
+            delay_scan: None,
         }
     }
 }
@@ -189,6 +194,8 @@ pub struct Identification {
     /// The correlation of every pair of free values fitted together.
     pub correlations: Vec<Correlation>,
     pub verdict: FitVerdict,
+    /// Each actuation delay scanned and its fit's residual (empty without a scan).
+    pub delay_scan: Vec<delay::DelayTrial>,
     #[serde(skip)]
     pub fitted_plant: PlantParams,
 }
@@ -259,17 +266,31 @@ pub fn identify_cancellable(
     cancel: &AtomicBool,
     on_progress: &(dyn Fn(u64) + Sync),
 ) -> Result<Identification, IdentifyError> {
-    use rayon::prelude::*;
     let watch = Watch {
         cancel,
         evaluations: AtomicU64::new(0),
         on_progress,
     };
-    check_fit_params(params)?;
+    check_fit_params(params, options.delay_scan.is_some())?;
+    match options.delay_scan {
+        None => fit_all(base, trace, params, options, &watch),
+        Some(delays) => delay::scan(base, trace, params, options, delays, &watch),
+    }
+}
+
+/// Fits `params` of `base`'s plant (its actuation delay as it is).
+fn fit_all(
+    base: &Scenario,
+    trace: &Trace,
+    params: &[FitParam],
+    options: &FitOptions,
+    watch: &Watch,
+) -> Result<Identification, IdentifyError> {
+    use rayon::prelude::*;
     let logged_var = logged_variance(trace);
     let fits = fit_groups(params, &logged_var)
         .into_par_iter()
-        .map(|(group, weights)| fit_group(base.plant, trace, group, weights, options, &watch))
+        .map(|(group, weights)| fit_group(base.plant, trace, group, weights, options, watch))
         .collect::<Result<Vec<_>, _>>()?;
     let mut fitted_plant = base.plant;
     let (mut values, mut correlations) = (Vec::new(), Vec::new());
@@ -298,13 +319,15 @@ pub fn identify_cancellable(
         segment_s: options.segment_s,
         global_starts: starts,
         correlations,
+        delay_scan: Vec::new(),
         fitted_plant,
     })
 }
 
-/// Refuses an empty fit and a key given twice (the second would silently overwrite the first).
-fn check_fit_params(params: &[FitParam]) -> Result<(), IdentifyError> {
-    if params.is_empty() {
+/// Refuses an empty fit (unless the actuation delay is scanned) and a key given twice (the
+/// second would silently overwrite the first).
+fn check_fit_params(params: &[FitParam], delay_scanned: bool) -> Result<(), IdentifyError> {
+    if params.is_empty() && !delay_scanned {
         return Err(IdentifyError::Fit {
             key: String::new(),
             message: "nothing to fit: give at least one --fit KEY".into(),

@@ -1,5 +1,5 @@
 //! The "Identify" window: a log, the plant fields to fit and their bounds, the fit on a worker
-//! thread ([`handoff::fit::identify`]), the fitted values with their curvature σ and residuals, the
+//! thread ([`handoff::fit::identify`]), the fitted values with their σ, residuals, floors and verdict, the
 //! logged against the replayed positions, and "Apply fitted plant".
 
 use std::collections::BTreeMap;
@@ -16,6 +16,7 @@ use handoff::sim::plant::params::PLANT_SPECS;
 use handoff::sim::scenario::Scenario;
 
 use super::job::Job;
+use super::record::{Recorded, Recorder};
 use super::{FitView, Note};
 use crate::gui::file_dialog;
 use crate::gui::panels::commands::Action;
@@ -56,6 +57,9 @@ pub struct IdentifyPanel {
     job: Option<Job<u64, Result<Fitted, IdentifyError>>>,
     pub result: Option<Fitted>,
     pub note: Option<Note>,
+    recorder: Recorder,
+    /// The log "Record excitation" wrote last.
+    pub recorded: Option<Recorded>,
 }
 
 impl Default for IdentifyPanel {
@@ -70,13 +74,15 @@ impl Default for IdentifyPanel {
             job: None,
             result: None,
             note: None,
+            recorder: Recorder::default(),
+            recorded: None,
         }
     }
 }
 
 impl IdentifyPanel {
     pub fn running(&self) -> bool {
-        self.job.is_some()
+        self.job.is_some() || self.recorder.running()
     }
 
     /// Cost evaluations of the running fit so far.
@@ -84,8 +90,22 @@ impl IdentifyPanel {
         self.job.as_ref().map(|j| j.latest().copied().unwrap_or(0))
     }
 
-    /// Takes the worker's progress and, once it has ended, its result.
+    /// Takes the workers' progress and, once one has ended, its result.
     pub fn poll(&mut self) {
+        match self.recorder.poll() {
+            Some(Ok(recorded)) => {
+                self.note = Some(Note::info(format!(
+                    "recorded {} samples ({:.1} s of the excitation) to {}: press Fit",
+                    recorded.samples,
+                    recorded.duration_s,
+                    recorded.path.display()
+                )));
+                self.log_path = recorded.path.display().to_string();
+                self.recorded = Some(recorded);
+            }
+            Some(Err(e)) => self.note = Some(Note::error(e)),
+            None => {}
+        }
         let Some(job) = &mut self.job else { return };
         let Some(outcome) = job.poll() else { return };
         let evaluations = job.latest().copied().unwrap_or(0);
@@ -204,8 +224,9 @@ impl IdentifyPanel {
                 self.log_path = path.display().to_string();
             }
         });
+        self.record_row(ui, view);
         ui.weak(
-            "A CSV as `run --csv` writes it (x, tau and F_h_raw per axis; docs/identify.md), best of the \
+            "A CSV as `run --csv` writes it (x, tau and F_h_raw per axis; docs/identify-tune.md), best of the \
              `excitation` scenario. The fit starts from the running plant (the tuning panel's plant).",
         );
         ui.separator();
@@ -222,10 +243,10 @@ impl IdentifyPanel {
                 );
             ui.label("Iterations");
             ui.add(egui::DragValue::new(&mut self.max_iterations).range(1..=10_000))
-                .on_hover_text("Most Nelder–Mead iterations per fit.");
+                .on_hover_text("Most Levenberg–Marquardt iterations per fit.");
         });
         ui.horizontal(|ui| {
-            if ui.add_enabled(self.job.is_none(), egui::Button::new("Fit")).clicked() {
+            if ui.add_enabled(!self.running(), egui::Button::new("Fit")).clicked() {
                 self.start(view.plant);
             }
             if let Some(job) = &self.job {
@@ -259,6 +280,38 @@ impl IdentifyPanel {
             ui.separator();
             result_view(ui, fitted);
         }
+    }
+
+    /// "Record excitation" and what it wrote last.
+    fn record_row(&mut self, ui: &mut Ui, view: &FitView) {
+        ui.horizontal(|ui| {
+            let idle = !self.running();
+            let button = ui.add_enabled(idle && !view.on_link, egui::Button::new("Record excitation"));
+            let button = if view.on_link {
+                button.on_disabled_hover_text(
+                    "On the link, record the machine: handoff run --scenario excitation --backend udp://… --csv log.csv",
+                )
+            } else {
+                button.on_hover_text(
+                    "Runs the `excitation` scenario on the simulated gantry (the running plant and gains) and writes its log to the Log path.",
+                )
+            };
+            if button.clicked() {
+                let path = PathBuf::from(self.log_path.trim());
+                if path.as_os_str().is_empty() {
+                    self.note = Some(Note::error("Log: give the path to write the recording to"));
+                } else if let Err(e) = self.recorder.start(path, *view.plant, view.running.clone()) {
+                    self.note = Some(Note::error(e));
+                } else {
+                    self.note = Some(Note::info("recording the excitation…"));
+                }
+            }
+            if self.recorder.running() {
+                ui.spinner();
+            } else if let Some(r) = &self.recorded {
+                ui.weak(format!("last: {} samples in {}", r.samples, r.path.display()));
+            }
+        });
     }
 
     /// One tick per plant field, by group, with its bounds once ticked.
@@ -343,24 +396,29 @@ fn result_view(ui: &mut Ui, fitted: &Fitted) {
                 ui.end_row();
             }
         });
-    ui.weak("σ: segment-robust (from the spread over the replay segments, never below the curvature's); a bias every segment shares does not show in it.");
+    ui.weak(
+        "σ: the largest of the curvature's, the spread over the replay segments and a block jackknife; a bias every part of the log shares does not show in it.",
+    );
     egui::Grid::new("identify residuals")
         .striped(true)
-        .num_columns(4)
+        .num_columns(5)
         .show(ui, |ui| {
             ui.strong("axis");
             ui.strong("RMS residual, base [mm]");
             ui.strong("fitted [mm]");
+            ui.strong("floor [mm]");
             ui.strong("logged std [mm]");
             ui.end_row();
             for r in &id.residuals {
                 ui.label(r.axis);
                 ui.label(format!("{:.3}", 1e3 * r.rms_before_m));
                 ui.label(format!("{:.3}", 1e3 * r.rms_after_m));
+                ui.label(format!("{:.4} ({:.1}×)", 1e3 * r.floor_m, r.rms_after_m / r.floor_m));
                 ui.label(format!("{:.2}", 1e3 * r.logged_std_m));
                 ui.end_row();
             }
         });
+    verdict_view(ui, id);
     for (axis, name) in AXIS_NAMES.iter().enumerate() {
         Plot::new(("identify replay", axis))
             .height(110.0)
@@ -379,6 +437,16 @@ fn result_view(ui: &mut Ui, fitted: &Fitted) {
                     PlotPoints::new(fitted.replayed_mm[axis].clone()),
                 ));
             });
+    }
+}
+
+/// The fit's verdict: its warnings, or that it has none.
+fn verdict_view(ui: &mut Ui, id: &Identification) {
+    if id.verdict.trustworthy {
+        ui.label("Verdict: the residual lies near the floor the log allows; no value on a bound, none confounded.");
+    }
+    for warning in &id.verdict.warnings {
+        ui.colored_label(crate::gui::panels::tuning::REFUSED_COLOR, format!("Warning: {warning}"));
     }
 }
 

@@ -12,6 +12,7 @@ use crate::gui::panels::commands::Action;
 
 mod identify_panel;
 pub mod job;
+mod record;
 mod suggest_panel;
 
 pub use identify_panel::IdentifyPanel;
