@@ -73,6 +73,42 @@ fn identify_on_heavier_machine(dir: &Path) -> (Harness<'static, HandoffApp>, Pla
     (harness, truth)
 }
 
+/// "Record excitation" runs the excitation on the simulated gantry and writes its log where the
+/// Log field points; the window names the file and the sample count, and Fit then reads it.
+#[test]
+fn record_excitation_writes_the_log_the_window_then_fits() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut harness = harness();
+    harness.get_by_label("Identify…").click();
+    settle(&mut harness, 2);
+    let path = dir.path().join("recorded.csv");
+    harness.state_mut().fit.identify.log_path = path.display().to_string();
+    harness.get_by_label("Record excitation").click();
+    harness.step();
+    wait_for(&mut harness, "the recording", Duration::from_secs(240), |app| {
+        !app.fit.identify.running()
+    });
+    let panel = &harness.state().fit.identify;
+    let recorded = panel
+        .recorded
+        .as_ref()
+        .unwrap_or_else(|| panic!("nothing recorded: {:?}", panel.note));
+    let duration_s = Scenario::shipped("excitation.json").unwrap().duration_s;
+    let sample_time_s = Preset::paper().controller.sample_time_s;
+    assert_eq!(recorded.samples, (duration_s / sample_time_s).round() as usize);
+    let trace = handoff::fit::identify::Trace::load(&path, &Default::default())
+        .unwrap()
+        .1;
+    assert_eq!(trace.len(), recorded.samples);
+    let note = panel.note.as_ref().unwrap();
+    assert!(
+        !note.is_error && note.text.contains(&recorded.samples.to_string()),
+        "{note:?}"
+    );
+    assert!(note.text.contains("recorded.csv"), "{note:?}");
+    harness.get_by_label_contains(&format!("last: {} samples", recorded.samples));
+}
+
 #[test]
 fn identify_fits_the_ticked_masses_and_apply_restarts_the_run_on_the_fitted_plant() {
     let dir = tempfile::tempdir().unwrap();

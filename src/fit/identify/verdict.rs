@@ -15,7 +15,7 @@
 use nalgebra::{Matrix2, Vector2};
 use serde::Serialize;
 
-use super::replay::{segment_samples, sensor_filter_gain};
+use super::replay::segment_samples;
 use super::uncertainty::normal_inverse;
 use super::{AxisResidual, FittedValue, Trace};
 use crate::sim::plant::params::PlantParams;
@@ -74,10 +74,13 @@ pub fn residual_floor_m(trace: &Trace, plant: &PlantParams, axis: usize, segment
     let samples = segment_samples(trace, segment_s).min(trace.len());
     let quantum_m = std::f64::consts::TAU * plant.pulley_radius_m[axis] / plant.encoder_counts_per_rev;
     let quantisation_var = quantum_m * quantum_m / 12.0;
-    let gain = sensor_filter_gain(plant.sensor.filter_cutoff_hz, dt);
-    // The replayed force F[k] + (F[k+1] − F[k]) / a carries the noise of both readings.
+    // The replay undoes the sensor's filter, F[k] + (F[k+1] − F[k]) / a, which multiplies the
+    // noise of one sample by about √2 / a; but the coefficients of each reading sum to one over
+    // successive samples, so in the integrated impulse (all a position sees) they cancel to the
+    // reading noise itself, plus an end term that over a segment of hundreds of samples is
+    // negligible.
     let noise = force_noise_std_n(trace, axis);
-    let force_var = noise * noise * ((1.0 - 1.0 / gain).powi(2) + (1.0 / gain).powi(2));
+    let force_var = noise * noise;
     let mass = plant.effective_mass_kg(axis);
     let decay = 1.0 - plant.viscous_friction_ns_per_m[axis] / mass * dt;
     // Covariance of the (position, speed) error, semi-implicit Euler over whole samples:
@@ -148,5 +151,54 @@ pub fn verdict(values: &[FittedValue], residuals: &[AxisResidual], correlations:
     FitVerdict {
         trustworthy: warnings.is_empty(),
         warnings,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::common::axes::Axes;
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+
+    #[test]
+    fn the_force_noise_is_read_from_the_log_through_a_smooth_hand_force() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let noise = Normal::new(0.0, 0.05).unwrap();
+        let trace = Trace {
+            human_force_n: (0..5000)
+                .map(|k| {
+                    let t = k as f64 * 0.002;
+                    Axes::new(20.0 * (3.0 * t).sin() + noise.sample(&mut rng), 0.0, 0.0)
+                })
+                .collect(),
+            ..Trace::default()
+        };
+        let estimate = force_noise_std_n(&trace, 0);
+        assert!((estimate - 0.05).abs() < 0.004, "{estimate}");
+        assert_eq!(force_noise_std_n(&trace, 1), 0.0);
+    }
+
+    #[test]
+    fn two_values_the_log_moves_alike_are_reported_as_not_told_apart() {
+        let a: Vec<f64> = (0..200).map(|k| (k as f64 * 0.1).sin()).collect();
+        let nearly_a: Vec<f64> = a
+            .iter()
+            .enumerate()
+            .map(|(k, v)| v + 1e-3 * (k as f64 * 7.3).cos())
+            .collect();
+        let other: Vec<f64> = (0..200).map(|k| (k as f64 * 0.37).cos()).collect();
+        let keys = ["m".to_string(), "b".to_string(), "c".to_string()];
+        let pairs = correlations(&[a, nearly_a, other], &keys, &[false; 3]);
+        assert_eq!(pairs.len(), 3);
+        assert!(pairs[0].coefficient.abs() > CORRELATION_LIMIT, "{pairs:?}");
+        assert!(
+            pairs[1].coefficient.abs() < 0.5 && pairs[2].coefficient.abs() < 0.5,
+            "{pairs:?}"
+        );
+        let verdict = verdict(&[], &[], &pairs);
+        assert!(!verdict.trustworthy);
+        assert_eq!(verdict.warnings.len(), 1);
+        assert!(verdict.warnings[0].contains("m and b"), "{:?}", verdict.warnings);
     }
 }

@@ -54,6 +54,8 @@ pub struct IdentifyPanel {
     pub chosen: BTreeMap<&'static str, String>,
     pub segment_s: f64,
     pub max_iterations: u64,
+    /// Starts of the global stage per fit group (0: from the running plant alone).
+    pub global_starts: usize,
     job: Option<Job<u64, Result<Fitted, IdentifyError>>>,
     pub result: Option<Fitted>,
     pub note: Option<Note>,
@@ -71,6 +73,7 @@ impl Default for IdentifyPanel {
             chosen: DEFAULT_FIT.iter().map(|p| (*p, String::new())).collect(),
             segment_s: options.segment_s,
             max_iterations: options.max_iterations,
+            global_starts: options.global_starts,
             job: None,
             result: None,
             note: None,
@@ -170,6 +173,7 @@ impl IdentifyPanel {
         let options = FitOptions {
             segment_s: self.segment_s,
             max_iterations: self.max_iterations.max(1),
+            global_starts: self.global_starts,
             ..FitOptions::default()
         };
         // The fit only reads the scenario's plant; the excitation scenario names the result.
@@ -244,6 +248,9 @@ impl IdentifyPanel {
             ui.label("Iterations");
             ui.add(egui::DragValue::new(&mut self.max_iterations).range(1..=10_000))
                 .on_hover_text("Most Levenberg–Marquardt iterations per fit.");
+            ui.label("Global starts");
+            ui.add(egui::DragValue::new(&mut self.global_starts).range(0..=10_000))
+                .on_hover_text("Seeded starts over the bounds, scored before Levenberg–Marquardt; 0 starts from the running plant.");
         });
         ui.horizontal(|ui| {
             if ui.add_enabled(!self.running(), egui::Button::new("Fit")).clicked() {
