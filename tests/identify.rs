@@ -38,17 +38,25 @@ fn true_machine() -> Scenario {
 
 const FITTED: [&str; 3] = ["moving_mass_kg", "viscous_friction_ns_per_m", "coulomb_friction_n"];
 
-fn fit_keys(trace: &Trace, keys: &[String]) -> Identification {
+/// Fits `keys` from the base; the CI's fits (one axis) take a few global starts, the full ones
+/// the CLI's default.
+fn fit_keys(trace: &Trace, keys: &[String], global_starts: usize) -> Identification {
     let base = base();
     let params: Vec<_> = keys
         .iter()
         .flat_map(|key| identify::parse_fit(key, &base.plant).unwrap())
         .collect();
-    identify::identify(&base, trace, &params, &FitOptions::default()).unwrap()
+    let options = FitOptions {
+        global_starts,
+        ..FitOptions::default()
+    };
+    identify::identify(&base, trace, &params, &options).unwrap()
 }
 
+const CI_GLOBAL_STARTS: usize = 6;
+
 fn fit(trace: &Trace) -> Identification {
-    fit_keys(trace, &FITTED.map(String::from))
+    fit_keys(trace, &FITTED.map(String::from), identify::DEFAULT_GLOBAL_STARTS)
 }
 
 /// The trace of the true machine's excitation, the first `duration_s` of it, in process and
@@ -151,7 +159,7 @@ fn a_replay_with_the_true_values_reproduces_a_noise_free_log_to_a_fraction_of_a_
 fn identify_recovers_the_z_axis_from_six_seconds_of_excitation_within_5_percent() {
     let (_, trace) = record_in_process(true_machine(), 6.0);
     let keys = FITTED.map(|key| format!("{key}.z"));
-    let result = fit_keys(&trace, &keys);
+    let result = fit_keys(&trace, &keys, CI_GLOBAL_STARTS);
     assert_eq!(result.values.len(), 3);
     check_recovered("6 s, Z", &result);
 }
@@ -161,12 +169,22 @@ fn identify_recovers_the_z_axis_from_six_seconds_of_excitation_within_5_percent(
 #[test]
 fn a_value_whose_truth_lies_beyond_its_bounds_ends_on_the_bound_flagged_and_without_a_sigma() {
     let (_, trace) = record_in_process(true_machine(), 3.0);
-    let result = fit_keys(&trace, &["moving_mass_kg.z=4..5.5".to_string()]);
+    let result = fit_keys(&trace, &["moving_mass_kg.z=4..5.5".to_string()], CI_GLOBAL_STARTS);
     let mass = &result.values[0];
     println!("{mass:?}");
     assert!(mass.at_bound, "{mass:?}");
     assert!((mass.fitted - 5.5).abs() < 1e-6, "{}", mass.fitted);
     assert_eq!(mass.uncertainty, None);
+    assert!(!result.verdict.trustworthy);
+    assert!(
+        result
+            .verdict
+            .warnings
+            .iter()
+            .any(|w| w.contains("plant.moving_mass_kg.z") && w.contains("bound")),
+        "{:?}",
+        result.verdict.warnings
+    );
 }
 
 /// The full fit, every axis over the whole excitation (about 3 min in a debug build on a loaded
@@ -223,17 +241,22 @@ fn identify_recovers_the_same_from_a_trace_recorded_over_the_udp_link() {
     check_recovered("over UDP", &result);
 }
 
+/// The far machine on Handoff's own path (20/12/4 kg, 50/15/25 N·s/m, 12/3/6 N; the base
+/// is 25/10/5, 30, 8/5/4) is recovered within 5 %, with the global stage and without, its residual
+/// at its floor. (It used to end at X mass −13 %, Y viscous −52 %, residual 2.3 / 5.0 mm, from any
+/// start: not a local minimum of the optimiser but the replay's, whose vertical axis, replayed
+/// with the base's mass while X and Y were fitted, sank onto the platform, whose friction braked
+/// X and Y. The replay now has no platform.) `cargo test --release --test identify -- --ignored
+/// --nocapture`.
 #[test]
-#[ignore = "exploration"]
-fn explore_far() {
+#[ignore = "a minute in a release build"]
+fn a_machine_far_from_the_base_is_recovered_within_5_percent_at_its_residual_floor() {
     let mut machine = base();
     machine.plant.moving_mass_kg = Axes::new(20.0, 12.0, 4.0);
     machine.plant.viscous_friction_ns_per_m = Axes::new(50.0, 15.0, 25.0);
     machine.plant.coulomb_friction_n = Axes::new(12.0, 3.0, 6.0);
     machine.plant.static_friction_n = machine.plant.coulomb_friction_n;
-    let duration: f64 = std::env::var("DURATION").map_or(13.0, |v| v.parse().unwrap());
-    let (_, trace) = record_in_process(machine, duration);
-    let starts: usize = std::env::var("STARTS").map_or(48, |v| v.parse().unwrap());
+    let (_, trace) = record_in_process(machine.clone(), machine.duration_s);
     let base = base();
     let params: Vec<_> = [
         "moving_mass_kg",
@@ -243,21 +266,54 @@ fn explore_far() {
     .iter()
     .flat_map(|key| identify::parse_fit(key, &base.plant).unwrap())
     .collect();
-    let options = FitOptions {
-        global_starts: starts,
-        ..FitOptions::default()
+    let truth = [
+        machine.plant.moving_mass_kg,
+        machine.plant.viscous_friction_ns_per_m,
+        machine.plant.coulomb_friction_n,
+    ];
+    let errors = |result: &Identification| -> Vec<f64> {
+        result
+            .values
+            .iter()
+            .enumerate()
+            .map(|(i, v)| (v.fitted - truth[i / 3][i % 3]) / truth[i / 3][i % 3])
+            .collect()
     };
-    let t = std::time::Instant::now();
-    let result = identify::identify(&base, &trace, &params, &options).unwrap();
-    println!(
-        "{:.1} s, {} replays",
-        t.elapsed().as_secs_f64(),
-        result.cost_evaluations
-    );
-    for v in &result.values {
-        println!("{} {:.4} ± {:?}", v.key, v.fitted, v.uncertainty);
-    }
-    for r in &result.residuals {
-        println!("{:?}", r);
+    for starts in [0, identify::DEFAULT_GLOBAL_STARTS] {
+        let options = FitOptions {
+            global_starts: starts,
+            ..FitOptions::default()
+        };
+        let started = std::time::Instant::now();
+        let result = identify::identify(&base, &trace, &params, &options).unwrap();
+        println!(
+            "{starts} global starts: {:.1} s, {} replays",
+            started.elapsed().as_secs_f64(),
+            result.cost_evaluations
+        );
+        for (v, e) in result.values.iter().zip(errors(&result)) {
+            println!(
+                "  {:<38} {:>9.4} ± {:<9}  error {:+.2} %",
+                v.key,
+                v.fitted,
+                v.uncertainty.map_or("–".into(), |u| format!("{u:.2e}")),
+                100.0 * e
+            );
+        }
+        for r in &result.residuals {
+            println!(
+                "  residual {}: {:.3e} m, floor {:.3e} m ({:.2}×)",
+                r.axis,
+                r.rms_after_m,
+                r.floor_m,
+                r.rms_after_m / r.floor_m
+            );
+        }
+        for w in &result.verdict.warnings {
+            println!("  WARNING {w}");
+        }
+        let worst = errors(&result).iter().fold(0.0_f64, |m, e| m.max(e.abs()));
+        assert!(worst < 0.05, "{starts} starts: worst error {:.2} %", 100.0 * worst);
+        assert!(result.verdict.trustworthy, "{:?}", result.verdict);
     }
 }

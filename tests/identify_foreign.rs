@@ -8,6 +8,7 @@
 
 #[path = "identify_foreign/gantry.rs"]
 mod gantry;
+mod support;
 
 use gantry::{AxisTruth, Machine};
 use handoff::fit::identify::{self, FitOptions, Identification, Trace};
@@ -133,14 +134,18 @@ fn report(label: &str, machine: &Machine, result: &Identification) -> Vec<String
     off
 }
 
-/// Whether a warning of the verdict concerns `key` (names it, or the residual of its axis).
+/// Whether a warning of the verdict concerns `key`: names it, or the residual of its axis (of
+/// any axis for a scalar, which is fitted on all of them).
 fn flagged(result: &Identification, key: &str) -> bool {
-    let axis = key.rsplit_once('.').map_or("", |(_, a)| a);
+    let axis = key
+        .rsplit_once('.')
+        .map(|(_, a)| a)
+        .filter(|a| ["x", "y", "z"].contains(a));
     result
         .verdict
         .warnings
         .iter()
-        .any(|w| w.contains(key) || w.starts_with(&format!("axis {axis}:")))
+        .any(|w| w.contains(key) || axis.map_or(w.starts_with("axis "), |a| w.starts_with(&format!("axis {a}:"))))
 }
 
 /// Each value within 5 %, or flagged by the fit itself.
@@ -177,6 +182,17 @@ fn a_far_y_axis_through_a_20_hz_sensor_is_recovered_within_5_percent_or_flagged(
     assert_recovered_or_flagged("20 Hz given, 6 s, Y", &machine, &result);
     let mass = &result.values[0];
     assert!((mass.fitted - 5.0).abs() < 0.05 * 5.0, "{mass:?}");
+    // The uncertainty covers the real error (the Gauss–Newton σ alone was 10 to 30 times
+    // smaller here): each value within 3σ of its truth.
+    for v in &result.values {
+        let (truth, sigma) = (truth_of(&machine, &v.key).unwrap(), v.uncertainty.unwrap());
+        assert!(
+            (v.fitted - truth).abs() < 3.0 * sigma,
+            "{}: {} ± {sigma} vs {truth}",
+            v.key,
+            v.fitted
+        );
+    }
 }
 
 /// A model without Coulomb friction (the base's set to 0 and not fitted) cannot explain a
@@ -207,7 +223,8 @@ fn a_model_missing_its_coulomb_friction_is_flagged_not_reported_as_a_good_fit() 
 }
 
 /// The full versions, over 10 s (`cargo test --release --test identify_foreign -- --ignored
-/// --nocapture` prints the table of docs/identify-tune.md): the CLI's 48 global starts.
+/// --nocapture` prints the table of docs/identify-tune.md): the CLI's 48 global starts; each
+/// value within 5 % or flagged.
 fn full_case(label: &str, machine: &Machine, base: &Scenario, keys: &[&str]) -> Identification {
     let started = std::time::Instant::now();
     let result = fit_with(base, &trace_of(machine), keys, &FitOptions::default());
@@ -216,6 +233,7 @@ fn full_case(label: &str, machine: &Machine, base: &Scenario, keys: &[&str]) -> 
         started.elapsed().as_secs_f64(),
         result.cost_evaluations
     );
+    assert_recovered_or_flagged(label, machine, &result);
     result
 }
 
@@ -223,16 +241,29 @@ fn full_case(label: &str, machine: &Machine, base: &Scenario, keys: &[&str]) -> 
 #[ignore = "tens of seconds in a release build"]
 fn full_a_fast_sensor() {
     let machine = far_machine(500.0, 10.0);
-    let result = full_case("fast sensor", &machine, &base_with_sensor(500.0), &MASS_AND_FRICTION);
-    assert_recovered_or_flagged("fast sensor", &machine, &result);
+    full_case("fast sensor", &machine, &base_with_sensor(500.0), &MASS_AND_FRICTION);
+}
+
+/// The same with a Coulomb friction 20 times sharper (tanh over 0.1 mm/s, nearly LuGre's sliding
+/// level): what is left of the fast-sensor errors is the friction law's.
+#[test]
+#[ignore = "tens of seconds in a release build"]
+fn full_a_fast_sensor_sharp_coulomb() {
+    let mut machine = far_machine(500.0, 10.0);
+    machine.coulomb_regularisation_m_per_s = 1e-4;
+    full_case(
+        "fast, sharp Coulomb",
+        &machine,
+        &base_with_sensor(500.0),
+        &MASS_AND_FRICTION,
+    );
 }
 
 #[test]
 #[ignore = "tens of seconds in a release build"]
 fn full_a_20_hz_sensor_given() {
     let machine = far_machine(20.0, 10.0);
-    let result = full_case("20 Hz given", &machine, &base_with_sensor(20.0), &MASS_AND_FRICTION);
-    assert_recovered_or_flagged("20 Hz given", &machine, &result);
+    full_case("20 Hz given", &machine, &base_with_sensor(20.0), &MASS_AND_FRICTION);
 }
 
 #[test]
@@ -241,8 +272,7 @@ fn full_a_20_hz_sensor_fitted() {
     let machine = far_machine(20.0, 10.0);
     let mut keys = MASS_AND_FRICTION.to_vec();
     keys.push("sensor.filter_cutoff_hz=5..500");
-    let result = full_case("20 Hz fitted", &machine, &base_with_sensor(200.0), &keys);
-    assert_recovered_or_flagged("20 Hz fitted", &machine, &result);
+    full_case("20 Hz fitted", &machine, &base_with_sensor(200.0), &keys);
 }
 
 #[test]
@@ -255,7 +285,12 @@ fn full_a_20_hz_sensor_not_modelled_is_flagged() {
         &base_with_sensor(200.0),
         &MASS_AND_FRICTION,
     );
-    assert_recovered_or_flagged("20 Hz not modelled", &machine, &result);
+    assert!(
+        result
+            .residuals
+            .iter()
+            .all(|r| r.rms_after_m > identify::verdict::RESIDUAL_FLOOR_FACTOR * r.floor_m)
+    );
 }
 
 #[test]
@@ -270,7 +305,6 @@ fn full_an_actuation_delay_of_two_samples_is_found_by_the_scan() {
         println!("delay 2: scan {} samples: {:.2}", t.delay_samples, t.residual_in_floors);
     }
     assert_eq!(result.fitted_plant.actuation_delay_samples, 2);
-    assert_recovered_or_flagged("delay 2", &machine, &result);
 }
 
 #[test]
@@ -286,7 +320,6 @@ fn full_no_coulomb_term() {
         &base,
         &["moving_mass_kg", "viscous_friction_ns_per_m=0..200"],
     );
-    report("no Coulomb term", &machine, &result);
     assert!(!result.verdict.trustworthy);
 }
 
@@ -337,4 +370,58 @@ fn a_log_lacking_a_channel_is_refused_naming_the_column() {
         message.contains("`force_y`") && message.contains("F_h_raw.y") && message.contains("--columns"),
         "{message}"
     );
+}
+
+/// The CLI on a foreign log (read through `--columns`) with a model that lacks Coulomb friction:
+/// exit status 3, the warning in the text and in the JSON's verdict.
+#[test]
+fn the_cli_exits_3_with_the_warning_in_text_and_json_when_the_model_lacks_a_term() {
+    let dir = tempfile::tempdir().unwrap();
+    let rows = gantry::record(&far_machine(500.0, 3.0), &base().plant);
+    let log = dir.path().join("theirs.csv");
+    std::fs::write(&log, gantry::foreign_csv(&rows)).unwrap();
+    let mut scenario = base_with_sensor(500.0);
+    scenario.plant.coulomb_friction_n = handoff::common::axes::Axes::zeros();
+    scenario.plant.static_friction_n = scenario.plant.coulomb_friction_n;
+    let scenario_path = dir.path().join("no-coulomb.json");
+    std::fs::write(&scenario_path, scenario.to_json()).unwrap();
+    let args = |json: bool| {
+        let mut args = vec![
+            "identify".to_string(),
+            "--csv".into(),
+            log.display().to_string(),
+            "--columns".into(),
+            gantry::FOREIGN_COLUMNS.into(),
+            "--scenario".into(),
+            scenario_path.display().to_string(),
+            "--fit".into(),
+            "moving_mass_kg.x".into(),
+            "--fit".into(),
+            "viscous_friction_ns_per_m.x=0..200".into(),
+            "--global-starts".into(),
+            "4".into(),
+        ];
+        if json {
+            args.push("--json".into());
+        }
+        args
+    };
+    let text_args = args(false);
+    let (code, stdout, stderr) = support::handoff(&text_args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(code, 3, "{stdout}{stderr}");
+    assert!(stdout.contains("WARNING: axis x: the residual"), "{stdout}");
+    let json_args = args(true);
+    let (code, stdout, stderr) = support::handoff(&json_args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(code, 3, "{stdout}{stderr}");
+    let report: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    let verdict = &report["verdict"];
+    assert_eq!(verdict["trustworthy"], false, "{report}");
+    assert!(
+        verdict["warnings"][0]
+            .as_str()
+            .unwrap()
+            .starts_with("axis x: the residual"),
+        "{report}"
+    );
+    assert!(report["residuals"][0]["floor_m"].as_f64().unwrap() > 0.0, "{report}");
 }
