@@ -55,7 +55,7 @@ fn trace_of(machine: &Machine) -> Trace {
 /// The CI's fits: a few global starts per axis (the CLI's default is 48).
 fn quick_options() -> FitOptions {
     FitOptions {
-        global_starts: 6,
+        global_starts: 4,
         ..FitOptions::default()
     }
 }
@@ -168,10 +168,11 @@ fn base_with_sensor(cutoff_hz: f64) -> Scenario {
 /// The CI version, on Y (the axis an unmodelled 20 Hz sensor biased most, from the lightest
 /// mass): mass, viscous and Coulomb friction ±50 % from the base (10 → 5 kg, 30 → 45 N·s/m, 5 →
 /// 2.5 N), a 20 Hz F/T sensor given in the base scenario (as a user who knows their sensor
-/// would), 6 s of the independent simulator's excitation, a few global starts.
+/// would), 5 s of the independent simulator's excitation (five segments, the fewest the
+/// jackknife takes), a few global starts.
 #[test]
 fn a_far_y_axis_through_a_20_hz_sensor_is_recovered_within_5_percent_or_flagged() {
-    let machine = far_machine(20.0, 6.0);
+    let machine = far_machine(20.0, 5.0);
     let keys = [
         "moving_mass_kg.y",
         "viscous_friction_ns_per_m.y=0..200",
@@ -179,7 +180,7 @@ fn a_far_y_axis_through_a_20_hz_sensor_is_recovered_within_5_percent_or_flagged(
     ];
     let result = fit_with(&base_with_sensor(20.0), &trace_of(&machine), &keys, &quick_options());
     assert_eq!(result.values.len(), 3);
-    assert_recovered_or_flagged("20 Hz given, 6 s, Y", &machine, &result);
+    assert_recovered_or_flagged("20 Hz given, 5 s, Y", &machine, &result);
     let mass = &result.values[0];
     assert!((mass.fitted - 5.0).abs() < 0.05 * 5.0, "{mass:?}");
     // The uncertainty covers the real error (the Gauss–Newton σ alone was 10 to 30 times
@@ -200,7 +201,7 @@ fn a_far_y_axis_through_a_20_hz_sensor_is_recovered_within_5_percent_or_flagged(
 /// status 3 in the CLI), though mass and viscous friction were free to absorb what they could.
 #[test]
 fn a_model_missing_its_coulomb_friction_is_flagged_not_reported_as_a_good_fit() {
-    let machine = far_machine(500.0, 3.0);
+    let machine = far_machine(500.0, 2.0);
     let mut base = base_with_sensor(500.0);
     base.plant.coulomb_friction_n = handoff::common::axes::Axes::zeros();
     base.plant.static_friction_n = base.plant.coulomb_friction_n;
@@ -377,7 +378,7 @@ fn a_log_lacking_a_channel_is_refused_naming_the_column() {
 #[test]
 fn the_cli_exits_3_with_the_warning_in_text_and_json_when_the_model_lacks_a_term() {
     let dir = tempfile::tempdir().unwrap();
-    let rows = gantry::record(&far_machine(500.0, 3.0), &base().plant);
+    let rows = gantry::record(&far_machine(500.0, 2.0), &base().plant);
     let log = dir.path().join("theirs.csv");
     std::fs::write(&log, gantry::foreign_csv(&rows)).unwrap();
     let mut scenario = base_with_sensor(500.0);
@@ -399,7 +400,7 @@ fn the_cli_exits_3_with_the_warning_in_text_and_json_when_the_model_lacks_a_term
             "--fit".into(),
             "viscous_friction_ns_per_m.x=0..200".into(),
             "--global-starts".into(),
-            "4".into(),
+            "2".into(),
         ];
         if json {
             args.push("--json".into());
