@@ -209,18 +209,12 @@ fn a_model_missing_its_coulomb_friction_is_flagged_not_reported_as_a_good_fit() 
     let result = fit_with(&base, &trace_of(&machine), &keys, &quick_options());
     report("no Coulomb term", &machine, &result);
     assert!(!result.verdict.trustworthy);
-    for axis in ["x"] {
-        let residual = result.residuals.iter().find(|r| r.axis == axis).unwrap();
-        assert!(
-            residual.rms_after_m > identify::verdict::RESIDUAL_FLOOR_FACTOR * residual.floor_m,
-            "{residual:?}"
-        );
-        assert!(
-            flagged(&result, &format!("plant.moving_mass_kg.{axis}")),
-            "{:?}",
-            result.verdict
-        );
-    }
+    let residual = &result.residuals[0];
+    assert!(
+        residual.rms_after_m > identify::verdict::RESIDUAL_FLOOR_FACTOR * residual.floor_m,
+        "{residual:?}"
+    );
+    assert!(flagged(&result, "plant.moving_mass_kg.x"), "{:?}", result.verdict);
 }
 
 /// The full versions, over 10 s (`cargo test --release --test identify_foreign -- --ignored

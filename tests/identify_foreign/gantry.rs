@@ -74,74 +74,73 @@ fn hand_reference(axis: usize, t: f64) -> (f64, f64) {
 /// Records the machine's log: one row per control sample.
 pub fn record(machine: &Machine, geometry: &PlantParams) -> Vec<Row> {
     let mut rng = ChaCha8Rng::seed_from_u64(machine.seed);
+    let samples = (machine.duration_s / SAMPLE_TIME_S).round() as usize;
+    let mut rows: Vec<Row> = (0..samples)
+        .map(|k| Row {
+            time_s: k as f64 * SAMPLE_TIME_S,
+            position_m: [0.0; 3],
+            torque_nm: [0.0; 3],
+            force_n: [0.0; 3],
+        })
+        .collect();
+    for (axis, truth) in machine.axes.iter().enumerate() {
+        record_axis(machine, truth, geometry, axis, &mut rng, &mut rows);
+    }
+    rows
+}
+
+/// Simulates one axis over the log and fills its columns of `rows`.
+fn record_axis(
+    machine: &Machine,
+    truth: &AxisTruth,
+    geometry: &PlantParams,
+    axis: usize,
+    rng: &mut ChaCha8Rng,
+    rows: &mut [Row],
+) {
     let noise = Normal::new(0.0, machine.noise_std_n).unwrap();
     let h = SAMPLE_TIME_S / SUBSTEPS as f64;
     let filter = 1.0 - (-std::f64::consts::TAU * machine.filter_cutoff_hz * h).exp();
-    let samples = (machine.duration_s / SAMPLE_TIME_S).round() as usize;
     let quantum_m = std::f64::consts::TAU / geometry.encoder_counts_per_rev;
-    let mut rows = Vec::with_capacity(samples);
-    for axis in 0..3 {
-        let truth = machine.axes[axis];
-        let r = geometry.pulley_radius_m[axis];
-        let inertia = truth.mass_kg + geometry.rotor_inertia_kg_m2[axis] / (r * r);
-        let weight = if axis == 2 {
-            truth.mass_kg * geometry.gravity_m_per_s2
-        } else {
-            0.0
-        };
-        let encoder = |x: f64| (x / r / quantum_m).round() * quantum_m * r;
-        let (mut x, mut v) = (CENTRE_M[axis], 0.0);
-        let (mut desired_x, mut desired_v) = (x, 0.0);
-        let mut sensor = 0.0;
-        let mut previous_encoder = encoder(x);
-        let mut commands = vec![0.0; machine.actuation_delay_samples + 1];
-        for k in 0..samples {
-            let t = k as f64 * SAMPLE_TIME_S;
-            let measured_x = encoder(x);
-            let measured_v = (measured_x - previous_encoder) / SAMPLE_TIME_S;
-            previous_encoder = measured_x;
-            let reading = sensor + noise.sample(&mut rng);
-            // The admittance: the measured force drives a virtual mass-damper the axis tracks,
-            // the controller's own (nominal) weight compensated on Z.
-            desired_v += SAMPLE_TIME_S * (reading - ADMITTANCE_DAMPING_NS_PER_M * desired_v) / ADMITTANCE_MASS_KG;
-            desired_x += SAMPLE_TIME_S * desired_v;
-            let nominal_weight = if axis == 2 {
-                geometry.moving_mass_kg.z * geometry.gravity_m_per_s2
-            } else {
-                0.0
-            };
-            let force = TRACKING_STIFFNESS_N_PER_M * (desired_x - measured_x)
-                + TRACKING_DAMPING_NS_PER_M * (desired_v - measured_v)
-                + nominal_weight;
-            let command = force * r;
-            commands.rotate_right(1);
-            commands[0] = command;
-            let limit = geometry.torque_limit_nm[axis];
-            let applied = commands[machine.actuation_delay_samples].clamp(-limit, limit);
-            if axis == 0 {
-                rows.push(Row {
-                    time_s: t,
-                    position_m: [0.0; 3],
-                    torque_nm: [0.0; 3],
-                    force_n: [0.0; 3],
-                });
-            }
-            let row = &mut rows[k];
-            row.position_m[axis] = measured_x;
-            row.torque_nm[axis] = command;
-            row.force_n[axis] = reading;
-            for j in 0..SUBSTEPS {
-                let (reference_x, reference_v) = hand_reference(axis, t + j as f64 * h);
-                let hand = HAND_STIFFNESS_N_PER_M * (reference_x - x) + HAND_DAMPING_NS_PER_M * (reference_v - v);
-                let friction =
-                    truth.viscous_ns_per_m * v + truth.coulomb_n * (v / machine.coulomb_regularisation_m_per_s).tanh();
-                v += h * (applied / r + hand - friction - weight) / inertia;
-                x += h * v;
-                sensor += filter * (hand - sensor);
-            }
+    let r = geometry.pulley_radius_m[axis];
+    let inertia = truth.mass_kg + geometry.rotor_inertia_kg_m2[axis] / (r * r);
+    let gravity = if axis == 2 { geometry.gravity_m_per_s2 } else { 0.0 };
+    let encoder = |x: f64| (x / r / quantum_m).round() * quantum_m * r;
+    let (mut x, mut v) = (CENTRE_M[axis], 0.0);
+    let (mut desired_x, mut desired_v) = (x, 0.0);
+    let mut sensor = 0.0;
+    let mut previous_encoder = encoder(x);
+    let mut commands = vec![0.0; machine.actuation_delay_samples + 1];
+    for row in rows.iter_mut() {
+        let t = row.time_s;
+        let measured_x = encoder(x);
+        let measured_v = (measured_x - previous_encoder) / SAMPLE_TIME_S;
+        previous_encoder = measured_x;
+        let reading = sensor + noise.sample(rng);
+        // The admittance: the measured force drives a virtual mass-damper the axis tracks,
+        // the controller's own (nominal) weight compensated on Z.
+        desired_v += SAMPLE_TIME_S * (reading - ADMITTANCE_DAMPING_NS_PER_M * desired_v) / ADMITTANCE_MASS_KG;
+        desired_x += SAMPLE_TIME_S * desired_v;
+        let force = TRACKING_STIFFNESS_N_PER_M * (desired_x - measured_x)
+            + TRACKING_DAMPING_NS_PER_M * (desired_v - measured_v)
+            + geometry.moving_mass_kg[axis] * gravity;
+        commands.rotate_right(1);
+        commands[0] = force * r;
+        let limit = geometry.torque_limit_nm[axis];
+        let applied = commands[machine.actuation_delay_samples].clamp(-limit, limit);
+        row.position_m[axis] = measured_x;
+        row.torque_nm[axis] = commands[0];
+        row.force_n[axis] = reading;
+        for j in 0..SUBSTEPS {
+            let (reference_x, reference_v) = hand_reference(axis, t + j as f64 * h);
+            let hand = HAND_STIFFNESS_N_PER_M * (reference_x - x) + HAND_DAMPING_NS_PER_M * (reference_v - v);
+            let friction =
+                truth.viscous_ns_per_m * v + truth.coulomb_n * (v / machine.coulomb_regularisation_m_per_s).tanh();
+            v += h * (applied / r + hand - friction - truth.mass_kg * gravity) / inertia;
+            x += h * v;
+            sensor += filter * (hand - sensor);
         }
     }
-    rows
 }
 
 /// The log in the columns `handoff run --csv` writes.

@@ -9,6 +9,7 @@
 //! in parallel (rayon); Levenberg–Marquardt then runs from the best few, in parallel, and the
 //! lowest cost wins. Everything is deterministic for a given seed.
 
+use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -40,17 +41,16 @@ fn latin_hypercube(bounds: &[(f64, f64)], u0: &[f64], count: usize, seed: u64) -
     let dimensions = u0.len();
     let mut points = vec![u0.to_vec()];
     let mut strata: Vec<Vec<usize>> = (0..dimensions).map(|_| (0..count).collect()).collect();
+    // Each parameter visits each of its `count` strata once, in its own shuffled order.
     for column in &mut strata {
-        // Fisher–Yates: each parameter visits each of its `count` strata once.
-        for i in (1..column.len()).rev() {
-            column.swap(i, rng.random_range(0..=i));
-        }
+        column.shuffle(&mut rng);
     }
     for k in 0..count {
-        let point = (0..dimensions)
-            .map(|i| {
-                let (lower, upper) = bounds[i];
-                let fraction = (strata[i][k] as f64 + rng.random::<f64>()) / count as f64;
+        let point = bounds
+            .iter()
+            .zip(&strata)
+            .map(|(&(lower, upper), column)| {
+                let fraction = (column[k] as f64 + rng.random::<f64>()) / count as f64;
                 if lower > 0.0 && upper / lower > LOG_SPACING_RATIO {
                     lower * (upper / lower).powf(fraction)
                 } else {

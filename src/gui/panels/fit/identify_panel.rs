@@ -307,7 +307,7 @@ impl IdentifyPanel {
                 let path = PathBuf::from(self.log_path.trim());
                 if path.as_os_str().is_empty() {
                     self.note = Some(Note::error("Log: give the path to write the recording to"));
-                } else if let Err(e) = self.recorder.start(path, *view.plant, view.running.clone()) {
+                } else if let Err(e) = self.recorder.start(path, *view.plant, *view.running) {
                     self.note = Some(Note::error(e));
                 } else {
                     self.note = Some(Note::info("recording the excitation…"));
