@@ -126,6 +126,8 @@ fn identify_fits_the_ticked_masses_and_apply_restarts_the_run_on_the_fitted_plan
     assert_eq!(chosen, ["moving_mass_kg"]);
     harness.get_by_label("Friction (0 ticked)");
     harness.state_mut().fit.identify.max_iterations = 40;
+    // A few global starts: the CI's budget (the window's default is the CLI's 48).
+    harness.state_mut().fit.identify.global_starts = 4;
     harness.get_by_label("Fit").click();
     harness.step();
     wait_for(&mut harness, "the fit", Duration::from_secs(240), |app| {

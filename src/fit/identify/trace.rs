@@ -20,6 +20,44 @@ pub struct Trace {
 /// The CSV columns a trace must have, per axis `x`, `y`, `z` (see docs/identify-tune.md).
 pub const REQUIRED_COLUMNS: [&str; 3] = ["x", "tau", "F_h_raw"];
 
+/// A channel's field index in the rows and the factor that takes it to SI.
+type ColumnAt = (usize, f64);
+
+/// Where each channel of `map` is in the header (its index and factor): the field as written, or
+/// its name without the ` [unit]`; a missing one is an error naming it.
+fn resolve_columns(
+    header: &csv::StringRecord,
+    names: &[&str],
+    map: &ColumnMap,
+    error: &dyn Fn(String) -> IdentifyError,
+) -> Result<(ColumnAt, [[ColumnAt; 3]; 3]), IdentifyError> {
+    let column = |source: &ColumnSource, channel: &str, meaning: &str| {
+        let found = header
+            .iter()
+            .position(|f| f == source.column)
+            .or_else(|| names.iter().position(|n| *n == source.column));
+        found.map(|i| (i, source.factor)).ok_or_else(|| {
+            let how = if source.mapped {
+                format!("given for `{channel}` by --columns")
+            } else {
+                format!("Handoff's name for `{channel}`; map another column with --columns {channel}=NAME")
+            };
+            error(format!(
+                "no column `{}` ({meaning}, which the fit needs; {how}; see docs/identify-tune.md)",
+                source.column
+            ))
+        })
+    };
+    let time = column(&map.time, "time", "the time of the sample")?;
+    let mut axis_columns = [[(0, 1.0); 3]; 3];
+    for (c, (channel, _, meaning)) in AXIS_CHANNELS.iter().enumerate() {
+        for (a, axis) in AXIS_NAMES.iter().enumerate() {
+            axis_columns[c][a] = column(&map.axes[c][a], &format!("{channel}.{axis}"), meaning)?;
+        }
+    }
+    Ok((time, axis_columns))
+}
+
 /// The field separator: a comma, or a semicolon or tab when the first line that is not a
 /// comment has no comma but one of those.
 fn delimiter(text: &str) -> u8 {
@@ -80,30 +118,7 @@ impl Trace {
         if names.iter().all(|n| n.is_empty()) {
             return Err(error("empty file, no header".into()));
         }
-        let column = |source: &ColumnSource, channel: &str, meaning: &str| {
-            let found = header
-                .iter()
-                .position(|f| f == source.column)
-                .or_else(|| names.iter().position(|n| *n == source.column));
-            found.map(|i| (i, source.factor)).ok_or_else(|| {
-                let how = if source.mapped {
-                    format!("given for `{channel}` by --columns")
-                } else {
-                    format!("Handoff's name for `{channel}`; map another column with --columns {channel}=NAME")
-                };
-                error(format!(
-                    "no column `{}` ({meaning}, which the fit needs; {how}; see docs/identify-tune.md)",
-                    source.column
-                ))
-            })
-        };
-        let time = column(&map.time, "time", "the time of the sample")?;
-        let mut axis_columns = [[(0, 1.0); 3]; 3];
-        for (c, (channel, _, meaning)) in AXIS_CHANNELS.iter().enumerate() {
-            for (a, axis) in AXIS_NAMES.iter().enumerate() {
-                axis_columns[c][a] = column(&map.axes[c][a], &format!("{channel}.{axis}"), meaning)?;
-            }
-        }
+        let (time, axis_columns) = resolve_columns(&header, &names, map, &error)?;
         let mut trace = Trace::default();
         for record in reader.records() {
             let record = record.map_err(|e| error(e.to_string()))?;
