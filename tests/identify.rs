@@ -246,7 +246,7 @@ fn identify_recovers_the_same_from_a_trace_recorded_over_the_udp_link() {
 /// at its floor. (It used to end at X mass −13 %, Y viscous −52 %, residual 2.3 / 5.0 mm, from any
 /// start: not a local minimum of the optimiser but the replay's, whose vertical axis, replayed
 /// with the base's mass while X and Y were fitted, sank onto the platform, whose friction braked
-/// X and Y. The replay now has no platform.) `cargo test --release --test identify -- --ignored
+/// X and Y. The fit now replays without it.) `cargo test --release --test identify -- --ignored
 /// --nocapture`.
 #[test]
 #[ignore = "a minute in a release build"]

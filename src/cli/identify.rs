@@ -104,7 +104,7 @@ pub fn identify(args: IdentifyArgs) -> anyhow::Result<Finished> {
             .with_context(|| format!("{}: cannot write", path.display()))?;
     }
     if let Some(path) = &args.replay_csv {
-        let replayed = identify::replay(&result.fitted_plant, &trace, options.segment_s);
+        let replayed = identify::replay(&identify::free_space(&result.fitted_plant), &trace, options.segment_s);
         write_atomically(path, identify::replay_csv(&trace, &replayed).as_bytes())
             .with_context(|| format!("{}: cannot write", path.display()))?;
     }

@@ -278,7 +278,19 @@ pub fn identify_cancellable(
     }
 }
 
-/// Fits `params` of `base`'s plant (its actuation delay as it is).
+/// The plant a fit replays: `plant` without its platform. The log is of free space
+/// (docs/identify-tune.md), and each axis' fit replays the other axes with the base's values: a
+/// vertical axis replayed with the wrong mass sank onto the platform within a segment, where the
+/// tool's friction on the part (μ F_n) braked X and Y (a Y axis 20 % heavier than the base came
+/// out with half its viscous friction, from any start).
+pub fn free_space(plant: &PlantParams) -> PlantParams {
+    let mut plant = *plant;
+    plant.platform.present = false;
+    plant
+}
+
+/// Fits `params` of `base`'s plant (its actuation delay as it is), in free space; the fitted
+/// plant keeps the base's platform.
 fn fit_all(
     base: &Scenario,
     trace: &Trace,
@@ -287,6 +299,10 @@ fn fit_all(
     watch: &Watch,
 ) -> Result<Identification, IdentifyError> {
     use rayon::prelude::*;
+    let mut base = base.clone();
+    let platform = base.plant.platform;
+    base.plant = free_space(&base.plant);
+    let base = &base;
     let logged_var = logged_variance(trace);
     let fits = fit_groups(params, &logged_var)
         .into_par_iter()
@@ -309,6 +325,7 @@ fn fit_all(
     }
     values.sort_by_key(|v| params.iter().position(|p| p.key == v.key));
     let residuals = axis_residuals((&base.plant, &fitted_plant), trace, params, options, &logged_var);
+    fitted_plant.platform = platform;
     Ok(Identification {
         verdict: verdict::verdict(&values, &residuals, &correlations),
         values,

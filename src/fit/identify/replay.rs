@@ -70,11 +70,6 @@ pub fn replay(plant: &PlantParams, trace: &Trace, segment_s: f64) -> Vec<Axes> {
     let segment = segment_samples(trace, segment_s);
     let mut params = *plant;
     params.sensor.noise_std_n = 0.0;
-    // The log is of free space (docs/identify-tune.md): no platform. Each axis' fit replays the
-    // others with the base values, and a vertical axis replayed with the wrong mass sinks onto the
-    // platform within a segment, where the tool's friction on the part (μ F_n) brakes X and Y: a
-    // Y axis 20 % heavier than the base then came out with half its viscous friction.
-    params.platform.present = false;
     let delay = params.actuation_delay_samples as usize;
     let filter_gain = sensor_filter_gain(params.sensor.filter_cutoff_hz, dt);
     let command = |k: usize| ActuatorCommand {

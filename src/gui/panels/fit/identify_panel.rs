@@ -190,7 +190,7 @@ impl IdentifyPanel {
             let (source, trace) = Trace::load(&path, &identify::columns::ColumnMap::default())?;
             let identification = identify::identify_cancellable(&scenario, &trace, &params, &options, cancel, report)?;
             let line = |plant: &PlantParams| {
-                let replayed = identify::replay(plant, &trace, options.segment_s);
+                let replayed = identify::replay(&identify::free_space(plant), &trace, options.segment_s);
                 plot_lines(&trace, &replayed)
             };
             Ok(Fitted {
