@@ -130,7 +130,7 @@ fn print_identification(
 ) {
     outln!(
         "identify: {} samples of {source_name} replayed into the plant of `{}` in {:.1} s segments; \
-         {} starts scored per group (the base and the global stage's), {} replays, {} Levenberg–Marquardt iterations, {wall_time_s:.1} s",
+         {} start(s) scored per group (the base and the global stage's), {} replays, {} Levenberg–Marquardt iterations, {wall_time_s:.1} s",
         result.samples,
         base_name,
         result.segment_s,
