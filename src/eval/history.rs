@@ -14,6 +14,7 @@ use std::collections::VecDeque;
 use std::path::Path;
 
 use crate::common::axes::Axes;
+use crate::common::signals::Measurement;
 use crate::common::signals::PlantTruth;
 use crate::control::{Diagnostics, Mode};
 use crate::eval::record::{AxisChannel, Event, axis_channels};
@@ -212,6 +213,49 @@ pub fn for_display(sample: &Sample, transmission_m_per_rad: &Axes) -> Sample {
     }
 }
 
+/// What the hand views read that the CSV does not carry: the plant's true hand force (not the
+/// controller's filtered F_h), whether the tool touches the platform, and the joint speeds the
+/// speed gauge reads. Without them a paused or scrubbed view would show "hand 0.0 N (no
+/// contact)" and a still robot.
+#[derive(Default)]
+struct Readouts {
+    true_hand_force_n: [VecDeque<f32>; 3],
+    in_contact: VecDeque<bool>,
+    joint_velocity_rad_per_s: [VecDeque<f32>; 3],
+}
+
+impl Readouts {
+    fn push(&mut self, sample: &Sample) {
+        let truth = sample.truth.as_ref();
+        for axis in 0..3 {
+            let hand = truth.map_or(f32::NAN, |t| t.human_force_n[axis] as f32);
+            self.true_hand_force_n[axis].push_back(hand);
+            let speed = sample.measurement.joint_velocity_rad_per_s[axis] as f32;
+            self.joint_velocity_rad_per_s[axis].push_back(speed);
+        }
+        self.in_contact.push_back(truth.is_some_and(|t| t.in_contact));
+    }
+
+    fn drop_oldest(&mut self, n: usize) {
+        self.in_contact.drain(..n);
+        for column in self
+            .true_hand_force_n
+            .iter_mut()
+            .chain(&mut self.joint_velocity_rad_per_s)
+        {
+            column.drain(..n);
+        }
+    }
+
+    fn true_hand_force_n(&self, index: usize) -> Axes {
+        Axes::from_fn(|axis, _| self.true_hand_force_n[axis][index] as f64)
+    }
+
+    fn joint_velocity_rad_per_s(&self, index: usize) -> Axes {
+        Axes::from_fn(|axis, _| self.joint_velocity_rad_per_s[axis][index] as f64)
+    }
+}
+
 #[derive(Default)]
 pub struct History {
     time_s: VecDeque<f64>,
@@ -220,6 +264,7 @@ pub struct History {
     axes: Vec<[Column; CHANNELS]>,
     /// [`Channel::PressingTarget`] per axis.
     pressing_target: [Column; 3],
+    readouts: Readouts,
     /// Sample index and target mode of every switch still in the history.
     pub switches: Vec<(usize, Mode)>,
     /// Whether the samples carry ground truth (a simulation).
@@ -276,6 +321,7 @@ impl History {
         self.time_s.push_back(sample.time_s);
         self.phi.push(c.phi as f32);
         self.autonomous.push_back(c.target_mode == Mode::Autonomous);
+        self.readouts.push(sample);
         for (axis, columns) in self.axes.iter_mut().enumerate() {
             let values = axis_channels(sample, axis).map(|v| v.map_or(f32::NAN, |v| v as f32));
             for (column, value) in columns.iter_mut().zip(values) {
@@ -302,6 +348,7 @@ impl History {
         self.dropped += n;
         self.time_s.drain(..n);
         self.autonomous.drain(..n);
+        self.readouts.drop_oldest(n);
         self.phi.drop_oldest(n);
         for columns in &mut self.axes {
             for column in columns.iter_mut() {
@@ -324,8 +371,8 @@ impl History {
         start..end.max(start)
     }
 
-    /// The sample at `index` rebuilt from the columns (the channels the export and the metrics
-    /// read; the raw measurement is not kept).
+    /// The sample at `index` rebuilt from the columns (the channels the export, the metrics and
+    /// the hand views read; the raw measurement is not kept).
     pub fn sample(&self, index: usize) -> Sample {
         let axis_value =
             |channel: AxisChannel| Axes::from_fn(|axis, _| self.axes[axis][channel as usize].values[index] as f64);
@@ -333,6 +380,8 @@ impl History {
         let truth = (self.has_truth && true_position.x.is_finite()).then(|| PlantTruth {
             position_m: true_position,
             contact_force_n: axis_value(AxisChannel::TrueContactForce),
+            human_force_n: self.readouts.true_hand_force_n(index),
+            in_contact: self.readouts.in_contact[index],
             ..PlantTruth::default()
         });
         let mut adaptive = [[0.0; 2]; 3];
@@ -364,6 +413,10 @@ impl History {
                 torque_nm: axis_value(AxisChannel::Torque),
                 adaptive_parameters: adaptive,
                 ..Diagnostics::default()
+            },
+            measurement: Measurement {
+                joint_velocity_rad_per_s: self.readouts.joint_velocity_rad_per_s(index),
+                ..Measurement::default()
             },
             ..Sample::default()
         }
@@ -748,5 +801,26 @@ mod tests {
         assert_eq!(back.controller.damping_ns_per_m, s.controller.damping_ns_per_m);
         assert!(back.controller.switched);
         assert_eq!(back.truth, None);
+    }
+
+    #[test]
+    fn a_rebuilt_sample_keeps_what_the_hand_views_read_the_hand_force_the_contact_and_the_speed() {
+        let mut h = History::new();
+        let mut s = sample(0);
+        s.truth = Some(PlantTruth {
+            position_m: Axes::new(0.1, 0.2, 0.05),
+            human_force_n: Axes::new(1.5, -2.0, -18.25),
+            contact_force_n: Axes::new(0.0, 0.0, 30.0),
+            in_contact: true,
+            ..PlantTruth::default()
+        });
+        s.measurement.joint_velocity_rad_per_s = Axes::new(0.5, 0.0, -1.25);
+        h.push(&s);
+        let back = h.sample(0);
+        let truth = back.truth.expect("the truth is kept");
+        assert_eq!(truth.human_force_n, Axes::new(1.5, -2.0, -18.25));
+        assert_eq!(truth.contact_force_n, Axes::new(0.0, 0.0, 30.0));
+        assert!(truth.in_contact);
+        assert_eq!(back.measurement.joint_velocity_rad_per_s, Axes::new(0.5, 0.0, -1.25));
     }
 }

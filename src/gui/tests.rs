@@ -1044,3 +1044,62 @@ fn x_y_and_z_together_draw_a_column_of_plots_for_each_axis() {
     assert!(!harness.state().settings.plots.together);
     assert_eq!(harness.query_all_by_label("x_m (command)").count(), 1);
 }
+
+/// Plays the Exp2 demo (the scripted operator guides, presses and lets go) until `until_s`,
+/// keeping the newest sample of every frame as the loop published it.
+fn exp2_recorded(until_s: f64) -> (Harness<'static, HandoffApp>, Vec<handoff::host::control_loop::Sample>) {
+    let mut harness = harness();
+    settle(&mut harness, 3);
+    harness.state_mut().apply(super::app::Action::StartDemo("exp2.json"));
+    let mut recorded = Vec::new();
+    for _ in 0..2000 {
+        settle(&mut harness, 1);
+        let latest = harness.state().views.latest.expect("samples arrived").main;
+        recorded.push(latest);
+        if latest.time_s >= until_s {
+            break;
+        }
+    }
+    assert!(recorded.last().unwrap().time_s >= until_s);
+    (harness, recorded)
+}
+
+#[test]
+fn scrubbed_the_hand_views_show_the_recorded_hand_force_and_contact_not_zeros() {
+    let (mut harness, recorded) = exp2_recorded(4.0);
+    // An instant where the operator pushes the tool onto the platform.
+    let then = recorded
+        .iter()
+        .rev()
+        .find(|s| s.truth.is_some_and(|t| t.in_contact && t.human_force_n.norm() > 5.0))
+        .copied()
+        .expect("the demo's operator presses on the platform");
+    let truth_then = then.truth.unwrap();
+    harness.key_press(egui::Key::P);
+    settle(&mut harness, 3);
+    harness
+        .get_by_role_and_label(egui::accesskit::Role::Slider, "time cursor")
+        .set_value_accesskit(then.time_s);
+    settle(&mut harness, 2);
+    let shown = harness.state().shown_tick().expect("a sample at the cursor");
+    assert_eq!(shown.main.time_s, then.time_s);
+    let truth = shown.main.truth.expect("the truth is shown");
+    assert!(
+        (truth.human_force_n - truth_then.human_force_n).norm() < 1e-4,
+        "{:?} vs the recorded {:?}",
+        truth.human_force_n,
+        truth_then.human_force_n
+    );
+    assert!(truth.in_contact);
+    let f = truth_then.human_force_n;
+    harness.get_by_label_contains(&format!("F_hand = ({:+.1}, {:+.1}, {:+.1}) N", f.x, f.y, f.z));
+    harness.get_by_label(&format!(
+        "Pressing force on the platform: {:.1} N",
+        truth_then.contact_force_n.z.max(0.0)
+    ));
+    assert_eq!(
+        shown.main.measurement.joint_velocity_rad_per_s,
+        then.measurement.joint_velocity_rad_per_s.map(|v| v as f32 as f64),
+        "the speed gauge reads the recorded speed"
+    );
+}
