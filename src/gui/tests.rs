@@ -750,6 +750,7 @@ fn f1_opens_the_shortcut_help_listing_every_key() {
     assert!(harness.state().show_help);
     harness.get_by_label("Keyboard shortcuts");
     for key in [
+        "F12",
         "Space",
         "Esc",
         "F1  or  ?",
@@ -1102,4 +1103,111 @@ fn scrubbed_the_hand_views_show_the_recorded_hand_force_and_contact_not_zeros() 
         then.measurement.joint_velocity_rad_per_s.map(|v| v as f32 as f64),
         "the speed gauge reads the recorded speed"
     );
+}
+
+fn running_damping_base_z(harness: &Harness<'static, HandoffApp>) -> f64 {
+    harness
+        .state()
+        .status
+        .params
+        .expect("status arrived")
+        .outer
+        .damping_base_ns_per_m
+        .z
+}
+
+/// Types `text` into a field's numeric entry a key at a time, a few frames per key (a person
+/// types about as fast), without committing it.
+fn type_into(harness: &mut Harness<'static, HandoffApp>, entry: &str, text: &str) {
+    harness.get_by_label(entry).click();
+    settle(harness, 2);
+    for c in text.chars() {
+        harness.get_by_label(entry).type_text(&c.to_string());
+        settle(harness, 5);
+    }
+}
+
+#[test]
+fn a_typed_gain_applies_only_on_enter_and_is_one_undo_step() {
+    let mut harness = harness();
+    settle(&mut harness, 2);
+    harness.state_mut().settings.gain_ramp_s = 0.0;
+    let preset = running_damping_base_z(&harness);
+    type_into(&mut harness, "B_0 Z entry", "500");
+    assert_eq!(
+        running_damping_base_z(&harness),
+        preset,
+        "nothing half-typed reaches the loop"
+    );
+    assert_eq!(harness.state().params.outer.damping_base_ns_per_m.z, preset);
+    harness.key_press(egui::Key::Enter);
+    settle(&mut harness, 3);
+    assert_eq!(running_damping_base_z(&harness), 500.0, "Enter commits");
+    type_into(&mut harness, "B_0 Z entry", "250");
+    assert_eq!(running_damping_base_z(&harness), 500.0);
+    // Esc while typing drops the text and stops nothing.
+    harness.key_press(egui::Key::Escape);
+    settle(&mut harness, 3);
+    assert_eq!(running_damping_base_z(&harness), 500.0, "Esc drops the typed text");
+    assert!(harness.state().status.fault.is_none(), "Esc in a field is not the stop");
+    // Focus leaving the field commits too.
+    type_into(&mut harness, "B_0 Z entry", "250");
+    harness.get_by_label("B_0 X entry").click();
+    settle(&mut harness, 3);
+    assert_eq!(running_damping_base_z(&harness), 250.0, "losing focus commits");
+    // One undo step per committed value: 250 → 500 → the preset's, no 2 or 25 or 50 between.
+    harness.key_press(egui::Key::Escape);
+    settle(&mut harness, 2);
+    harness.state_mut().tuning.active = None;
+    harness.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Z);
+    settle(&mut harness, 3);
+    assert_eq!(running_damping_base_z(&harness), 500.0);
+    harness.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Z);
+    settle(&mut harness, 3);
+    assert_eq!(running_damping_base_z(&harness), preset);
+}
+
+/// The preset bar's drop-down (it has no label; it shows "presets/").
+fn preset_list<'a>(harness: &'a Harness<'static, HandoffApp>) -> egui_kittest::Node<'a> {
+    harness
+        .get_all_by_role(egui::accesskit::Role::ComboBox)
+        .find(|n| n.value().as_deref() == Some("presets/"))
+        .expect("the preset list")
+}
+
+#[test]
+fn esc_closes_the_open_list_and_the_help_before_it_stops_and_f12_stops_whatever_is_open() {
+    use handoff::host::safety::FaultReason;
+    let mut harness = harness();
+    settle(&mut harness, 3);
+    // The preset list: Esc closes it, the robot runs on.
+    preset_list(&harness).click();
+    settle(&mut harness, 2);
+    assert!(egui::Popup::is_any_open(&harness.ctx), "the list is open");
+    harness.key_press(egui::Key::Escape);
+    settle(&mut harness, 3);
+    assert!(!egui::Popup::is_any_open(&harness.ctx), "Esc closed the list");
+    assert!(harness.state().status.fault.is_none(), "and stopped nothing");
+    // The help: Esc closes it.
+    harness.key_press(egui::Key::F1);
+    settle(&mut harness, 2);
+    assert!(harness.state().show_help);
+    harness.key_press(egui::Key::Escape);
+    settle(&mut harness, 3);
+    assert!(!harness.state().show_help, "Esc closed the help");
+    assert!(harness.state().status.fault.is_none());
+    // F12 stops with the list open, and the list is left as it was.
+    preset_list(&harness).click();
+    settle(&mut harness, 2);
+    harness.key_press(egui::Key::F12);
+    settle(&mut harness, 3);
+    let fault = harness.state().status.fault.expect("F12 latched a fault stop");
+    assert_eq!(fault.reason, FaultReason::EmergencyStop);
+    harness.get_all_by_label("Reset fault").next().unwrap().click();
+    settle(&mut harness, 3);
+    assert!(harness.state().status.fault.is_none());
+    // With nothing open, Esc is the stop.
+    harness.key_press(egui::Key::Escape);
+    settle(&mut harness, 3);
+    assert!(harness.state().status.fault.is_some(), "Esc with nothing open stops");
 }

@@ -19,13 +19,21 @@ struct Shortcut {
 
 /// In matching order: a shortcut with more modifiers before the same key with fewer (egui
 /// matches extra Shift and Alt as well).
-const SHORTCUTS: [Shortcut; 16] = [
+const SHORTCUTS: [Shortcut; 17] = [
     Shortcut {
-        keys: "Esc",
-        what: "Emergency stop (always, also while typing)",
-        trigger: Some((Modifiers::NONE, Key::Escape)),
+        keys: "F12",
+        what: "Emergency stop, always: no popup, window or field takes this key",
+        trigger: Some((Modifiers::NONE, Key::F12)),
         always: true,
         action: || Some(Action::EmergencyStop),
+    },
+    Shortcut {
+        keys: "Esc",
+        what: "Closes what is open (a list, the help, a field being typed in); with nothing open: emergency stop",
+        // Read by [`escape`]: what it does depends on what is open.
+        trigger: None,
+        always: true,
+        action: || None,
     },
     Shortcut {
         keys: "Space",
@@ -135,8 +143,9 @@ const SHORTCUTS: [Shortcut; 16] = [
 ];
 
 /// The actions of this frame's shortcuts (each key consumed, so no focused widget also sees it).
-/// Keys other than Esc and F1 wait while a text field has the keyboard.
-pub fn shortcuts(ctx: &egui::Context, actions: &mut Vec<Action>) {
+/// Keys other than F12, Esc and F1 wait while a text field has the keyboard.
+pub fn shortcuts(ctx: &egui::Context, open: Open, actions: &mut Vec<Action>) {
+    actions.extend(escape(ctx, open));
     let typing = ctx.egui_wants_keyboard_input();
     for shortcut in &SHORTCUTS {
         let Some((modifiers, key)) = shortcut.trigger else {
@@ -157,6 +166,37 @@ pub fn shortcuts(ctx: &egui::Context, actions: &mut Vec<Action>) {
             actions.push(action);
         }
     }
+}
+
+/// What was open in the last frame, for Esc.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Open {
+    /// A text field had the keyboard. egui itself takes the focus away when Esc arrives, before
+    /// the frame runs, so this frame cannot tell.
+    pub typing: bool,
+    /// The shortcut help is shown.
+    pub help: bool,
+}
+
+/// Esc closes what is open before it stops the robot: a text field being typed in drops its
+/// text and an open list or menu closes (both read Esc themselves, so it is left to them); the
+/// help closes. With nothing open it is the emergency stop. F12 stops whatever is open.
+fn escape(ctx: &egui::Context, open: Open) -> Option<Action> {
+    let pressed = ctx.input(|i| {
+        i.events.iter().any(|e| {
+            matches!(e, egui::Event::Key { key: Key::Escape, pressed: true, modifiers, .. }
+                if modifiers.matches_exact(Modifiers::NONE))
+        })
+    });
+    if !pressed || open.typing || ctx.egui_wants_keyboard_input() || egui::Popup::is_any_open(ctx) {
+        return None;
+    }
+    ctx.input_mut(|i| consume_exact(&mut i.events, Modifiers::NONE, Key::Escape));
+    Some(if open.help {
+        Action::ToggleHelp
+    } else {
+        Action::EmergencyStop
+    })
 }
 
 /// Takes the presses of `key` with exactly `modifiers` (as the event carried them): Ctrl+→ must

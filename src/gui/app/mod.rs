@@ -116,6 +116,8 @@ pub struct HandoffApp {
     switch_rect: Option<egui::Rect>,
     /// The shortcut help window (F1 or ?).
     pub show_help: bool,
+    /// A text field had the keyboard at the end of the last frame (what Esc closes first).
+    typing: bool,
     /// The export rows (CSV, PNG) under the plot controls.
     pub show_export: bool,
     /// The plots' time cursors (scrub, A, B).
@@ -170,6 +172,7 @@ impl HandoffApp {
             message_anchor: None,
             switch_rect: None,
             show_help: false,
+            typing: false,
             show_export: false,
             cursors: plots::Cursors::default(),
             fit: FitPanels::default(),
@@ -306,7 +309,11 @@ impl HandoffApp {
         let mut actions = Vec::new();
         let ctx = ui.ctx().clone();
 
-        keys::shortcuts(&ctx, &mut actions);
+        let open = keys::Open {
+            typing: self.typing,
+            help: self.show_help,
+        };
+        keys::shortcuts(&ctx, open, &mut actions);
         // A message caused by a click is shown where the pointer clicked; one caused by a key
         // by the mode switch.
         self.message_anchor = if ctx.input(|i| i.pointer.any_click() || i.pointer.any_released()) {
@@ -350,6 +357,7 @@ impl HandoffApp {
         keys::help_window(&ctx, &mut self.show_help);
         self.show_message(&ctx);
         self.advance_png(&ctx);
+        self.typing = ctx.egui_wants_keyboard_input();
         self.frames.record(started.elapsed().as_secs_f64());
     }
 

@@ -54,7 +54,7 @@ fn hint(reason: &FaultReason) -> &'static str {
         }
         FaultReason::WorkspaceExceeded { .. } => "The tool left the workspace box.",
         FaultReason::CommandTorqueExceeded { .. } => "The controller asked for more torque than the drives' limit.",
-        FaultReason::EmergencyStop => "Emergency stop (the button or Esc).",
+        FaultReason::EmergencyStop => "Emergency stop (the button, F12, or Esc with nothing open).",
         FaultReason::MachineRestarted { .. } => {
             "The machine restarted; its new packets are followed. Check that it is in its start state, then reset."
         }

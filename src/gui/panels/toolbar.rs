@@ -161,8 +161,12 @@ fn run_stops(ui: &mut Ui, view: &ToolbarView, link: bool, actions: &mut Vec<Acti
         actions.push(Action::Reset);
     }
     ui.separator();
-    let stop = egui::Button::new(RichText::new("EMERGENCY STOP (Esc)").strong().color(Color32::WHITE))
-        .fill(Color32::from_rgb(190, 30, 30));
+    let stop = egui::Button::new(
+        RichText::new("EMERGENCY STOP (F12 / Esc)")
+            .strong()
+            .color(Color32::WHITE),
+    )
+    .fill(Color32::from_rgb(190, 30, 30));
     if ui.add(stop).clicked() {
         actions.push(Action::EmergencyStop);
     }

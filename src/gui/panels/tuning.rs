@@ -101,6 +101,10 @@ pub struct TuningState {
     /// The field under the pointer or with the keyboard in the last frame: Ctrl+Z undoes its
     /// latest edit; without one, the latest edit of any field.
     pub active: Option<FieldKey>,
+    /// The field whose typing Esc dropped, and the frame (egui's pass number): egui 0.37's
+    /// `DragValue` keeps the dropped text and applies it a frame later (it still sees "focus
+    /// lost", now without the Esc), which this ignores.
+    escaped: Option<(FieldKey, u64)>,
 }
 
 impl TuningState {
@@ -454,10 +458,16 @@ fn element_row<T>(
     } else {
         (hi - lo) / 500.0
     };
+    // A typed value applies on Enter or when the field loses focus, never per keystroke: "500"
+    // typed into B_0 would otherwise run 5 and 50 on the robot first, and log them for undo.
+    // Esc while typing drops the text.
     let drag = egui::DragValue::new(&mut typed)
+        .update_while_editing(false)
         .speed(speed)
         .max_decimals(number_format(row.reference).max(3))
         .suffix(format!(" {}", spec.unit));
+    // Read before the field: its text edit consumes the key.
+    let escape_pressed = ui.input(|i| i.key_pressed(egui::Key::Escape));
     let drag = ui
         .scope(|ui| {
             if row.refused {
@@ -471,7 +481,15 @@ fn element_row<T>(
         })
         .inner
         .on_hover_text(help);
-    if drag.changed() && (typed != shown || typed.is_nan() != shown.is_nan()) {
+    // Its own name (the unit alone would name every field alike) for screen readers and tests.
+    ui.ctx()
+        .accesskit_node_builder(drag.id, |builder| builder.set_label(format!("{name} entry")));
+    let pass = ui.ctx().cumulative_pass_nr();
+    if drag.lost_focus() && escape_pressed {
+        state.escaped = Some((key, pass));
+    }
+    let dropped = state.escaped.is_some_and(|(k, at)| k == key && pass <= at + 2);
+    if drag.changed() && !dropped && (typed != shown || typed.is_nan() != shown.is_nan()) {
         out.edits.push((key, typed, drag.dragged() && !drag.drag_started()));
     }
     if slider.hovered() || slider.dragged() || drag.hovered() || drag.has_focus() {
