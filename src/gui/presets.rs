@@ -12,6 +12,49 @@ pub enum PresetRequest {
     Save(PathBuf),
 }
 
+/// The presets the crate ships in `presets/`: Save never overwrites them (an edit saved over
+/// `paper.json` would silently become "the paper's preset", and "Revert to preset" would revert
+/// to the edit).
+pub const SHIPPED_PRESETS: [&str; 2] = ["paper.json", "extended.json"];
+
+/// The folder of the shipped presets, relative to the working directory (as the drop-down lists
+/// it).
+pub const PRESET_FOLDER: &str = "presets";
+
+/// Whether `path` names one of the [`SHIPPED_PRESETS`] in [`PRESET_FOLDER`], however it is
+/// spelled (`./presets/../presets/paper.json`, an absolute path).
+pub fn is_shipped(path: &Path) -> bool {
+    let Some(name) = path.file_name().and_then(|n| n.to_str()) else {
+        return false;
+    };
+    if !SHIPPED_PRESETS.contains(&name) {
+        return false;
+    }
+    let folder = |p: &Path| std::fs::canonicalize(p).ok();
+    let parent = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    folder(parent).is_some_and(|parent| folder(Path::new(PRESET_FOLDER)) == Some(parent))
+}
+
+/// A name beside a shipped preset that no file has yet: `presets/paper-edited.json`, then
+/// `…-edited-2.json`, …
+pub fn new_name_for(shipped: &Path) -> PathBuf {
+    let stem = shipped
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let folder = shipped.parent().unwrap_or(Path::new(PRESET_FOLDER));
+    (1..)
+        .map(|n| match n {
+            1 => folder.join(format!("{stem}-edited.json")),
+            n => folder.join(format!("{stem}-edited-{n}.json")),
+        })
+        .find(|p| !p.exists())
+        .expect("a free name")
+}
+
 /// The `*.json` files of a folder, sorted.
 pub fn list_presets(folder: &Path) -> Vec<PathBuf> {
     let mut found: Vec<PathBuf> = std::fs::read_dir(folder)

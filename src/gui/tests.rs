@@ -1211,3 +1211,57 @@ fn esc_closes_the_open_list_and_the_help_before_it_stops_and_f12_stops_whatever_
     settle(&mut harness, 3);
     assert!(harness.state().status.fault.is_some(), "Esc with nothing open stops");
 }
+
+#[test]
+fn save_never_overwrites_a_shipped_preset_it_offers_a_new_name_and_revert_reads_the_file() {
+    let shipped = std::path::Path::new("presets/paper.json");
+    let before = std::fs::read(shipped).expect("the shipped preset");
+    let mut harness = harness();
+    settle(&mut harness, 2);
+    harness.state_mut().settings.gain_ramp_s = 0.0;
+    set_slider(&mut harness, "B_0 X", 250.0);
+    harness.state_mut().settings.preset_path_field = "presets/paper.json".into();
+    harness.get_by_label("Save").click();
+    settle(&mut harness, 2);
+    assert_eq!(std::fs::read(shipped).unwrap(), before, "the shipped file is untouched");
+    let message = harness.state().message.clone().expect("a message");
+    assert!(
+        message.is_error && message.text.contains("shipped preset"),
+        "{}",
+        message.text
+    );
+    let offered = harness.state().settings.preset_path_field.clone();
+    assert!(
+        offered.starts_with("presets/paper-edited"),
+        "a new name is offered: {offered}"
+    );
+    assert!(!std::path::Path::new(&offered).exists());
+    // Spelled another way it is still the shipped file.
+    harness.state_mut().settings.preset_path_field = "./presets/../presets/extended.json".into();
+    harness.get_by_label("Save").click();
+    settle(&mut harness, 2);
+    assert!(
+        harness
+            .state()
+            .message
+            .as_ref()
+            .unwrap()
+            .text
+            .contains("shipped preset")
+    );
+
+    // Revert reads the preset's file as it is on disk now.
+    let dir = tempfile::tempdir().unwrap();
+    let mine = dir.path().join("mine.json");
+    std::fs::write(&mine, &before).unwrap();
+    harness.state_mut().apply(super::app::Action::LoadPreset(mine.clone()));
+    settle(&mut harness, 2);
+    set_slider(&mut harness, "B_0 X", 250.0);
+    let mut on_disk = Preset::load(&mine).unwrap();
+    on_disk.controller.outer.damping_base_ns_per_m.x = 220.0;
+    on_disk.save(&mine).unwrap();
+    harness.get_by_label("Revert to preset").click();
+    settle(&mut harness, 3);
+    assert_eq!(harness.state().params.outer.damping_base_ns_per_m.x, 220.0);
+    assert_eq!(running_damping_base_x(&harness), 220.0, "what the file holds now runs");
+}

@@ -199,8 +199,20 @@ impl HandoffApp {
         }
     }
 
+    /// Back to the preset as its file holds it now (re-read: the file is the reference, not what
+    /// the window remembers of it); a built-in preset or a file that no longer loads reverts to
+    /// the set that was loaded, and says so.
     fn revert_params(&mut self) {
         self.tuning.clear_refused(ParamSet::Controller);
+        let file = std::path::Path::new(&self.preset_source);
+        if file.is_file() {
+            match Preset::load(file) {
+                Ok(preset) => self.preset = preset,
+                Err(e) => self.error(format!(
+                    "reverted to the set loaded earlier: the file is refused now: {e}"
+                )),
+            }
+        }
         self.params = self.preset.controller;
         self.send_params();
     }
@@ -288,6 +300,18 @@ impl HandoffApp {
     }
 
     fn save_preset(&mut self, path: std::path::PathBuf) {
+        if crate::gui::presets::is_shipped(&path) {
+            // Asks for a new name: the field gets a free one, a second Save writes it.
+            let suggested = crate::gui::presets::new_name_for(&path);
+            self.settings.preset_path_field = suggested.display().to_string();
+            self.error(format!(
+                "not saved: {} is a shipped preset and is never overwritten; Save again to write {}, \
+                 or type another name (or use Save as…)",
+                path.display(),
+                suggested.display()
+            ));
+            return;
+        }
         let mut preset = self.preset.clone();
         preset.controller = self.params;
         if let Some(stem) = path.file_stem() {

@@ -298,7 +298,7 @@ impl HandoffApp {
 
     fn refresh_preset_list(&mut self) {
         if self.presets_listed.is_none_or(|t| t.elapsed() > Duration::from_secs(2)) {
-            self.available_presets = presets::list_presets(std::path::Path::new("presets"));
+            self.available_presets = presets::list_presets(std::path::Path::new(presets::PRESET_FOLDER));
             self.presets_listed = Some(Instant::now());
         }
     }
