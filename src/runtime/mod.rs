@@ -483,6 +483,37 @@ mod tests {
         assert_eq!(runtime.replacements_in_flight, 1);
     }
 
+    /// Waits up to 10 s of wall time for the status to satisfy `done`.
+    fn wait_for(runtime: &mut Runtime, done: impl Fn(&LoopStatus) -> bool) {
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while !done(runtime.status()) && Instant::now() < deadline {
+            runtime.drain_ticks(|_| {});
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        assert!(done(runtime.status()), "{:?}", runtime.status().timing);
+    }
+
+    #[test]
+    fn paused_time_is_not_missed_time() {
+        let mut runtime = Runtime::spawn(rig(), Pace::RealTime { speed: 1.0 }, PacingConfig::default()).unwrap();
+        wait_for(&mut runtime, |s| s.steps > 20);
+        runtime.send(Command::SetPaused(true)).unwrap();
+        wait_for(&mut runtime, |s| s.paused);
+        let before = runtime.status().timing.missed_steps;
+        let steps = runtime.status().steps;
+        // Paused 300 ms before each of three single steps: 150 periods of 2 ms each time with
+        // no step, none of them missed.
+        for n in 1..=3 {
+            std::thread::sleep(Duration::from_millis(300));
+            runtime.send(Command::Step { samples: 1 }).unwrap();
+            wait_for(&mut runtime, |s| s.steps == steps + n);
+        }
+        let missed = runtime.status().timing.missed_steps - before;
+        // A stall of a loaded machine may miss a few; counting the pauses would add about 300.
+        assert!(missed < 50, "{missed} steps counted as missed over a pause");
+        runtime.shutdown().expect("the control thread ended without a panic");
+    }
+
     #[test]
     fn the_thread_runs_at_the_requested_pace_and_shuts_down() {
         let speed = 2.0;

@@ -17,6 +17,7 @@ impl ControlCore {
         let mut deadline = Instant::now();
         let mut last_start: Option<Instant> = None;
         let mut last_status = Instant::now();
+        let mut idle = false;
         while !shutdown.load(Ordering::Relaxed) {
             self.drain_commands();
             if last_status.elapsed().as_secs_f64() >= self.config.status_interval_s {
@@ -26,9 +27,12 @@ impl ControlCore {
             if !self.wants_step() {
                 std::thread::sleep(Duration::from_millis(1));
                 last_start = None;
+                idle = true;
                 continue;
             }
-            if std::mem::take(&mut self.pace_changed) {
+            // Paused time is no missed time: the pace starts again from now, not from the
+            // deadline before the pause (a single step after 4 s paused counted 1906 misses).
+            if std::mem::take(&mut self.pace_changed) | std::mem::take(&mut idle) {
                 deadline = Instant::now();
                 last_start = None;
             }
