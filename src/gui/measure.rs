@@ -5,7 +5,10 @@
 //! stderr and closes the window. `HANDOFF_MEASURE=history:1800` first fills the history with
 //! 1800 s of samples (the loop as fast as possible), then shows the whole run in the plots and
 //! measures the frame rate for 20 s. `HANDOFF_DEMO=interactive+vac` adds the baseline on its
-//! twin plant (compare mode) to either. `HANDOFF_MEASURE_SIZE=1280x720` sets the window's inner
+//! twin plant (compare mode) to either. `HANDOFF_MEASURE=suggest:30` is `jitter:30` with the
+//! Suggest gains window's default search running throughout, as the window runs it (its threads
+//! at the background priority); `suggest-normal:30` runs the same search at the normal priority,
+//! for the comparison (`background_search.rs`). `HANDOFF_MEASURE_SIZE=1280x720` sets the window's inner
 //! size before the warm-up ends (without it the window keeps the size it was given); the report
 //! names the size the frames were drawn at.
 
@@ -16,21 +19,40 @@ use egui::Ui;
 use handoff::runtime::Command;
 
 use super::app::{Action, HandoffApp};
+use super::background_search::{BackgroundSearch, Priority};
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Measurement {
-    Jitter { seconds: f64 },
-    LongHistory { history_s: f64 },
+    /// The control period and the frames for `seconds`, with a gain search running beside the
+    /// window if `search` says at which priority.
+    Jitter {
+        seconds: f64,
+        search: Option<Priority>,
+    },
+    LongHistory {
+        history_s: f64,
+    },
 }
 
 impl Measurement {
     pub fn parse(text: &str) -> anyhow::Result<Self> {
-        let (kind, value) = text
-            .split_once(':')
-            .ok_or_else(|| anyhow::anyhow!("HANDOFF_MEASURE: expected jitter:SECONDS or history:SECONDS"))?;
+        let (kind, value) = text.split_once(':').ok_or_else(|| {
+            anyhow::anyhow!("HANDOFF_MEASURE: expected jitter:, suggest:, suggest-normal: or history:SECONDS")
+        })?;
         let value: f64 = value.parse()?;
         match kind {
-            "jitter" => Ok(Self::Jitter { seconds: value }),
+            "jitter" => Ok(Self::Jitter {
+                seconds: value,
+                search: None,
+            }),
+            "suggest" => Ok(Self::Jitter {
+                seconds: value,
+                search: Some(Priority::Lowered),
+            }),
+            "suggest-normal" => Ok(Self::Jitter {
+                seconds: value,
+                search: Some(Priority::Normal),
+            }),
             // The history never holds more (it drops the oldest), so a longer fill would never end.
             "history" if value > handoff::eval::history::MAX_HISTORY_S => anyhow::bail!(
                 "HANDOFF_MEASURE: history:{value} is longer than the {} s the history keeps",
@@ -66,6 +88,8 @@ pub struct Measured {
     window_size: Option<egui::Vec2>,
     /// The window's size in points at the last frame, for the report.
     drawn_size: egui::Vec2,
+    /// The gain search of a `suggest:` measurement, while it runs.
+    search: Option<BackgroundSearch>,
 }
 
 /// `WxH` in points, as in `HANDOFF_MEASURE_SIZE=1280x720`.
@@ -93,6 +117,7 @@ impl Measured {
             cpu_at_start_s: handoff::common::cpu_time::process_s(),
             window_size,
             drawn_size: egui::Vec2::ZERO,
+            search: None,
         }
     }
 
@@ -172,7 +197,13 @@ impl Measured {
         let elapsed = self.stage_started.elapsed();
         match (measurement, &self.stage) {
             (_, Stage::Warmup) if elapsed > Duration::from_secs(2) => match measurement {
-                Measurement::Jitter { .. } => {
+                Measurement::Jitter { search, .. } => {
+                    if let Some(priority) = search {
+                        match BackgroundSearch::start(priority) {
+                            Ok(started) => self.search = Some(started),
+                            Err(e) => eprintln!("HANDOFF_MEASURE: the search did not start: {e}"),
+                        }
+                    }
                     let _ = self.app.runtime.send(Command::ResetTimingStats);
                     self.next_stage(Stage::Measuring);
                 }
@@ -192,8 +223,20 @@ impl Measured {
                 self.app.apply(Action::SetPaused(false));
                 self.next_stage(Stage::Measuring);
             }
-            (Measurement::Jitter { seconds }, Stage::Measuring) if elapsed.as_secs_f64() >= seconds => {
-                self.report(&format!("jitter:{seconds} (real time 1x, plots drawn, 10 s window)"));
+            (Measurement::Jitter { seconds, search }, Stage::Measuring) if elapsed.as_secs_f64() >= seconds => {
+                let beside = match search {
+                    None => String::new(),
+                    Some(priority) => format!(", the Suggest gains search running at {priority:?} priority"),
+                };
+                self.report(&format!(
+                    "jitter:{seconds} (real time 1x, plots drawn, 10 s window{beside})"
+                ));
+                if let Some(search) = self.search.take() {
+                    match search.finish() {
+                        Ok(n) => eprintln!("  the search evaluated {n} candidates meanwhile"),
+                        Err(e) => eprintln!("  the search failed: {e}"),
+                    }
+                }
                 self.next_stage(Stage::Done);
                 ctx.send_viewport_cmd(egui::ViewportCommand::Close);
             }

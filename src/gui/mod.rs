@@ -13,6 +13,7 @@
 
 use eframe::egui;
 mod app;
+mod background_search;
 mod file_dialog;
 mod frame_stats;
 mod measure;

@@ -19,13 +19,15 @@
 //! mode) is the one exception: the new rig arrives boxed and the old one is sent back to the host
 //! to be dropped there.
 //!
-//! The parts: `core` is the per-cycle work, `pacing` the deadline pacing around it, `rig` what
+//! The parts: `core` is the per-cycle work, `pacing` the deadline pacing around it, `priority`
+//! the threads' scheduling priorities (the control thread's and background work's), `rig` what
 //! runs, `timing` the period statistics (the fixed-buffer texts that cross the queues are
 //! [`crate::common::fixed_text`]). This file is the host's API and the values that cross the
 //! queues.
 
 mod core;
 mod pacing;
+pub mod priority;
 mod rig;
 mod timing;
 

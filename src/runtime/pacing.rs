@@ -7,6 +7,7 @@ use std::time::{Duration, Instant};
 
 use super::Pace;
 use super::core::ControlCore;
+use super::priority::set_realtime_priority;
 
 impl ControlCore {
     /// The thread's loop: pacing around [`Self::step`].
@@ -84,21 +85,6 @@ impl ControlCore {
             self.jitter.add((actual - nominal.as_secs_f64()).abs());
         }
     }
-}
-
-/// Asks for SCHED_FIFO at `priority` for the calling thread; false when not permitted.
-#[cfg(target_os = "linux")]
-fn set_realtime_priority(priority: i32) -> bool {
-    let param = libc::sched_param {
-        sched_priority: priority,
-    };
-    // SAFETY: plain system call on the current thread with a valid parameter block.
-    unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) == 0 }
-}
-
-#[cfg(not(target_os = "linux"))]
-fn set_realtime_priority(_priority: i32) -> bool {
-    false
 }
 
 /// Sleeps until `spin_s` before `deadline`, then spins to it.

@@ -33,11 +33,16 @@ impl<P: Send + 'static, T: Send + 'static> Job<P, T> {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(cores.saturating_sub(1).max(1))
             .thread_name(|i| format!("fit worker {i}"))
+            // Below the control thread and the frame: a search never costs a control step.
+            .start_handler(|_| {
+                handoff::runtime::priority::lower_this_thread_for_background_work();
+            })
             .build()
             .map_err(|e| format!("cannot start the {name} threads: {e}"))?;
         let worker = std::thread::Builder::new()
             .name(name.into())
             .spawn(move || {
+                handoff::runtime::priority::lower_this_thread_for_background_work();
                 // A closed channel (the panel dropped the job) only means nobody watches.
                 let report = move |p: P| {
                     let _ = sender.send(p);
