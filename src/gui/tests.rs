@@ -1265,3 +1265,19 @@ fn save_never_overwrites_a_shipped_preset_it_offers_a_new_name_and_revert_reads_
     assert_eq!(harness.state().params.outer.damping_base_ns_per_m.x, 220.0);
     assert_eq!(running_damping_base_x(&harness), 220.0, "what the file holds now runs");
 }
+
+#[test]
+fn the_stacked_plots_share_a_time_origin_whatever_their_labels() {
+    let mut harness = harness();
+    harness.state_mut().settings.gain_ramp_s = 0.0;
+    // Wide damping labels (four digits and more) beside Φ's "0.5".
+    set_slider(&mut harness, "B_0 X", 1500.0);
+    settle(&mut harness, 20);
+    let lefts: Vec<f32> = harness
+        .ctx
+        .data(|d| d.get_temp(egui::Id::new("plot area lefts")))
+        .expect("the plots were drawn");
+    assert!(lefts.len() >= 4, "{lefts:?}");
+    let spread = lefts.iter().fold(f32::MIN, |a, &b| a.max(b)) - lefts.iter().fold(f32::MAX, |a, &b| a.min(b));
+    assert!(spread < 0.5, "the plot areas start at {lefts:?}");
+}

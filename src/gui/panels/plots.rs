@@ -304,7 +304,8 @@ fn one_two_five_axes(plot: Plot<'_>) -> Plot<'_> {
 
 /// What every stacked plot starts from: the legend's corner, the time axis and cursor shared
 /// through `link`, scrolling in time only, and free time bounds unless following.
-fn stacked_plot<'a>(id: &str, height: f32, link: egui::Id, y_label: String, follow: bool) -> Plot<'a> {
+fn stacked_plot<'a>(id: &str, height: f32, shared: &Shared, y_label: String, follow: bool) -> Plot<'a> {
+    let link = shared.link;
     one_two_five_axes(Plot::new(id))
         .height(height)
         // The readout below names every trace; egui_plot's own shows only the nearest point.
@@ -314,7 +315,10 @@ fn stacked_plot<'a>(id: &str, height: f32, link: egui::Id, y_label: String, foll
         .link_axis(link, [true, false])
         .link_cursor(link, [true, false])
         .y_axis_label(y_label)
-        .y_axis_min_width(48.0)
+        // Every plot's y axis as wide as the widest: the plot areas, and so the time axis, the
+        // switch lines and the grid, start at the same x (B_d's longer labels shifted its
+        // area 6-8 px, 0.12 s at a 10 s window).
+        .y_axis_min_width(shared.axis_width)
         .allow_scroll([true, false])
         // Ctrl+wheel zooms this plot's y only (the time axis is shared: the window buttons and a
         // drag on the time axis set it); so does a drag on its y axis. Double-click fits.
@@ -550,6 +554,21 @@ struct Shared<'c> {
     from: f64,
     to: f64,
     end: f64,
+    /// The y axes' width: the widest of the previous frame (at least [`MIN_Y_AXIS_WIDTH`]).
+    axis_width: f32,
+    /// The widest y axis drawn in this frame.
+    widest_now: f32,
+    /// Where each plot's area starts, this frame (tests read it).
+    #[cfg(test)]
+    plot_lefts: Vec<f32>,
+}
+
+/// The y axes' narrowest width: the labels of most plots fit it, so the width rarely changes.
+const MIN_Y_AXIS_WIDTH: f32 = 56.0;
+
+/// The key of the y axes' width in the ui's data (and of the plot areas' left edges in tests).
+fn axis_width_id(link: egui::Id) -> egui::Id {
+    link.with("y axis width")
 }
 
 /// Draws the stacked plots (one column, or X, Y and Z side by side); returns the plot area
@@ -569,6 +588,7 @@ pub fn show(ui: &mut Ui, settings: &PlotSettings, data: &PlotData, cursors: &mut
     // before the hovered one read it there): every plot shows its readout at that time.
     let hover_id = link.with("hover time");
     let hovered_t: Option<f64> = ui.data(|d| d.get_temp(hover_id));
+    let axis_width: f32 = ui.data(|d| d.get_temp(axis_width_id(link))).unwrap_or(MIN_Y_AXIS_WIDTH);
     let top = ui.cursor().min;
     let mut shared = Shared {
         link,
@@ -578,6 +598,10 @@ pub fn show(ui: &mut Ui, settings: &PlotSettings, data: &PlotData, cursors: &mut
         from,
         to,
         end,
+        axis_width,
+        widest_now: MIN_Y_AXIS_WIDTH,
+        #[cfg(test)]
+        plot_lefts: Vec::new(),
     };
     if settings.together {
         ui.columns(3, |columns| {
@@ -589,6 +613,14 @@ pub fn show(ui: &mut Ui, settings: &PlotSettings, data: &PlotData, cursors: &mut
         show_axis(ui, settings, data, settings.axis, &mut shared);
     }
     let hovered_now = shared.hovered_now;
+    // Only grows within a session: a plot drawn at the widest reports the widest again.
+    let widest = shared.widest_now.max(axis_width);
+    ui.data_mut(|d| d.insert_temp(axis_width_id(link), widest));
+    #[cfg(test)]
+    {
+        let lefts = std::mem::take(&mut shared.plot_lefts);
+        ui.data_mut(|d| d.insert_temp(egui::Id::new("plot area lefts"), lefts));
+    }
     ui.data_mut(|d| match hovered_now {
         Some(t) => {
             d.insert_temp(hover_id, t);
@@ -667,6 +699,7 @@ fn show_stack(
     let mut fit: YFit = ui.data(|d| d.get_temp(fit_id)).unwrap_or_default();
     let (from, to) = (shared.from, shared.to);
     let max_points = points_for_width(ui.available_width() * ui.ctx().pixels_per_point());
+    let left = ui.cursor().min.x;
     let response = plot.show(ui, |plot_ui| {
         let (lo, hi) = visible_time(plot_ui, settings.follow, from, to);
         if is_pressing {
@@ -677,6 +710,10 @@ fn show_stack(
         plot_ui.pointer_coordinate().filter(|_| plot_ui.response().hovered())
     });
     ui.data_mut(|d| d.insert_temp(fit_id, fit));
+    let area_left = response.transform.frame().left();
+    shared.widest_now = shared.widest_now.max(area_left - left);
+    #[cfg(test)]
+    shared.plot_lefts.push(area_left);
     if let Some(p) = response.inner {
         shared.hovered_now = Some(p.x);
         place_cursor(ui, &response.response, p.x, data, shared);
@@ -701,7 +738,7 @@ fn configured_plot<'a>(
     follow: bool,
     shared: &Shared,
 ) -> Plot<'a> {
-    let mut plot = stacked_plot(plot_id, height, shared.link, stack.y_label.clone(), follow);
+    let mut plot = stacked_plot(plot_id, height, shared, stack.y_label.clone(), follow);
     let small_legend = |corner| {
         Legend::default()
             .position(corner)
