@@ -1275,9 +1275,64 @@ fn the_stacked_plots_share_a_time_origin_whatever_their_labels() {
     settle(&mut harness, 20);
     let lefts: Vec<f32> = harness
         .ctx
-        .data(|d| d.get_temp(egui::Id::new("plot area lefts")))
+        .data(|d| d.get_temp(egui::Id::unique("plot area lefts")))
         .expect("the plots were drawn");
     assert!(lefts.len() >= 4, "{lefts:?}");
     let spread = lefts.iter().fold(f32::MIN, |a, &b| a.max(b)) - lefts.iter().fold(f32::MAX, |a, &b| a.min(b));
     assert!(spread < 0.5, "the plot areas start at {lefts:?}");
+}
+
+#[test]
+fn exp1_opens_on_x_and_exp2_on_z_the_axes_the_experiments_are_about() {
+    let mut harness = harness();
+    settle(&mut harness, 2);
+    harness.state_mut().apply(super::app::Action::StartDemo("exp1.json"));
+    settle(&mut harness, 2);
+    assert_eq!(harness.state().settings.plots.axis, 0, "Exp1 is an X-axis experiment");
+    harness.state_mut().apply(super::app::Action::StartDemo("exp2.json"));
+    settle(&mut harness, 2);
+    assert_eq!(harness.state().settings.plots.axis, 2);
+}
+
+#[test]
+fn a_blocked_switch_message_clears_at_the_next_switch_and_at_reset() {
+    let mut harness = harness();
+    harness.state_mut().settings.block_switch_while_moving = true;
+    settle(&mut harness, 20);
+    let holder = harness
+        .state()
+        .hand_view_holder_screen(super::panels::hand_view::Projection::Top)
+        .expect("the top view was drawn");
+    harness.drag_at(holder);
+    harness.step();
+    for i in 1..=6 {
+        harness.hover_at(holder + egui::vec2(20.0 * i as f32, 0.0));
+        harness.step();
+    }
+    harness.key_press(egui::Key::Space);
+    harness.step();
+    let blocked = |h: &Harness<'static, HandoffApp>| {
+        h.state()
+            .message
+            .as_ref()
+            .is_some_and(|m| m.text.starts_with("Switch blocked"))
+    };
+    assert!(blocked(&harness), "{:?}", harness.state().message);
+    harness.drop_at(holder + egui::vec2(120.0, 0.0));
+    // Let the robot come to rest, then switch.
+    for _ in 0..200 {
+        settle(&mut harness, 1);
+        if harness.state().views.latest.is_some_and(|t| t.main_stationary) {
+            break;
+        }
+    }
+    harness.key_press(egui::Key::Space);
+    settle(&mut harness, 3);
+    assert_eq!(harness.state().status.requested_mode, Mode::Autonomous);
+    assert!(!blocked(&harness), "stale after the switch went through");
+    // And a Reset clears what was said about the run before.
+    harness.state_mut().message = Some(super::app::Message::new("Switch blocked: earlier", true));
+    harness.get_by_label("Reset").click();
+    settle(&mut harness, 2);
+    assert!(harness.state().message.is_none(), "{:?}", harness.state().message);
 }

@@ -146,6 +146,9 @@ impl HandoffApp {
             Action::ExportCsv { path, range_s } => self.export_csv(&path, range_s),
             Action::StartDemo(name) => {
                 self.run = RunKind::Demo(name);
+                if let Some(axis) = crate::gui::panels::demo::demo_axis(name) {
+                    self.settings.plots.axis = axis;
+                }
                 self.apply(Action::Reset);
             }
             Action::StopDemo => self.back_to_interactive(),
@@ -239,6 +242,9 @@ impl HandoffApp {
         }
         if moving {
             self.error("Switched while moving: Theorem 1 assumes ẋ_m ≈ 0, the transition may not be smooth.");
+        } else {
+            // A switch that went through makes an earlier "Switch blocked" stale.
+            self.message = None;
         }
         self.send(Command::ToggleMode);
     }
@@ -256,6 +262,8 @@ impl HandoffApp {
     }
 
     fn reset(&mut self) {
+        // What was said about the run before is stale in the new one.
+        self.message = None;
         match self.build_rig() {
             Ok((rig, plant_reference)) => {
                 self.ghost_kind = self.settings.compare_with;

@@ -18,11 +18,27 @@ pub struct DemoView<'a> {
     pub ghost_kind: Option<ControllerKind>,
 }
 
+/// The paper's experiments: (scenario file, button label, the axis the plots open on: the one
+/// the experiment is about).
+pub const DEMOS: [(&str, &str, usize); 3] = [
+    // A transition on a position-maintaining axis, X.
+    ("exp1.json", "Exp1", 0),
+    // On the contacting axis, Z.
+    ("exp2.json", "Exp2", 2),
+    // The assembly's press and hold, on Z.
+    ("exp3.json", "Exp3", 2),
+];
+
+/// The axis the plots open on for a demo.
+pub fn demo_axis(name: &str) -> Option<usize> {
+    DEMOS.iter().find(|d| d.0 == name).map(|d| d.2)
+}
+
 pub fn show(ui: &mut Ui, view: &DemoView, actions: &mut Vec<Action>) {
     let is_link = matches!(view.run, RunKind::Link(_));
     ui.heading("Demo and compare");
     ui.horizontal(|ui| {
-        for (name, label) in [("exp1.json", "Exp1"), ("exp2.json", "Exp2"), ("exp3.json", "Exp3")] {
+        for (name, label, _) in DEMOS {
             let active = *view.run == RunKind::Demo(name);
             if ui
                 .selectable_label(active, format!("Play {label}"))

@@ -619,7 +619,7 @@ pub fn show(ui: &mut Ui, settings: &PlotSettings, data: &PlotData, cursors: &mut
     #[cfg(test)]
     {
         let lefts = std::mem::take(&mut shared.plot_lefts);
-        ui.data_mut(|d| d.insert_temp(egui::Id::new("plot area lefts"), lefts));
+        ui.data_mut(|d| d.insert_temp(egui::Id::unique("plot area lefts"), lefts));
     }
     ui.data_mut(|d| match hovered_now {
         Some(t) => {
