@@ -621,14 +621,19 @@ fn a_refused_edit_stays_in_its_field_with_the_reason_and_the_loop_keeps_running_
     };
     let refused = harness.state().tuning.refused.get(&key).cloned().expect("refused");
     assert_eq!(refused.value, 10.0, "the typed value is kept, not clamped");
-    assert!(refused.reason.contains("damping_min_ns_per_m.x"), "{}", refused.reason);
+    // The other field by its label, as the panel shows it, not by its path.
+    assert!(
+        refused.reason.starts_with("B_min X") && !refused.reason.contains("damping_min_ns_per_m"),
+        "{}",
+        refused.reason
+    );
     assert_eq!(harness.state().params.outer.damping_base_ns_per_m.x, 180.0);
     assert_eq!(
         running_damping_base_x(&harness),
         180.0,
         "the control thread keeps its set"
     );
-    harness.get_by_label_contains("refused, running 180 N·s/m: outer.damping_min_ns_per_m.x");
+    harness.get_by_label_contains("refused, running 180 N·s/m: B_min X");
     // Lowering B_min makes the refused B_0 valid: it is sent, so the field shows what runs.
     set_slider(&mut harness, "B_min X", 5.0);
     assert!(harness.state().tuning.refused.is_empty());
@@ -650,7 +655,7 @@ fn save_refuses_while_a_field_shows_a_refused_value_and_writes_no_file() {
     let message = harness.state().message.clone().expect("a message");
     assert!(message.is_error);
     assert!(
-        message.text.starts_with("not saved: B_0 X shows 10") && message.text.contains("damping_min_ns_per_m.x"),
+        message.text.starts_with("not saved: B_0 X shows 10") && message.text.contains("(B_min X"),
         "{}",
         message.text
     );

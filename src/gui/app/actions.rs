@@ -77,6 +77,7 @@ impl HandoffApp {
                 true
             }
             Err(reason) => {
+                let reason = tuning::readable_reason(&reason);
                 self.tuning.refused.insert(key, Refused { value, reason });
                 false
             }
@@ -338,7 +339,7 @@ impl HandoffApp {
             return;
         }
         if let Err(reason) = check_params(&preset.controller) {
-            self.error(format!("not saved: {reason}"));
+            self.error(format!("not saved: {}", tuning::readable_reason(&reason)));
             return;
         }
         match preset.save(&path) {

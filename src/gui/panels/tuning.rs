@@ -77,6 +77,48 @@ pub fn set_element<T>(specs: &[ParamSpec<T>], value: &mut T, key: &FieldKey, x: 
     }
 }
 
+/// A library reason with every field it names written as the panel labels it: "B_min X", not
+/// `outer.damping_min_ns_per_m.x` (the paths stay in each field's hover text).
+pub fn readable_reason(reason: &str) -> String {
+    let mut out = String::with_capacity(reason.len());
+    let mut rest = reason;
+    let is_path_char = |c: char| c.is_ascii_alphanumeric() || c == '_' || c == '.';
+    while let Some(start) = rest.find(is_path_char) {
+        out.push_str(&rest[..start]);
+        let token_len = rest[start..]
+            .find(|c: char| !is_path_char(c))
+            .unwrap_or(rest.len() - start);
+        let token = &rest[start..start + token_len];
+        // A sentence's full stop is not part of the path.
+        let path = token.trim_end_matches('.');
+        match field_label(path) {
+            Some(label) => {
+                out.push_str(&label);
+                out.push_str(&token[path.len()..]);
+            }
+            None => out.push_str(token),
+        }
+        rest = &rest[start + token_len..];
+    }
+    out.push_str(rest);
+    out
+}
+
+/// The panel's label of a field's dotted path (`outer.damping_min_ns_per_m.x` → `B_min X`).
+fn field_label(path: &str) -> Option<String> {
+    let (base, index) = match path.rsplit_once('.') {
+        Some((base, axis)) => match handoff::common::axes::AXIS_NAMES.iter().position(|&a| a == axis) {
+            Some(index) => (base, index),
+            None => (path, 0),
+        },
+        None => (path, 0),
+    };
+    let (set, path) = spec_of(CONTROLLER_SPECS, base)
+        .map(|s| (ParamSet::Controller, s.path))
+        .or_else(|| spec_of(PLANT_SPECS, base).map(|s| (ParamSet::Plant, s.path)))?;
+    Some(FieldKey { set, path, index }.display())
+}
+
 /// A value the library refused: it stays in its field with the reason.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Refused {
