@@ -1341,3 +1341,36 @@ fn a_blocked_switch_message_clears_at_the_next_switch_and_at_reset() {
     settle(&mut harness, 2);
     assert!(harness.state().message.is_none(), "{:?}", harness.state().message);
 }
+
+/// With no machine behind the address the watchdog stops the loop: the fault box says so once,
+/// with the loop's figure, not a second time with the link's own (500 ms beside 2002 ms).
+#[test]
+fn a_link_without_a_machine_gives_one_fault_line() {
+    use egui_kittest::kittest::NodeT as _;
+    let port = || std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
+    let (machine, local) = (port(), port());
+    let mut harness = harness();
+    settle(&mut harness, 2);
+    harness.get_by_label("UDP link…").click();
+    harness.step();
+    let link = &mut harness.state_mut().settings.link;
+    link.machine = machine.to_string();
+    link.local = local.to_string();
+    link.watchdog_samples = 50;
+    link.startup_timeout_s = 0.3;
+    harness.get_by_label("Connect").click();
+    let patience = std::time::Instant::now() + std::time::Duration::from_secs(30);
+    while harness.state().status.fault.is_none() && std::time::Instant::now() < patience {
+        harness.step();
+    }
+    settle(&mut harness, 3);
+    let fault = harness.state().status.fault.expect("the watchdog stopped the loop");
+    let reason = fault.reason.to_string();
+    let kind = reason.split(':').next().unwrap().to_string();
+    let lines: Vec<String> = harness
+        .get_all_by_role(egui::accesskit::Role::Label)
+        .filter_map(|n| n.value())
+        .filter(|text| text.starts_with(&format!("{kind}:")))
+        .collect();
+    assert_eq!(lines, [reason], "one line, the latched fault's");
+}

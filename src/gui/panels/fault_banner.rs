@@ -22,8 +22,12 @@ pub fn show(ui: &mut Ui, fault: &Fault, backend_text: Option<&FaultText>, action
                     .strong()
                     .color(link::ERROR_COLOR),
             );
-            ui.label(RichText::new(fault.reason.to_string()).color(Color32::WHITE).strong());
-            if let Some(text) = backend_text {
+            let reason = fault.reason.to_string();
+            ui.label(RichText::new(&reason).color(Color32::WHITE).strong());
+            // The backend's words only where they add to the reason: the link's own report of
+            // the same fault ("watchdog: no state packet for 500.6 ms" beside the latched
+            // "… for 2002.1 ms") read as two conflicting faults.
+            if let Some(text) = backend_text.filter(|t| !same_kind(t.as_str(), &reason)) {
                 ui.label(RichText::new(text.as_str()).color(Color32::WHITE));
             }
             ui.label(RichText::new(hint(&fault.reason)).color(Color32::from_gray(230)));
@@ -37,6 +41,12 @@ pub fn show(ui: &mut Ui, fault: &Fault, backend_text: Option<&FaultText>, action
                 actions.push(Action::ResetFault);
             }
         });
+}
+
+/// Whether two fault texts name the same kind of fault (what precedes their first colon).
+fn same_kind(a: &str, b: &str) -> bool {
+    let kind = |t: &str| t.split(':').next().map(str::trim).unwrap_or_default().to_string();
+    kind(a) == kind(b)
 }
 
 /// What the operator can do about a fault.
