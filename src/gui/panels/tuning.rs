@@ -417,9 +417,9 @@ fn spec_rows<T>(
             ui.horizontal_wrapped(|ui| {
                 ui.label(
                     RichText::new(format!(
-                        "refused, running {} {}: {}",
+                        "refused, running {}{}: {}",
                         format_value(running_value),
-                        spec.unit,
+                        unit_suffix(spec.unit),
                         r.reason
                     ))
                     .color(REFUSED_COLOR)
@@ -438,7 +438,11 @@ fn spec_title<T>(ui: &mut Ui, spec: &ParamSpec<T>, help: &str, any_modified: boo
             title = title.color(MODIFIED_COLOR);
         }
         ui.label(title).on_hover_text(help);
-        ui.label(RichText::new(format!("[{}]  {}", spec.unit, spec.equation)).weak())
+        let unit = match unit_suffix(spec.unit).trim() {
+            "" => String::new(),
+            unit => format!("[{unit}]  "),
+        };
+        ui.label(RichText::new(format!("{unit}{}", spec.equation)).weak())
             .on_hover_text(help);
         if any_modified {
             ui.label(RichText::new("* modified").color(MODIFIED_COLOR))
@@ -507,7 +511,7 @@ fn element_row<T>(
         .update_while_editing(false)
         .speed(speed)
         .max_decimals(number_format(row.reference).max(3))
-        .suffix(format!(" {}", spec.unit));
+        .suffix(unit_suffix(spec.unit));
     // Read before the field: its text edit consumes the key.
     let escape_pressed = ui.input(|i| i.key_pressed(egui::Key::Escape));
     let drag = ui
@@ -536,6 +540,14 @@ fn element_row<T>(
     }
     if slider.hovered() || slider.dragged() || drag.hovered() || drag.has_focus() {
         state.active = Some(key);
+    }
+}
+
+/// What follows a value: " N·s/m", nothing for a number without a unit ("1.00", not "1.00 -").
+fn unit_suffix(unit: &str) -> String {
+    match unit.trim() {
+        "" | "-" => String::new(),
+        unit => format!(" {unit}"),
     }
 }
 
@@ -850,5 +862,25 @@ mod tests {
         assert_eq!(round_to_resolution(6118.4371, 37.0), 6120.0);
         assert_eq!(round_to_resolution(0.123456, 0.002), 0.123);
         assert_eq!(round_to_resolution(5.0, 0.0), 5.0);
+    }
+
+    #[test]
+    fn a_unitless_value_has_no_dash_after_it() {
+        assert_eq!(unit_suffix("-"), "");
+        assert_eq!(unit_suffix(""), "");
+        assert_eq!(unit_suffix("N·s/m"), " N·s/m");
+    }
+
+    #[test]
+    fn a_reason_names_fields_by_their_labels_and_leaves_other_words_alone() {
+        assert_eq!(
+            readable_reason("outer.damping_min_ns_per_m.x must not exceed outer.damping_base_ns_per_m.x."),
+            "B_min X must not exceed B_0 X."
+        );
+        assert_eq!(
+            readable_reason("transition.duration_s: 0 is below 0.01"),
+            "t_t: 0 is below 0.01"
+        );
+        assert_eq!(readable_reason("no field here: 1.5 e.g."), "no field here: 1.5 e.g.");
     }
 }
