@@ -553,6 +553,12 @@ fn save_plots_as_png_asks_for_a_screenshot_and_writes_the_plot_area() {
     assert!(!message.is_error && message.text.contains("saved"), "{}", message.text);
     let bytes = std::fs::read(&path).unwrap();
     assert_eq!(&bytes[1..4], b"PNG");
+    // The whole window goes beside it, not over it.
+    harness.get_by_label("Save window as PNG").click();
+    harness.step();
+    let job = harness.state().png_job.as_ref().expect("a screenshot was requested");
+    assert_eq!(job.region, None, "the whole window");
+    assert_eq!(job.path, dir.path().join("window.png"));
 }
 
 fn set_slider(harness: &mut Harness<'static, HandoffApp>, name: &str, value: f64) {

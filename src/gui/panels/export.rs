@@ -3,7 +3,7 @@
 
 use eframe::egui;
 use egui::Ui;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use crate::gui::panels::commands::Action;
 use handoff::eval::history::History;
@@ -51,13 +51,52 @@ pub fn show(
     ui.horizontal_wrapped(|ui| {
         ui.label("PNG");
         ui.add(egui::TextEdit::singleline(png_path).desired_width(160.0));
-        for (label, whole_window) in [("Save plots as PNG", false), ("Save window as PNG", true)] {
-            if ui.add_enabled(!png_busy, egui::Button::new(label)).clicked() {
-                actions.push(Action::SavePng {
-                    path: PathBuf::from(png_path.trim()),
-                    whole_window,
-                });
+        let plots = PathBuf::from(png_path.trim());
+        let window = window_png_path(&plots);
+        for (label, path, whole_window) in [
+            ("Save plots as PNG", plots, false),
+            ("Save window as PNG", window, true),
+        ] {
+            let button = ui
+                .add_enabled(!png_busy, egui::Button::new(label))
+                .on_hover_text(format!("Writes {}", path.display()));
+            if button.clicked() {
+                actions.push(Action::SavePng { path, whole_window });
             }
         }
     });
+}
+
+/// Where "Save window as PNG" writes, beside the plots' path so one does not overwrite the
+/// other: `handoff-plots.png` → `handoff-window.png`, `run.png` → `run-window.png`.
+pub fn window_png_path(plots: &Path) -> PathBuf {
+    let stem = plots
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let extension = plots
+        .extension()
+        .map_or("png".into(), |e| e.to_string_lossy().into_owned());
+    let window_stem = match stem.strip_suffix("plots") {
+        Some(prefix) => format!("{prefix}window"),
+        None => format!("{stem}-window"),
+    };
+    plots.with_file_name(format!("{window_stem}.{extension}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_window_png_goes_beside_the_plots_png_never_onto_it() {
+        let cases = [
+            ("handoff-plots.png", "handoff-window.png"),
+            ("out/run.png", "out/run-window.png"),
+            ("shot", "shot-window.png"),
+        ];
+        for (plots, window) in cases {
+            assert_eq!(window_png_path(Path::new(plots)), PathBuf::from(window), "{plots}");
+        }
+    }
 }
