@@ -1277,6 +1277,32 @@ fn save_never_overwrites_a_shipped_preset_it_offers_a_new_name_and_revert_reads_
     assert_eq!(running_damping_base_x(&harness), 220.0, "what the file holds now runs");
 }
 
+/// The plot areas of the last frame, top to bottom (and axis by axis side by side).
+fn plot_areas(harness: &Harness<'static, HandoffApp>) -> Vec<egui::Rect> {
+    harness
+        .ctx
+        .data(|d| d.get_temp(egui::Id::unique("plot areas")))
+        .expect("the plots were drawn")
+}
+
+#[test]
+fn at_1280_by_720_with_the_export_row_and_the_link_form_open_every_plot_keeps_its_height() {
+    let mut harness = small_harness();
+    settle(&mut harness, 3);
+    harness.get_by_label("Export…").click();
+    settle(&mut harness, 2);
+    harness.get_by_label("UDP link…").click();
+    settle(&mut harness, 3);
+    let areas = plot_areas(&harness);
+    assert_eq!(areas.len(), 5, "{areas:?}");
+    for area in &areas {
+        assert!(area.height() >= 48.0, "a plot squeezed to {area:?}");
+    }
+    // Φ's time axis (its ticks and label, about 36 px) stays above the status bar.
+    let bottom = areas.last().unwrap().bottom() + 36.0;
+    assert!(bottom <= 700.0, "the time axis ends at {bottom}");
+}
+
 #[test]
 fn the_stacked_plots_share_a_time_origin_whatever_their_labels() {
     let mut harness = harness();
@@ -1284,10 +1310,7 @@ fn the_stacked_plots_share_a_time_origin_whatever_their_labels() {
     // Wide damping labels (four digits and more) beside Φ's "0.5".
     set_slider(&mut harness, "B_0 X", 1500.0);
     settle(&mut harness, 20);
-    let lefts: Vec<f32> = harness
-        .ctx
-        .data(|d| d.get_temp(egui::Id::unique("plot area lefts")))
-        .expect("the plots were drawn");
+    let lefts: Vec<f32> = plot_areas(&harness).iter().map(|r| r.left()).collect();
     assert!(lefts.len() >= 4, "{lefts:?}");
     let spread = lefts.iter().fold(f32::MIN, |a, &b| a.max(b)) - lefts.iter().fold(f32::MAX, |a, &b| a.min(b));
     assert!(spread < 0.5, "the plot areas start at {lefts:?}");

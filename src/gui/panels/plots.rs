@@ -558,9 +558,9 @@ struct Shared<'c> {
     axis_width: f32,
     /// The widest y axis drawn in this frame.
     widest_now: f32,
-    /// Where each plot's area starts, this frame (tests read it).
+    /// Each plot's area, this frame (tests read it).
     #[cfg(test)]
-    plot_lefts: Vec<f32>,
+    plot_areas: Vec<egui::Rect>,
 }
 
 /// The y axes' narrowest width: the labels of most plots fit it, so the width rarely changes.
@@ -601,7 +601,7 @@ pub fn show(ui: &mut Ui, settings: &PlotSettings, data: &PlotData, cursors: &mut
         axis_width,
         widest_now: MIN_Y_AXIS_WIDTH,
         #[cfg(test)]
-        plot_lefts: Vec::new(),
+        plot_areas: Vec::new(),
     };
     if settings.together {
         ui.columns(3, |columns| {
@@ -618,8 +618,8 @@ pub fn show(ui: &mut Ui, settings: &PlotSettings, data: &PlotData, cursors: &mut
     ui.data_mut(|d| d.insert_temp(axis_width_id(link), widest));
     #[cfg(test)]
     {
-        let lefts = std::mem::take(&mut shared.plot_lefts);
-        ui.data_mut(|d| d.insert_temp(egui::Id::unique("plot area lefts"), lefts));
+        let areas = std::mem::take(&mut shared.plot_areas);
+        ui.data_mut(|d| d.insert_temp(egui::Id::unique("plot areas"), areas));
     }
     ui.data_mut(|d| match hovered_now {
         Some(t) => {
@@ -633,6 +633,12 @@ pub fn show(ui: &mut Ui, settings: &PlotSettings, data: &PlotData, cursors: &mut
         .expand2(egui::vec2(4.0, 0.0))
 }
 
+/// The smallest plot area: a plot keeps at least this height when the Export row or the link
+/// form takes room (Φ's plot shrank to 22 px before).
+const MIN_PLOT_AREA_PX: f32 = 48.0;
+/// The height of the time axis (its ticks and its label) under the last plot.
+const TIME_AXIS_PX: f32 = 36.0;
+
 /// The stacked plots of one axis.
 fn show_axis(ui: &mut Ui, settings: &PlotSettings, data: &PlotData, axis: usize, shared: &mut Shared) {
     let pressing_view = data.contacting[axis];
@@ -642,9 +648,12 @@ fn show_axis(ui: &mut Ui, settings: &PlotSettings, data: &PlotData, axis: usize,
     let weights: f32 = stacks.iter().map(|s| s.weight).sum();
     // The note under the first plot and the gaps between plots.
     let note_height = 18.0;
-    let unit = ((ui.available_height() - 8.0 * stacks.len() as f32 - note_height) / weights).max(40.0);
+    let room = ui.available_height() - 8.0 * stacks.len() as f32 - note_height - TIME_AXIS_PX;
+    let unit = (room / weights).max(MIN_PLOT_AREA_PX);
     for stack in stacks {
-        let height = (stack.weight * unit).max(56.0);
+        // The last plot (Φ) carries the time axis under its area.
+        let axis_px = if stack.traces.is_empty() { TIME_AXIS_PX } else { 0.0 };
+        let height = (stack.weight * unit).max(MIN_PLOT_AREA_PX) + axis_px;
         show_stack(ui, (settings, data, &marks), axis, shared, &stack, height);
     }
 }
@@ -713,7 +722,7 @@ fn show_stack(
     let area_left = response.transform.frame().left();
     shared.widest_now = shared.widest_now.max(area_left - left);
     #[cfg(test)]
-    shared.plot_lefts.push(area_left);
+    shared.plot_areas.push(*response.transform.frame());
     if let Some(p) = response.inner {
         shared.hovered_now = Some(p.x);
         place_cursor(ui, &response.response, p.x, data, shared);
