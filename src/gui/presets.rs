@@ -6,10 +6,14 @@ use std::path::{Path, PathBuf};
 
 use egui::Ui;
 
+use super::file_dialog::Picked;
+
 /// What the preset bar asks for.
 pub enum PresetRequest {
     Load(PathBuf),
     Save(PathBuf),
+    /// Open… or Save as… found no file dialog: the path field (now focused) is the way.
+    NoDialog,
 }
 
 /// The presets the crate ships in `presets/`: Save never overwrites them (an edit saved over
@@ -90,22 +94,31 @@ pub fn bar(ui: &mut Ui, path_field: &mut String, available: &[PathBuf], native_d
                     ui.weak("no presets/ folder here");
                 }
             });
-        if native_dialogs
-            && ui.button("Open…").clicked()
-            && let Some(path) = super::file_dialog::pick(false, "Open preset", "json", path_field)
-        {
-            *path_field = path.display().to_string();
-            request = Some(PresetRequest::Load(path));
-        }
-        if native_dialogs
-            && ui.button("Save as…").clicked()
-            && let Some(path) = super::file_dialog::pick(true, "Save preset", "json", path_field)
-        {
-            *path_field = path.display().to_string();
-            request = Some(PresetRequest::Save(path));
+        let field_id = ui.make_persistent_id("preset path field");
+        for (label, save) in [("Open…", false), ("Save as…", true)] {
+            if !(native_dialogs && ui.button(label).clicked()) {
+                continue;
+            }
+            let title = if save { "Save preset" } else { "Open preset" };
+            match super::file_dialog::pick_or_say_why(save, title, "json", path_field) {
+                Picked::Path(path) => {
+                    *path_field = path.display().to_string();
+                    request = Some(if save {
+                        PresetRequest::Save(path)
+                    } else {
+                        PresetRequest::Load(path)
+                    });
+                }
+                Picked::Cancelled => {}
+                Picked::Unavailable => {
+                    ui.memory_mut(|m| m.request_focus(field_id));
+                    request = Some(PresetRequest::NoDialog);
+                }
+            }
         }
         ui.add(
             egui::TextEdit::singleline(path_field)
+                .id(field_id)
                 .desired_width(220.0)
                 .hint_text("path/to/preset.json"),
         )

@@ -1375,7 +1375,6 @@ fn a_blocked_switch_message_clears_at_the_next_switch_and_at_reset() {
 /// with the loop's figure, not a second time with the link's own (500 ms beside 2002 ms).
 #[test]
 fn a_link_without_a_machine_gives_one_fault_line() {
-    use egui_kittest::kittest::NodeT as _;
     let port = || std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
     let (machine, local) = (port(), port());
     let mut harness = harness();

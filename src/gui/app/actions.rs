@@ -144,6 +144,10 @@ impl HandoffApp {
                 self.load_preset(Preset::from_json(&text, &source), source);
             }
             Action::SavePreset(path) => self.save_preset(path),
+            Action::NoFileDialog => self.error(
+                "no file dialog on this system (no desktop portal): type the path in the field beside \
+                 the buttons, then Load or Save",
+            ),
             Action::ExportCsv { path, range_s } => self.export_csv(&path, range_s),
             Action::StartDemo(name) => {
                 self.run = RunKind::Demo(name);

@@ -65,6 +65,8 @@ pub enum Action {
         source: String,
     },
     SavePreset(PathBuf),
+    /// Open… or Save as… found no file dialog on this system.
+    NoFileDialog,
     ExportCsv {
         path: PathBuf,
         range_s: Option<(f64, f64)>,

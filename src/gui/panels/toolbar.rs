@@ -49,6 +49,7 @@ fn preset_row(ui: &mut Ui, settings: &mut Settings, view: &ToolbarView, actions:
             actions.push(match request {
                 PresetRequest::Load(p) => Action::LoadPreset(p),
                 PresetRequest::Save(p) => Action::SavePreset(p),
+                PresetRequest::NoDialog => Action::NoFileDialog,
             });
         }
         ui.separator();
