@@ -309,6 +309,14 @@ fn window_with_a_stand_in(
     options.wait_for_host_s = Some(20.0);
     options.key = key;
     let stand_in = std::thread::spawn(move || stand_in::serve(options));
+    (window_with_the_link_form(machine, local), stop, stand_in)
+}
+
+/// A window showing the link form, pointed at `machine` from `local`, its watchdog 0.5 s.
+fn window_with_the_link_form(
+    machine: std::net::SocketAddr,
+    local: std::net::SocketAddr,
+) -> Harness<'static, HandoffApp> {
     let mut harness = harness();
     settle(&mut harness, 2);
     harness.get_by_label("UDP link…").click();
@@ -317,7 +325,7 @@ fn window_with_a_stand_in(
     link.machine = machine.to_string();
     link.local = local.to_string();
     link.watchdog_samples = 250;
-    (harness, stop, stand_in)
+    harness
 }
 
 /// The link form's key file authenticates the link: with the machine's key the packets pass
@@ -568,7 +576,8 @@ fn set_slider(harness: &mut Harness<'static, HandoffApp>, name: &str, value: f64
     settle(harness, 3);
 }
 
-fn running_damping_base_x(harness: &Harness<'static, HandoffApp>) -> f64 {
+/// The B_0 the control thread runs, all three axes.
+fn running_damping_base(harness: &Harness<'static, HandoffApp>) -> handoff::common::axes::Axes {
     harness
         .state()
         .status
@@ -576,7 +585,10 @@ fn running_damping_base_x(harness: &Harness<'static, HandoffApp>) -> f64 {
         .expect("status arrived")
         .outer
         .damping_base_ns_per_m
-        .x
+}
+
+fn running_damping_base_x(harness: &Harness<'static, HandoffApp>) -> f64 {
+    running_damping_base(harness).x
 }
 
 #[test]
@@ -1117,14 +1129,7 @@ fn scrubbed_the_hand_views_show_the_recorded_hand_force_and_contact_not_zeros() 
 }
 
 fn running_damping_base_z(harness: &Harness<'static, HandoffApp>) -> f64 {
-    harness
-        .state()
-        .status
-        .params
-        .expect("status arrived")
-        .outer
-        .damping_base_ns_per_m
-        .z
+    running_damping_base(harness).z
 }
 
 /// Types `text` into a field's numeric entry a key at a time, a few frames per key (a person
@@ -1376,14 +1381,8 @@ fn a_blocked_switch_message_clears_at_the_next_switch_and_at_reset() {
 #[test]
 fn a_link_without_a_machine_gives_one_fault_line() {
     let port = || std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
-    let (machine, local) = (port(), port());
-    let mut harness = harness();
-    settle(&mut harness, 2);
-    harness.get_by_label("UDP link…").click();
-    harness.step();
+    let mut harness = window_with_the_link_form(port(), port());
     let link = &mut harness.state_mut().settings.link;
-    link.machine = machine.to_string();
-    link.local = local.to_string();
     link.watchdog_samples = 50;
     link.startup_timeout_s = 0.3;
     harness.get_by_label("Connect").click();

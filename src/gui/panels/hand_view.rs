@@ -133,7 +133,7 @@ fn projection_view(
     let (response, painter) = ui.allocate_painter(vec2(ui.available_width(), height), Sense::drag());
     let t = ViewTransform::new(response.rect.shrink(4.0), min, max);
     let visuals = ui.visuals();
-    draw_background(&painter, &t, projection, plant, margin, visuals);
+    let caption = draw_background(&painter, &t, projection, plant, margin, visuals);
 
     let tick = tick?;
     let position = tick
@@ -152,11 +152,12 @@ fn projection_view(
         position,
     };
     let hand = drag_hand(ui, &grab, view, settings);
-    draw_force_readout(&painter, &t, tick, visuals);
+    draw_force_readout(&painter, &t, tick, caption, visuals);
     hand
 }
 
-/// The view's ground, the tool's travel, the platform and the view's name.
+/// The view's ground, the tool's travel, the platform and the view's name; returns where the
+/// name is.
 fn draw_background(
     painter: &egui::Painter,
     t: &ViewTransform,
@@ -164,7 +165,7 @@ fn draw_background(
     plant: &PlantParams,
     margin: f64,
     visuals: &egui::Visuals,
-) {
+) -> Rect {
     let (a, b) = components(projection);
     painter.rect_filled(t.rect, 2.0, visuals.extreme_bg_color);
     // Travel of the tool.
@@ -201,7 +202,7 @@ fn draw_background(
         name,
         egui::FontId::proportional(12.0),
         visuals.weak_text_color(),
-    );
+    )
 }
 
 /// The ghost's tool, the tool and its holder, and the forces on it.
@@ -296,16 +297,23 @@ fn drag_hand(ui: &Ui, grab: &Grab, view: &mut HandView, settings: &HandSettings)
     hand
 }
 
-/// The hand and contact force magnitudes, top right of the view.
-fn draw_force_readout(painter: &egui::Painter, t: &ViewTransform, tick: &Tick, visuals: &egui::Visuals) {
+/// The hand and contact force magnitudes, top right of the view; under the view's name
+/// (`caption`) where the view is too narrow for both on one line.
+fn draw_force_readout(painter: &egui::Painter, t: &ViewTransform, tick: &Tick, caption: Rect, visuals: &egui::Visuals) {
     if let Some(truth) = &tick.main.truth {
         let f = truth.human_force_n;
         let text = format!("hand {:.1} N   contact {:.1} N", f.norm(), truth.contact_force_n.norm());
-        painter.text(
-            t.rect.right_top() + vec2(-4.0, 2.0),
-            egui::Align2::RIGHT_TOP,
-            text,
-            egui::FontId::proportional(12.0),
+        let galley = painter.layout_no_wrap(text, egui::FontId::proportional(12.0), visuals.text_color());
+        let right_top = t.rect.right_top() + vec2(-4.0, 2.0);
+        let beside = Rect::from_min_size(right_top - vec2(galley.size().x, 0.0), galley.size());
+        let top = if beside.left() < caption.right() + 8.0 {
+            caption.bottom() + 1.0
+        } else {
+            right_top.y
+        };
+        painter.galley(
+            egui::pos2(right_top.x - galley.size().x, top),
+            galley,
             visuals.text_color(),
         );
     }
