@@ -196,13 +196,21 @@ fn draw_background(
         Projection::Top => "top (X–Y)",
         Projection::Side => "side (X–Z)",
     };
-    painter.text(
-        t.rect.left_top() + vec2(4.0, 2.0),
-        egui::Align2::LEFT_TOP,
-        name,
-        egui::FontId::proportional(12.0),
-        visuals.weak_text_color(),
-    )
+    let galley = painter.layout_no_wrap(name.into(), egui::FontId::proportional(12.0), visuals.weak_text_color());
+    caption_text(painter, t.rect.left_top() + vec2(4.0, 2.0), galley)
+}
+
+/// A caption on the view's own ground, so the travel box's line does not run through it ("top"
+/// read "cop"); returns where it is.
+fn caption_text(painter: &egui::Painter, left_top: egui::Pos2, galley: std::sync::Arc<egui::Galley>) -> Rect {
+    let rect = Rect::from_min_size(left_top, galley.size());
+    painter.rect_filled(
+        rect.expand(1.0),
+        2.0,
+        painter.ctx().global_style().visuals.extreme_bg_color,
+    );
+    painter.galley(left_top, galley, egui::Color32::PLACEHOLDER);
+    rect
 }
 
 /// The ghost's tool, the tool and its holder, and the forces on it.
@@ -311,11 +319,7 @@ fn draw_force_readout(painter: &egui::Painter, t: &ViewTransform, tick: &Tick, c
         } else {
             right_top.y
         };
-        painter.galley(
-            egui::pos2(right_top.x - galley.size().x, top),
-            galley,
-            visuals.text_color(),
-        );
+        caption_text(painter, egui::pos2(right_top.x - galley.size().x, top), galley);
     }
 }
 
