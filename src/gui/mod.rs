@@ -176,6 +176,13 @@ pub fn run(options: LaunchOptions) -> anyhow::Result<()> {
     .map_err(|e| anyhow::anyhow!("the window could not open: {e}"))
 }
 
+/// `value` as it shows with `decimals` digits, without a minus on a zero: −0.004 kg shows
+/// "0.00 kg", not "-0.00 kg".
+pub fn without_negative_zero(value: f64, decimals: i32) -> f64 {
+    let scale = 10f64.powi(decimals);
+    if (value * scale).round() == 0.0 { 0.0 } else { value }
+}
+
 /// Text for the window's fonts, which have no combining circumflex (U+0302, the hat of an
 /// estimate): a letter with a precomposed hatted form gets it (`ŷ`); any other hatted symbol
 /// keeps its letters and says what the hat meant after it: `F̂_en` → `F_en (est.)`, and the
@@ -272,5 +279,16 @@ mod hat_tests {
         assert_eq!(hats("ŷ and ĉ"), "ŷ and ĉ");
         assert_eq!(hats("no hats here"), "no hats here");
         assert!(!hats("f̂_c, b̂").contains('\u{302}'));
+    }
+}
+
+#[cfg(test)]
+mod display_tests {
+    #[test]
+    fn a_value_that_shows_as_zero_shows_without_a_minus() {
+        assert_eq!(format!("{:.2}", super::without_negative_zero(-0.004, 2)), "0.00");
+        assert_eq!(format!("{:+.1}", super::without_negative_zero(-0.04, 1)), "+0.0");
+        assert_eq!(format!("{:.2}", super::without_negative_zero(-0.006, 2)), "-0.01");
+        assert_eq!(super::without_negative_zero(-17.2, 1), -17.2);
     }
 }

@@ -1115,7 +1115,7 @@ fn scrubbed_the_hand_views_show_the_recorded_hand_force_and_contact_not_zeros() 
         truth_then.human_force_n
     );
     assert!(truth.in_contact);
-    let f = truth_then.human_force_n;
+    let f = truth_then.human_force_n.map(|v| super::without_negative_zero(v, 1));
     harness.get_by_label_contains(&format!("F_hand = ({:+.1}, {:+.1}, {:+.1}) N", f.x, f.y, f.z));
     harness.get_by_label(&format!(
         "Pressing force on the platform: {:.1} N",

@@ -398,7 +398,7 @@ fn projection_heights(ui: &Ui, plant: &PlantParams) -> (f32, f32) {
 
 /// The hand force against its cap and the pressing force on the platform.
 fn force_labels(ui: &mut Ui, truth: &PlantTruth, settings: &HandSettings) {
-    let f = truth.human_force_n;
+    let f = truth.human_force_n.map(|v| crate::gui::without_negative_zero(v, 1));
     ui.label(format!(
         "F_hand = ({:+.1}, {:+.1}, {:+.1}) N, |F| = {:.1} N (cap {:.0} N)",
         f.x,
