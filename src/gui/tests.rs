@@ -309,6 +309,14 @@ fn window_with_a_stand_in(
     options.wait_for_host_s = Some(20.0);
     options.key = key;
     let stand_in = std::thread::spawn(move || stand_in::serve(options));
+    (window_with_the_link_form(machine, local), stop, stand_in)
+}
+
+/// A window showing the link form, pointed at `machine` from `local`, its watchdog 0.5 s.
+fn window_with_the_link_form(
+    machine: std::net::SocketAddr,
+    local: std::net::SocketAddr,
+) -> Harness<'static, HandoffApp> {
     let mut harness = harness();
     settle(&mut harness, 2);
     harness.get_by_label("UDP link…").click();
@@ -317,7 +325,7 @@ fn window_with_a_stand_in(
     link.machine = machine.to_string();
     link.local = local.to_string();
     link.watchdog_samples = 250;
-    (harness, stop, stand_in)
+    harness
 }
 
 /// The link form's key file authenticates the link: with the machine's key the packets pass
@@ -553,6 +561,12 @@ fn save_plots_as_png_asks_for_a_screenshot_and_writes_the_plot_area() {
     assert!(!message.is_error && message.text.contains("saved"), "{}", message.text);
     let bytes = std::fs::read(&path).unwrap();
     assert_eq!(&bytes[1..4], b"PNG");
+    // The whole window goes beside it, not over it.
+    harness.get_by_label("Save window as PNG").click();
+    harness.step();
+    let job = harness.state().png_job.as_ref().expect("a screenshot was requested");
+    assert_eq!(job.region, None, "the whole window");
+    assert_eq!(job.path, dir.path().join("window.png"));
 }
 
 fn set_slider(harness: &mut Harness<'static, HandoffApp>, name: &str, value: f64) {
@@ -562,7 +576,8 @@ fn set_slider(harness: &mut Harness<'static, HandoffApp>, name: &str, value: f64
     settle(harness, 3);
 }
 
-fn running_damping_base_x(harness: &Harness<'static, HandoffApp>) -> f64 {
+/// The B_0 the control thread runs, all three axes.
+fn running_damping_base(harness: &Harness<'static, HandoffApp>) -> handoff::common::axes::Axes {
     harness
         .state()
         .status
@@ -570,7 +585,10 @@ fn running_damping_base_x(harness: &Harness<'static, HandoffApp>) -> f64 {
         .expect("status arrived")
         .outer
         .damping_base_ns_per_m
-        .x
+}
+
+fn running_damping_base_x(harness: &Harness<'static, HandoffApp>) -> f64 {
+    running_damping_base(harness).x
 }
 
 #[test]
@@ -621,14 +639,19 @@ fn a_refused_edit_stays_in_its_field_with_the_reason_and_the_loop_keeps_running_
     };
     let refused = harness.state().tuning.refused.get(&key).cloned().expect("refused");
     assert_eq!(refused.value, 10.0, "the typed value is kept, not clamped");
-    assert!(refused.reason.contains("damping_min_ns_per_m.x"), "{}", refused.reason);
+    // The other field by its label, as the panel shows it, not by its path.
+    assert!(
+        refused.reason.starts_with("B_min X") && !refused.reason.contains("damping_min_ns_per_m"),
+        "{}",
+        refused.reason
+    );
     assert_eq!(harness.state().params.outer.damping_base_ns_per_m.x, 180.0);
     assert_eq!(
         running_damping_base_x(&harness),
         180.0,
         "the control thread keeps its set"
     );
-    harness.get_by_label_contains("refused, running 180 N·s/m: outer.damping_min_ns_per_m.x");
+    harness.get_by_label_contains("refused, running 180 N·s/m: B_min X");
     // Lowering B_min makes the refused B_0 valid: it is sent, so the field shows what runs.
     set_slider(&mut harness, "B_min X", 5.0);
     assert!(harness.state().tuning.refused.is_empty());
@@ -650,7 +673,7 @@ fn save_refuses_while_a_field_shows_a_refused_value_and_writes_no_file() {
     let message = harness.state().message.clone().expect("a message");
     assert!(message.is_error);
     assert!(
-        message.text.starts_with("not saved: B_0 X shows 10") && message.text.contains("damping_min_ns_per_m.x"),
+        message.text.starts_with("not saved: B_0 X shows 10") && message.text.contains("(B_min X"),
         "{}",
         message.text
     );
@@ -750,6 +773,7 @@ fn f1_opens_the_shortcut_help_listing_every_key() {
     assert!(harness.state().show_help);
     harness.get_by_label("Keyboard shortcuts");
     for key in [
+        "F12",
         "Space",
         "Esc",
         "F1  or  ?",
@@ -1043,4 +1067,337 @@ fn x_y_and_z_together_draw_a_column_of_plots_for_each_axis() {
     settle(&mut harness, 3);
     assert!(!harness.state().settings.plots.together);
     assert_eq!(harness.query_all_by_label("x_m (command)").count(), 1);
+}
+
+/// Plays the Exp2 demo (the scripted operator guides, presses and lets go) until `until_s`,
+/// keeping the newest sample of every frame as the loop published it.
+fn exp2_recorded(until_s: f64) -> (Harness<'static, HandoffApp>, Vec<handoff::host::control_loop::Sample>) {
+    let mut harness = harness();
+    settle(&mut harness, 3);
+    harness.state_mut().apply(super::app::Action::StartDemo("exp2.json"));
+    let mut recorded = Vec::new();
+    for _ in 0..2000 {
+        settle(&mut harness, 1);
+        let latest = harness.state().views.latest.expect("samples arrived").main;
+        recorded.push(latest);
+        if latest.time_s >= until_s {
+            break;
+        }
+    }
+    assert!(recorded.last().unwrap().time_s >= until_s);
+    (harness, recorded)
+}
+
+#[test]
+fn scrubbed_the_hand_views_show_the_recorded_hand_force_and_contact_not_zeros() {
+    let (mut harness, recorded) = exp2_recorded(4.0);
+    // An instant where the operator pushes the tool onto the platform.
+    let then = recorded
+        .iter()
+        .rev()
+        .find(|s| s.truth.is_some_and(|t| t.in_contact && t.human_force_n.norm() > 5.0))
+        .copied()
+        .expect("the demo's operator presses on the platform");
+    let truth_then = then.truth.unwrap();
+    harness.key_press(egui::Key::P);
+    settle(&mut harness, 3);
+    harness
+        .get_by_role_and_label(egui::accesskit::Role::Slider, "time cursor")
+        .set_value_accesskit(then.time_s);
+    settle(&mut harness, 2);
+    let shown = harness.state().shown_tick().expect("a sample at the cursor");
+    assert_eq!(shown.main.time_s, then.time_s);
+    let truth = shown.main.truth.expect("the truth is shown");
+    assert!(
+        (truth.human_force_n - truth_then.human_force_n).norm() < 1e-4,
+        "{:?} vs the recorded {:?}",
+        truth.human_force_n,
+        truth_then.human_force_n
+    );
+    assert!(truth.in_contact);
+    let f = truth_then.human_force_n.map(|v| super::without_negative_zero(v, 1));
+    harness.get_by_label_contains(&format!("F_hand = ({:+.1}, {:+.1}, {:+.1}) N", f.x, f.y, f.z));
+    harness.get_by_label(&format!(
+        "Pressing force on the platform: {:.1} N",
+        truth_then.contact_force_n.z.max(0.0)
+    ));
+    assert_eq!(
+        shown.main.measurement.joint_velocity_rad_per_s,
+        then.measurement.joint_velocity_rad_per_s.map(|v| v as f32 as f64),
+        "the speed gauge reads the recorded speed"
+    );
+}
+
+fn running_damping_base_z(harness: &Harness<'static, HandoffApp>) -> f64 {
+    running_damping_base(harness).z
+}
+
+/// Types `text` into a field's numeric entry a key at a time, a few frames per key (a person
+/// types about as fast), without committing it.
+fn type_into(harness: &mut Harness<'static, HandoffApp>, entry: &str, text: &str) {
+    harness.get_by_label(entry).click();
+    settle(harness, 2);
+    for c in text.chars() {
+        harness.get_by_label(entry).type_text(&c.to_string());
+        settle(harness, 5);
+    }
+}
+
+#[test]
+fn a_typed_gain_applies_only_on_enter_and_is_one_undo_step() {
+    let mut harness = harness();
+    settle(&mut harness, 2);
+    harness.state_mut().settings.gain_ramp_s = 0.0;
+    let preset = running_damping_base_z(&harness);
+    type_into(&mut harness, "B_0 Z entry", "500");
+    assert_eq!(
+        running_damping_base_z(&harness),
+        preset,
+        "nothing half-typed reaches the loop"
+    );
+    assert_eq!(harness.state().params.outer.damping_base_ns_per_m.z, preset);
+    harness.key_press(egui::Key::Enter);
+    settle(&mut harness, 3);
+    assert_eq!(running_damping_base_z(&harness), 500.0, "Enter commits");
+    type_into(&mut harness, "B_0 Z entry", "250");
+    assert_eq!(running_damping_base_z(&harness), 500.0);
+    // Esc while typing drops the text and stops nothing.
+    harness.key_press(egui::Key::Escape);
+    settle(&mut harness, 3);
+    assert_eq!(running_damping_base_z(&harness), 500.0, "Esc drops the typed text");
+    assert!(harness.state().status.fault.is_none(), "Esc in a field is not the stop");
+    // Focus leaving the field commits too.
+    type_into(&mut harness, "B_0 Z entry", "250");
+    harness.get_by_label("B_0 X entry").click();
+    settle(&mut harness, 3);
+    assert_eq!(running_damping_base_z(&harness), 250.0, "losing focus commits");
+    // One undo step per committed value: 250 → 500 → the preset's, no 2 or 25 or 50 between.
+    harness.key_press(egui::Key::Escape);
+    settle(&mut harness, 2);
+    harness.state_mut().tuning.active = None;
+    harness.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Z);
+    settle(&mut harness, 3);
+    assert_eq!(running_damping_base_z(&harness), 500.0);
+    harness.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Z);
+    settle(&mut harness, 3);
+    assert_eq!(running_damping_base_z(&harness), preset);
+}
+
+/// The preset bar's drop-down (it has no label; it shows "presets/").
+fn preset_list<'a>(harness: &'a Harness<'static, HandoffApp>) -> egui_kittest::Node<'a> {
+    harness
+        .get_all_by_role(egui::accesskit::Role::ComboBox)
+        .find(|n| n.value().as_deref() == Some("presets/"))
+        .expect("the preset list")
+}
+
+#[test]
+fn esc_closes_the_open_list_and_the_help_before_it_stops_and_f12_stops_whatever_is_open() {
+    use handoff::host::safety::FaultReason;
+    let mut harness = harness();
+    settle(&mut harness, 3);
+    // The preset list: Esc closes it, the robot runs on.
+    preset_list(&harness).click();
+    settle(&mut harness, 2);
+    assert!(egui::Popup::is_any_open(&harness.ctx), "the list is open");
+    harness.key_press(egui::Key::Escape);
+    settle(&mut harness, 3);
+    assert!(!egui::Popup::is_any_open(&harness.ctx), "Esc closed the list");
+    assert!(harness.state().status.fault.is_none(), "and stopped nothing");
+    // The help: Esc closes it.
+    harness.key_press(egui::Key::F1);
+    settle(&mut harness, 2);
+    assert!(harness.state().show_help);
+    harness.key_press(egui::Key::Escape);
+    settle(&mut harness, 3);
+    assert!(!harness.state().show_help, "Esc closed the help");
+    assert!(harness.state().status.fault.is_none());
+    // F12 stops with the list open, and the list is left as it was.
+    preset_list(&harness).click();
+    settle(&mut harness, 2);
+    harness.key_press(egui::Key::F12);
+    settle(&mut harness, 3);
+    let fault = harness.state().status.fault.expect("F12 latched a fault stop");
+    assert_eq!(fault.reason, FaultReason::EmergencyStop);
+    harness.get_all_by_label("Reset fault").next().unwrap().click();
+    settle(&mut harness, 3);
+    assert!(harness.state().status.fault.is_none());
+    // With nothing open, Esc is the stop.
+    harness.key_press(egui::Key::Escape);
+    settle(&mut harness, 3);
+    assert!(harness.state().status.fault.is_some(), "Esc with nothing open stops");
+}
+
+#[test]
+fn save_never_overwrites_a_shipped_preset_it_offers_a_new_name_and_revert_reads_the_file() {
+    let shipped = std::path::Path::new("presets/paper.json");
+    let before = std::fs::read(shipped).expect("the shipped preset");
+    let mut harness = harness();
+    settle(&mut harness, 2);
+    harness.state_mut().settings.gain_ramp_s = 0.0;
+    set_slider(&mut harness, "B_0 X", 250.0);
+    harness.state_mut().settings.preset_path_field = "presets/paper.json".into();
+    harness.get_by_label("Save").click();
+    settle(&mut harness, 2);
+    assert_eq!(std::fs::read(shipped).unwrap(), before, "the shipped file is untouched");
+    let message = harness.state().message.clone().expect("a message");
+    assert!(
+        message.is_error && message.text.contains("shipped preset"),
+        "{}",
+        message.text
+    );
+    let offered = harness.state().settings.preset_path_field.clone();
+    assert!(
+        offered.starts_with("presets/paper-edited"),
+        "a new name is offered: {offered}"
+    );
+    assert!(!std::path::Path::new(&offered).exists());
+    // Spelled another way it is still the shipped file.
+    harness.state_mut().settings.preset_path_field = "./presets/../presets/extended.json".into();
+    harness.get_by_label("Save").click();
+    settle(&mut harness, 2);
+    assert!(
+        harness
+            .state()
+            .message
+            .as_ref()
+            .unwrap()
+            .text
+            .contains("shipped preset")
+    );
+
+    // Revert reads the preset's file as it is on disk now.
+    let dir = tempfile::tempdir().unwrap();
+    let mine = dir.path().join("mine.json");
+    std::fs::write(&mine, &before).unwrap();
+    harness.state_mut().apply(super::app::Action::LoadPreset(mine.clone()));
+    settle(&mut harness, 2);
+    set_slider(&mut harness, "B_0 X", 250.0);
+    let mut on_disk = Preset::load(&mine).unwrap();
+    on_disk.controller.outer.damping_base_ns_per_m.x = 220.0;
+    on_disk.save(&mine).unwrap();
+    harness.get_by_label("Revert to preset").click();
+    settle(&mut harness, 3);
+    assert_eq!(harness.state().params.outer.damping_base_ns_per_m.x, 220.0);
+    assert_eq!(running_damping_base_x(&harness), 220.0, "what the file holds now runs");
+}
+
+/// The plot areas of the last frame, top to bottom (and axis by axis side by side).
+fn plot_areas(harness: &Harness<'static, HandoffApp>) -> Vec<egui::Rect> {
+    harness
+        .ctx
+        .data(|d| d.get_temp(egui::Id::unique("plot areas")))
+        .expect("the plots were drawn")
+}
+
+#[test]
+fn at_1280_by_720_with_the_export_row_and_the_link_form_open_every_plot_keeps_its_height() {
+    let mut harness = small_harness();
+    settle(&mut harness, 3);
+    harness.get_by_label("Export…").click();
+    settle(&mut harness, 2);
+    harness.get_by_label("UDP link…").click();
+    settle(&mut harness, 3);
+    let areas = plot_areas(&harness);
+    assert_eq!(areas.len(), 5, "{areas:?}");
+    for area in &areas {
+        assert!(area.height() >= 48.0, "a plot squeezed to {area:?}");
+    }
+    // Φ's time axis (its ticks and label, about 36 px) stays above the status bar.
+    let bottom = areas.last().unwrap().bottom() + 36.0;
+    assert!(bottom <= 700.0, "the time axis ends at {bottom}");
+}
+
+#[test]
+fn the_stacked_plots_share_a_time_origin_whatever_their_labels() {
+    let mut harness = harness();
+    harness.state_mut().settings.gain_ramp_s = 0.0;
+    // Wide damping labels (four digits and more) beside Φ's "0.5".
+    set_slider(&mut harness, "B_0 X", 1500.0);
+    settle(&mut harness, 20);
+    let lefts: Vec<f32> = plot_areas(&harness).iter().map(|r| r.left()).collect();
+    assert!(lefts.len() >= 4, "{lefts:?}");
+    let spread = lefts.iter().fold(f32::MIN, |a, &b| a.max(b)) - lefts.iter().fold(f32::MAX, |a, &b| a.min(b));
+    assert!(spread < 0.5, "the plot areas start at {lefts:?}");
+}
+
+#[test]
+fn exp1_opens_on_x_and_exp2_on_z_the_axes_the_experiments_are_about() {
+    let mut harness = harness();
+    settle(&mut harness, 2);
+    harness.state_mut().apply(super::app::Action::StartDemo("exp1.json"));
+    settle(&mut harness, 2);
+    assert_eq!(harness.state().settings.plots.axis, 0, "Exp1 is an X-axis experiment");
+    harness.state_mut().apply(super::app::Action::StartDemo("exp2.json"));
+    settle(&mut harness, 2);
+    assert_eq!(harness.state().settings.plots.axis, 2);
+}
+
+#[test]
+fn a_blocked_switch_message_clears_at_the_next_switch_and_at_reset() {
+    let mut harness = harness();
+    harness.state_mut().settings.block_switch_while_moving = true;
+    settle(&mut harness, 20);
+    let holder = harness
+        .state()
+        .hand_view_holder_screen(super::panels::hand_view::Projection::Top)
+        .expect("the top view was drawn");
+    harness.drag_at(holder);
+    harness.step();
+    for i in 1..=6 {
+        harness.hover_at(holder + egui::vec2(20.0 * i as f32, 0.0));
+        harness.step();
+    }
+    harness.key_press(egui::Key::Space);
+    harness.step();
+    let blocked = |h: &Harness<'static, HandoffApp>| {
+        h.state()
+            .message
+            .as_ref()
+            .is_some_and(|m| m.text.starts_with("Switch blocked"))
+    };
+    assert!(blocked(&harness), "{:?}", harness.state().message);
+    harness.drop_at(holder + egui::vec2(120.0, 0.0));
+    // Let the robot come to rest, then switch.
+    for _ in 0..200 {
+        settle(&mut harness, 1);
+        if harness.state().views.latest.is_some_and(|t| t.main_stationary) {
+            break;
+        }
+    }
+    harness.key_press(egui::Key::Space);
+    settle(&mut harness, 3);
+    assert_eq!(harness.state().status.requested_mode, Mode::Autonomous);
+    assert!(!blocked(&harness), "stale after the switch went through");
+    // And a Reset clears what was said about the run before.
+    harness.state_mut().message = Some(super::app::Message::new("Switch blocked: earlier", true));
+    harness.get_by_label("Reset").click();
+    settle(&mut harness, 2);
+    assert!(harness.state().message.is_none(), "{:?}", harness.state().message);
+}
+
+/// With no machine behind the address the watchdog stops the loop: the fault box says so once,
+/// with the loop's figure, not a second time with the link's own (500 ms beside 2002 ms).
+#[test]
+fn a_link_without_a_machine_gives_one_fault_line() {
+    let port = || std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
+    let mut harness = window_with_the_link_form(port(), port());
+    let link = &mut harness.state_mut().settings.link;
+    link.watchdog_samples = 50;
+    link.startup_timeout_s = 0.3;
+    harness.get_by_label("Connect").click();
+    let patience = std::time::Instant::now() + std::time::Duration::from_secs(30);
+    while harness.state().status.fault.is_none() && std::time::Instant::now() < patience {
+        harness.step();
+    }
+    settle(&mut harness, 3);
+    let fault = harness.state().status.fault.expect("the watchdog stopped the loop");
+    let reason = fault.reason.to_string();
+    let kind = reason.split(':').next().unwrap().to_string();
+    let lines: Vec<String> = harness
+        .get_all_by_role(egui::accesskit::Role::Label)
+        .filter_map(|n| n.value())
+        .filter(|text| text.starts_with(&format!("{kind}:")))
+        .collect();
+    assert_eq!(lines, [reason], "one line, the latched fault's");
 }

@@ -19,13 +19,15 @@
 //! mode) is the one exception: the new rig arrives boxed and the old one is sent back to the host
 //! to be dropped there.
 //!
-//! The parts: `core` is the per-cycle work, `pacing` the deadline pacing around it, `rig` what
+//! The parts: `core` is the per-cycle work, `pacing` the deadline pacing around it, `priority`
+//! the threads' scheduling priorities (the control thread's and background work's), `rig` what
 //! runs, `timing` the period statistics (the fixed-buffer texts that cross the queues are
 //! [`crate::common::fixed_text`]). This file is the host's API and the values that cross the
 //! queues.
 
 mod core;
 mod pacing;
+pub mod priority;
 mod rig;
 mod timing;
 
@@ -481,6 +483,37 @@ mod tests {
         // The host takes them back, and replacements go through again.
         assert!(runtime.send(Command::Replace(Box::new(rig()))).is_ok());
         assert_eq!(runtime.replacements_in_flight, 1);
+    }
+
+    /// Waits up to 10 s of wall time for the status to satisfy `done`.
+    fn wait_for(runtime: &mut Runtime, done: impl Fn(&LoopStatus) -> bool) {
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while !done(runtime.status()) && Instant::now() < deadline {
+            runtime.drain_ticks(|_| {});
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        assert!(done(runtime.status()), "{:?}", runtime.status().timing);
+    }
+
+    #[test]
+    fn paused_time_is_not_missed_time() {
+        let mut runtime = Runtime::spawn(rig(), Pace::RealTime { speed: 1.0 }, PacingConfig::default()).unwrap();
+        wait_for(&mut runtime, |s| s.steps > 20);
+        runtime.send(Command::SetPaused(true)).unwrap();
+        wait_for(&mut runtime, |s| s.paused);
+        let before = runtime.status().timing.missed_steps;
+        let steps = runtime.status().steps;
+        // Paused 300 ms before each of three single steps: 150 periods of 2 ms each time with
+        // no step, none of them missed.
+        for n in 1..=3 {
+            std::thread::sleep(Duration::from_millis(300));
+            runtime.send(Command::Step { samples: 1 }).unwrap();
+            wait_for(&mut runtime, |s| s.steps == steps + n);
+        }
+        let missed = runtime.status().timing.missed_steps - before;
+        // A stall of a loaded machine may miss a few; counting the pauses would add about 300.
+        assert!(missed < 50, "{missed} steps counted as missed over a pause");
+        runtime.shutdown().expect("the control thread ended without a panic");
     }
 
     #[test]

@@ -7,6 +7,7 @@ use std::time::{Duration, Instant};
 
 use super::Pace;
 use super::core::ControlCore;
+use super::priority::set_realtime_priority;
 
 impl ControlCore {
     /// The thread's loop: pacing around [`Self::step`].
@@ -17,6 +18,7 @@ impl ControlCore {
         let mut deadline = Instant::now();
         let mut last_start: Option<Instant> = None;
         let mut last_status = Instant::now();
+        let mut idle = false;
         while !shutdown.load(Ordering::Relaxed) {
             self.drain_commands();
             if last_status.elapsed().as_secs_f64() >= self.config.status_interval_s {
@@ -26,9 +28,12 @@ impl ControlCore {
             if !self.wants_step() {
                 std::thread::sleep(Duration::from_millis(1));
                 last_start = None;
+                idle = true;
                 continue;
             }
-            if std::mem::take(&mut self.pace_changed) {
+            // Paused time is no missed time: the pace starts again from now, not from the
+            // deadline before the pause (a single step after 4 s paused counted 1906 misses).
+            if std::mem::take(&mut self.pace_changed) | std::mem::take(&mut idle) {
                 deadline = Instant::now();
                 last_start = None;
             }
@@ -80,21 +85,6 @@ impl ControlCore {
             self.jitter.add((actual - nominal.as_secs_f64()).abs());
         }
     }
-}
-
-/// Asks for SCHED_FIFO at `priority` for the calling thread; false when not permitted.
-#[cfg(target_os = "linux")]
-fn set_realtime_priority(priority: i32) -> bool {
-    let param = libc::sched_param {
-        sched_priority: priority,
-    };
-    // SAFETY: plain system call on the current thread with a valid parameter block.
-    unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) == 0 }
-}
-
-#[cfg(not(target_os = "linux"))]
-fn set_realtime_priority(_priority: i32) -> bool {
-    false
 }
 
 /// Sleeps until `spin_s` before `deadline`, then spins to it.

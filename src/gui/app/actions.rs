@@ -77,6 +77,7 @@ impl HandoffApp {
                 true
             }
             Err(reason) => {
+                let reason = tuning::readable_reason(&reason);
                 self.tuning.refused.insert(key, Refused { value, reason });
                 false
             }
@@ -143,9 +144,16 @@ impl HandoffApp {
                 self.load_preset(Preset::from_json(&text, &source), source);
             }
             Action::SavePreset(path) => self.save_preset(path),
+            Action::NoFileDialog => self.error(
+                "no file dialog on this system (no desktop portal): type the path in the field beside \
+                 the buttons, then Load or Save",
+            ),
             Action::ExportCsv { path, range_s } => self.export_csv(&path, range_s),
             Action::StartDemo(name) => {
                 self.run = RunKind::Demo(name);
+                if let Some(axis) = crate::gui::panels::demo::demo_axis(name) {
+                    self.settings.plots.axis = axis;
+                }
                 self.apply(Action::Reset);
             }
             Action::StopDemo => self.back_to_interactive(),
@@ -199,8 +207,20 @@ impl HandoffApp {
         }
     }
 
+    /// Back to the preset as its file holds it now (re-read: the file is the reference, not what
+    /// the window remembers of it); a built-in preset or a file that no longer loads reverts to
+    /// the set that was loaded, and says so.
     fn revert_params(&mut self) {
         self.tuning.clear_refused(ParamSet::Controller);
+        let file = std::path::Path::new(&self.preset_source);
+        if file.is_file() {
+            match Preset::load(file) {
+                Ok(preset) => self.preset = preset,
+                Err(e) => self.error(format!(
+                    "reverted to the set loaded earlier: the file is refused now: {e}"
+                )),
+            }
+        }
         self.params = self.preset.controller;
         self.send_params();
     }
@@ -227,6 +247,9 @@ impl HandoffApp {
         }
         if moving {
             self.error("Switched while moving: Theorem 1 assumes ẋ_m ≈ 0, the transition may not be smooth.");
+        } else {
+            // A switch that went through makes an earlier "Switch blocked" stale.
+            self.message = None;
         }
         self.send(Command::ToggleMode);
     }
@@ -244,6 +267,8 @@ impl HandoffApp {
     }
 
     fn reset(&mut self) {
+        // What was said about the run before is stale in the new one.
+        self.message = None;
         match self.build_rig() {
             Ok((rig, plant_reference)) => {
                 self.ghost_kind = self.settings.compare_with;
@@ -288,6 +313,18 @@ impl HandoffApp {
     }
 
     fn save_preset(&mut self, path: std::path::PathBuf) {
+        if crate::gui::presets::is_shipped(&path) {
+            // Asks for a new name: the field gets a free one, a second Save writes it.
+            let suggested = crate::gui::presets::new_name_for(&path);
+            self.settings.preset_path_field = suggested.display().to_string();
+            self.error(format!(
+                "not saved: {} is a shipped preset and is never overwritten; Save again to write {}, \
+                 or type another name (or use Save as…)",
+                path.display(),
+                suggested.display()
+            ));
+            return;
+        }
         let mut preset = self.preset.clone();
         preset.controller = self.params;
         if let Some(stem) = path.file_stem() {
@@ -306,7 +343,7 @@ impl HandoffApp {
             return;
         }
         if let Err(reason) = check_params(&preset.controller) {
-            self.error(format!("not saved: {reason}"));
+            self.error(format!("not saved: {}", tuning::readable_reason(&reason)));
             return;
         }
         match preset.save(&path) {

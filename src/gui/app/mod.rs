@@ -117,6 +117,8 @@ pub struct HandoffApp {
     switch_rect: Option<egui::Rect>,
     /// The shortcut help window (F1 or ?).
     pub show_help: bool,
+    /// A text field had the keyboard at the end of the last frame (what Esc closes first).
+    typing: bool,
     /// The export rows (CSV, PNG) under the plot controls.
     pub show_export: bool,
     /// The plots' time cursors (scrub, A, B).
@@ -174,6 +176,7 @@ impl HandoffApp {
             message_anchor: None,
             switch_rect: None,
             show_help: false,
+            typing: false,
             show_export: false,
             cursors: plots::Cursors::default(),
             fit: FitPanels::default(),
@@ -332,7 +335,7 @@ impl HandoffApp {
 
     fn refresh_preset_list(&mut self) {
         if self.presets_listed.is_none_or(|t| t.elapsed() > Duration::from_secs(2)) {
-            self.available_presets = presets::list_presets(std::path::Path::new("presets"));
+            self.available_presets = presets::list_presets(std::path::Path::new(presets::PRESET_FOLDER));
             self.presets_listed = Some(Instant::now());
         }
     }
@@ -343,7 +346,11 @@ impl HandoffApp {
         let mut actions = Vec::new();
         let ctx = ui.ctx().clone();
 
-        keys::shortcuts(&ctx, &mut actions);
+        let open = keys::Open {
+            typing: self.typing,
+            help: self.show_help,
+        };
+        keys::shortcuts(&ctx, open, &mut actions);
         // A message caused by a click is shown where the pointer clicked; one caused by a key
         // by the mode switch.
         self.message_anchor = if ctx.input(|i| i.pointer.any_click() || i.pointer.any_released()) {
@@ -387,6 +394,7 @@ impl HandoffApp {
         keys::help_window(&ctx, &mut self.show_help);
         self.show_message(&ctx);
         self.advance_png(&ctx);
+        self.typing = ctx.egui_wants_keyboard_input();
         self.frames.record(started.elapsed().as_secs_f64());
     }
 

@@ -77,6 +77,48 @@ pub fn set_element<T>(specs: &[ParamSpec<T>], value: &mut T, key: &FieldKey, x: 
     }
 }
 
+/// A library reason with every field it names written as the panel labels it: "B_min X", not
+/// `outer.damping_min_ns_per_m.x` (the paths stay in each field's hover text).
+pub fn readable_reason(reason: &str) -> String {
+    let mut out = String::with_capacity(reason.len());
+    let mut rest = reason;
+    let is_path_char = |c: char| c.is_ascii_alphanumeric() || c == '_' || c == '.';
+    while let Some(start) = rest.find(is_path_char) {
+        out.push_str(&rest[..start]);
+        let token_len = rest[start..]
+            .find(|c: char| !is_path_char(c))
+            .unwrap_or(rest.len() - start);
+        let token = &rest[start..start + token_len];
+        // A sentence's full stop is not part of the path.
+        let path = token.trim_end_matches('.');
+        match field_label(path) {
+            Some(label) => {
+                out.push_str(&label);
+                out.push_str(&token[path.len()..]);
+            }
+            None => out.push_str(token),
+        }
+        rest = &rest[start + token_len..];
+    }
+    out.push_str(rest);
+    out
+}
+
+/// The panel's label of a field's dotted path (`outer.damping_min_ns_per_m.x` → `B_min X`).
+fn field_label(path: &str) -> Option<String> {
+    let (base, index) = match path.rsplit_once('.') {
+        Some((base, axis)) => match handoff::common::axes::AXIS_NAMES.iter().position(|&a| a == axis) {
+            Some(index) => (base, index),
+            None => (path, 0),
+        },
+        None => (path, 0),
+    };
+    let (set, path) = spec_of(CONTROLLER_SPECS, base)
+        .map(|s| (ParamSet::Controller, s.path))
+        .or_else(|| spec_of(PLANT_SPECS, base).map(|s| (ParamSet::Plant, s.path)))?;
+    Some(FieldKey { set, path, index }.display())
+}
+
 /// A value the library refused: it stays in its field with the reason.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Refused {
@@ -101,6 +143,10 @@ pub struct TuningState {
     /// The field under the pointer or with the keyboard in the last frame: Ctrl+Z undoes its
     /// latest edit; without one, the latest edit of any field.
     pub active: Option<FieldKey>,
+    /// The field whose typing Esc dropped, and the frame (egui's pass number): egui 0.37's
+    /// `DragValue` keeps the dropped text and applies it a frame later (it still sees "focus
+    /// lost", now without the Esc), which this ignores.
+    escaped: Option<(FieldKey, u64)>,
 }
 
 impl TuningState {
@@ -371,9 +417,9 @@ fn spec_rows<T>(
             ui.horizontal_wrapped(|ui| {
                 ui.label(
                     RichText::new(format!(
-                        "refused, running {} {}: {}",
+                        "refused, running {}{}: {}",
                         format_value(running_value),
-                        spec.unit,
+                        unit_suffix(spec.unit),
                         r.reason
                     ))
                     .color(REFUSED_COLOR)
@@ -392,7 +438,11 @@ fn spec_title<T>(ui: &mut Ui, spec: &ParamSpec<T>, help: &str, any_modified: boo
             title = title.color(MODIFIED_COLOR);
         }
         ui.label(title).on_hover_text(help);
-        ui.label(RichText::new(format!("[{}]  {}", spec.unit, spec.equation)).weak())
+        let unit = match unit_suffix(spec.unit).trim() {
+            "" => String::new(),
+            unit => format!("[{unit}]  "),
+        };
+        ui.label(RichText::new(format!("{unit}{}", spec.equation)).weak())
             .on_hover_text(help);
         if any_modified {
             ui.label(RichText::new("* modified").color(MODIFIED_COLOR))
@@ -454,10 +504,16 @@ fn element_row<T>(
     } else {
         (hi - lo) / 500.0
     };
+    // A typed value applies on Enter or when the field loses focus, never per keystroke: "500"
+    // typed into B_0 would otherwise run 5 and 50 on the robot first, and log them for undo.
+    // Esc while typing drops the text.
     let drag = egui::DragValue::new(&mut typed)
+        .update_while_editing(false)
         .speed(speed)
         .max_decimals(number_format(row.reference).max(3))
-        .suffix(format!(" {}", spec.unit));
+        .suffix(unit_suffix(spec.unit));
+    // Read before the field: its text edit consumes the key.
+    let escape_pressed = ui.input(|i| i.key_pressed(egui::Key::Escape));
     let drag = ui
         .scope(|ui| {
             if row.refused {
@@ -471,11 +527,27 @@ fn element_row<T>(
         })
         .inner
         .on_hover_text(help);
-    if drag.changed() && (typed != shown || typed.is_nan() != shown.is_nan()) {
+    // Its own name (the unit alone would name every field alike) for screen readers and tests.
+    ui.ctx()
+        .accesskit_node_builder(drag.id, |builder| builder.set_label(format!("{name} entry")));
+    let pass = ui.ctx().cumulative_pass_nr();
+    if drag.lost_focus() && escape_pressed {
+        state.escaped = Some((key, pass));
+    }
+    let dropped = state.escaped.is_some_and(|(k, at)| k == key && pass <= at + 2);
+    if drag.changed() && !dropped && (typed != shown || typed.is_nan() != shown.is_nan()) {
         out.edits.push((key, typed, drag.dragged() && !drag.drag_started()));
     }
     if slider.hovered() || slider.dragged() || drag.hovered() || drag.has_focus() {
         state.active = Some(key);
+    }
+}
+
+/// What follows a value: " N·s/m", nothing for a number without a unit ("1.00", not "1.00 -").
+fn unit_suffix(unit: &str) -> String {
+    match unit.trim() {
+        "" | "-" => String::new(),
+        unit => format!(" {unit}"),
     }
 }
 
@@ -790,5 +862,25 @@ mod tests {
         assert_eq!(round_to_resolution(6118.4371, 37.0), 6120.0);
         assert_eq!(round_to_resolution(0.123456, 0.002), 0.123);
         assert_eq!(round_to_resolution(5.0, 0.0), 5.0);
+    }
+
+    #[test]
+    fn a_unitless_value_has_no_dash_after_it() {
+        assert_eq!(unit_suffix("-"), "");
+        assert_eq!(unit_suffix(""), "");
+        assert_eq!(unit_suffix("N·s/m"), " N·s/m");
+    }
+
+    #[test]
+    fn a_reason_names_fields_by_their_labels_and_leaves_other_words_alone() {
+        assert_eq!(
+            readable_reason("outer.damping_min_ns_per_m.x must not exceed outer.damping_base_ns_per_m.x."),
+            "B_min X must not exceed B_0 X."
+        );
+        assert_eq!(
+            readable_reason("transition.duration_s: 0 is below 0.01"),
+            "t_t: 0 is below 0.01"
+        );
+        assert_eq!(readable_reason("no field here: 1.5 e.g."), "no field here: 1.5 e.g.");
     }
 }
