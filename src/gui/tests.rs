@@ -380,10 +380,15 @@ fn the_udp_link_connects_streams_and_a_killed_machine_shows_its_fault() {
     let health = step_until_packets_received(&mut harness, 300);
     assert!(health.packets_received >= 300, "{health:?}");
     assert!(health.packet_rate_hz > 0.0);
+    // Every sample is recorded or counted as not recorded (a window that lags behind a loaded
+    // machine drops ticks by design; it never loses them silently).
+    let (recorded, dropped) = (
+        harness.state().views.history.len(),
+        harness.state().status.dropped_ticks,
+    );
     assert!(
-        harness.state().views.history.len() >= 250,
-        "samples recorded: {}",
-        harness.state().views.history.len()
+        recorded as u64 + dropped >= 250,
+        "samples recorded: {recorded}, not recorded: {dropped}"
     );
     assert!(!harness.state().views.history.has_truth, "a machine reports no truth");
     assert!(

@@ -187,7 +187,13 @@ pub fn form(ui: &mut Ui, settings: &mut LinkSettings, view: &LinkView) -> Option
     }
     if let (Some(description), Some(health)) = (view.connected, view.health) {
         ui.horizontal_wrapped(|ui| {
-            ui.label(RichText::new(format!("connected to {description}")).strong());
+            // Open is not connected: say so only once the machine's packets arrive.
+            let state = if health.packets_received > 0 {
+                format!("connected to {description}")
+            } else {
+                format!("waiting for the machine at {description}: no packets yet")
+            };
+            ui.label(RichText::new(state).strong());
             ui.separator();
             health_line(ui, &health);
         });

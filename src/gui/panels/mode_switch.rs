@@ -116,9 +116,9 @@ fn passivity_and_payload(ui: &mut Ui, latest: Option<&Tick>, actions: &mut Vec<A
             "Passivity observer (Hannaford and Ryu) on the F_ta → ẋ_m port: the energy it dissipated over the last second, the energy put in less the gain of its storage V_s (eq. 15). Below zero the controller has generated that much energy.",
         );
     });
-    ui.horizontal(|ui| {
-        // + 0.0 turns a −0.0 into 0.0 for the display.
-        let payload = c.map_or(0.0, |c| c.payload_estimate_kg) + 0.0;
+    // Wrapped: the tare's long progress text must not widen the panel under the plots.
+    ui.horizontal_wrapped(|ui| {
+        let payload = crate::gui::without_negative_zero(c.map_or(0.0, |c| c.payload_estimate_kg), 2);
         ui.label(format!("payload (tared): {payload:.2} kg"));
         if let Some(c) = c.filter(|c| c.payload_tare_under_way) {
             let done = (100.0 * c.payload_tare_progress).round();
