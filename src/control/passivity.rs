@@ -93,7 +93,9 @@ pub struct DriveSample {
 /// −F_en Δx = τ Δq − τ̂_f Δq − ĝ Δq − Δ(½ M̂ q̇²) + F_h Δx, against the work the admittance's
 /// source did, F_src Δx (with the tared weight a known potential, like ĝ):
 ///
-///     E_n = min(E_{n−1} − [τ Δq − (τ̂_f + ĝ) Δq − Δ(½ M̂ q̇²) + (F_h + F_tare − F_src) J Δq], ½ M̂ q̇_n²)   (PO)
+/// ```text
+/// E_n = min(E_{n−1} − [τ Δq − (τ̂_f + ĝ) Δq − Δ(½ M̂ q̇²) + (F_h + F_tare − F_src) J Δq], ½ M̂ q̇_n²)   (PO)
+/// ```
 ///
 /// E is what the source and the world gave the loop less what it gave the world, capped at the
 /// kinetic energy the source may take back: dissipation is not banked as credit, so a second of
@@ -102,7 +104,9 @@ pub struct DriveSample {
 ///
 /// The controller (eq. PC). Below zero, the loop's sliding feedback is kept in the fraction
 ///
-///     λ_n = clamp(1 + k_PC E_n, 0, 1),   τ = Y â − λ_n K_s s                        (PC)
+/// ```text
+/// λ_n = clamp(1 + k_PC E_n, 0, 1),   τ = Y â − λ_n K_s s                        (PC)
+/// ```
 ///
 /// Hannaford and Ryu's own controller adds a damper α = −E / (T q̇²); through the loop's lag
 /// (the actuation delay, the hold and the encoder difference: 4 ms, about 92° at the 64 Hz of a
