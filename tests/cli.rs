@@ -199,6 +199,14 @@ fn run_exits_4_when_stable_but_the_part_does_not_get_what_the_controller_believe
     assert_eq!(missed["quantity"], "contact force");
     assert!(missed["truth"].as_f64().unwrap() > 100.0, "{missed}");
     assert!(missed["estimate"].as_f64().unwrap() < 60.0, "{missed}");
+    // 10 kg is more than the Z drive lifts: the text says so even without a tare.
+    assert!(
+        json["payload_beyond_lift"]["liftable_kg"].as_f64().unwrap() < 10.0,
+        "{json}"
+    );
+    let (code, text, _) = handoff(&["run", "--scenario", "exp2", "--set", "plant.payload_kg=10"]);
+    assert_eq!(code, 4);
+    assert!(text.contains("exceeds what Z can lift"), "{text}");
 }
 
 /// Over the link the same: no machine answering is a watchdog fault stop, a finished run with an

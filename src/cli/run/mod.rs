@@ -284,6 +284,10 @@ pub(super) fn print_summary(s: &RunSummary) {
     for tare in &s.verdict.tares {
         outln!("  at {:.3} s: {}", tare.time_s, tare.detail);
     }
+    // Without a tare no outcome carries it: say it on its own line.
+    if let Some(lift) = s.verdict.payload_beyond_lift.filter(|_| s.verdict.tares.is_empty()) {
+        outln!("  {}", lift.detail());
+    }
     for oscillation in &s.verdict.oscillations {
         outln!("  at {:.3} s: {}", oscillation.time_s, oscillation.detail);
     }
