@@ -772,11 +772,15 @@ fn a_fault_stop_gives_the_switch_its_own_label() {
 fn f1_opens_the_shortcut_help_listing_every_key() {
     let mut harness = harness();
     settle(&mut harness, 2);
-    assert!(harness.query_by_label("Keyboard shortcuts").is_none());
+    assert!(harness.query_by_label("Help: a first run, and the keys").is_none());
     harness.key_press(egui::Key::F1);
     settle(&mut harness, 2);
     assert!(harness.state().show_help);
-    harness.get_by_label("Keyboard shortcuts");
+    harness.get_by_label("Help: a first run, and the keys");
+    // The workflow before the keys: guide, press, switch, let go.
+    for step in ["1. Guide", "2. Press", "3. Switch", "4. Let go"] {
+        harness.get_by_label(step);
+    }
     for key in [
         "F12",
         "Space",
@@ -1405,4 +1409,23 @@ fn a_link_without_a_machine_gives_one_fault_line() {
         .filter(|text| text.starts_with(&format!("{kind}:")))
         .collect();
     assert_eq!(lines, [reason], "one line, the latched fault's");
+}
+
+#[test]
+fn the_demos_are_one_click_away_in_the_top_bar_at_1280_by_720() {
+    let mut harness = harness_of(1280.0, 720.0, DEFAULT_STEP_S);
+    settle(&mut harness, 2);
+    harness.get_by_label("Demos").click();
+    settle(&mut harness, 2);
+    harness.get_by_label("Exp2: press, switch and let go on Z").click();
+    settle(&mut harness, 2);
+    assert_eq!(
+        harness.state().run,
+        crate::gui::panels::commands::RunKind::Demo("exp2.json")
+    );
+    harness.get_by_label("Demos").click();
+    settle(&mut harness, 2);
+    harness.get_by_label("Back to the interactive gantry").click();
+    settle(&mut harness, 2);
+    assert_eq!(harness.state().run, crate::gui::panels::commands::RunKind::Interactive);
 }

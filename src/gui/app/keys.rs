@@ -210,14 +210,49 @@ fn consume_exact(events: &mut Vec<egui::Event>, modifiers: Modifiers, key: Key) 
     events.len() < before
 }
 
-/// The shortcut help: every key of [`SHORTCUTS`].
+/// A first run on the simulated gantry, the paper's workflow in four steps.
+pub const FIRST_RUN: [(&str, &str); 5] = [
+    (
+        "1. Guide",
+        "Drag the blue ring in the virtual hand's top view: your hand pulls the holder through a spring, and the robot follows the force (augmentation mode, AgM).",
+    ),
+    (
+        "2. Press",
+        "Bring the tool down onto the platform (drag in the side view, or scroll while dragging in the top view) and press: the robot amplifies your push, K_h F_h, into the contact force.",
+    ),
+    (
+        "3. Switch",
+        "Press Space (or the switch button) when the readiness light is green: the command is at rest (Theorem 1), and Φ ramps from 0 to 1 (eq. 8).",
+    ),
+    (
+        "4. Let go",
+        "Release the mouse. In autonomous mode (AutM) the robot keeps the position and the contact force on its own; the force plot shows what the handover cost.",
+    ),
+    (
+        "Then",
+        "Space returns to AgM. Demos (top bar) plays the paper's experiments with a scripted operator; Compare adds a baseline on a twin plant.",
+    ),
+];
+
+/// The help: a first run, then every key of [`SHORTCUTS`].
 pub fn help_window(ctx: &egui::Context, open: &mut bool) {
-    egui::Window::new("Keyboard shortcuts")
+    egui::Window::new("Help: a first run, and the keys")
         .open(open)
         .collapsible(false)
         .resizable(false)
-        .default_pos(ctx.content_rect().center() - egui::vec2(240.0, 200.0))
+        .default_pos(ctx.content_rect().center() - egui::vec2(240.0, 240.0))
         .show(ctx, |ui| {
+            ui.set_max_width(560.0);
+            ui.strong("A first run on the simulated gantry");
+            egui::Grid::new("first_run").num_columns(2).show(ui, |ui| {
+                for (step, what) in FIRST_RUN {
+                    ui.strong(step);
+                    ui.add(egui::Label::new(what).wrap());
+                    ui.end_row();
+                }
+            });
+            ui.separator();
+            ui.strong("Keys");
             egui::Grid::new("shortcuts")
                 .striped(true)
                 .num_columns(2)

@@ -30,6 +30,13 @@ pub struct ToolbarView<'a> {
     pub sample_time_s: f64,
 }
 
+/// What each demo of [`DEMOS`](crate::gui::panels::demo::DEMOS) shows, for the top bar's menu.
+const DEMO_STORIES: [&str; 3] = [
+    "guide on X, switch at rest, let go",
+    "press, switch and let go on Z",
+    "the assembly: press, hold 30 s, lift away",
+];
+
 pub fn show(ui: &mut Ui, settings: &mut Settings, view: &ToolbarView, actions: &mut Vec<Action>) {
     preset_row(ui, settings, view, actions);
     backend_row(ui, settings, view, actions);
@@ -65,12 +72,26 @@ fn preset_row(ui: &mut Ui, settings: &mut Settings, view: &ToolbarView, actions:
         ui.separator();
         ui.checkbox(&mut settings.show_tuning, "tuning panel");
         if ui
-            .button("Keys (F1)")
-            .on_hover_text("Every keyboard shortcut")
+            .button("Help (F1)")
+            .on_hover_text("A first run (guide, press, switch, let go) and every keyboard shortcut")
             .clicked()
         {
             actions.push(Action::ToggleHelp);
         }
+        // The demos one click away at any window size (the demo panel itself is further down
+        // the right panel).
+        ui.menu_button("Demos", |ui| {
+            for ((name, label, _), what) in crate::gui::panels::demo::DEMOS.into_iter().zip(DEMO_STORIES) {
+                if ui.button(format!("{label}: {what}")).clicked() {
+                    actions.push(Action::StartDemo(name));
+                    ui.close();
+                }
+            }
+            if ui.button("Back to the interactive gantry").clicked() {
+                actions.push(Action::StopDemo);
+                ui.close();
+            }
+        });
     });
 }
 
