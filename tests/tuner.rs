@@ -3,7 +3,7 @@
 //! Every socket is bound to 127.0.0.1; the machine runs faster than real time (`speed`), which
 //! changes its clock, not its control steps.
 
-use std::net::{SocketAddr, UdpSocket};
+use std::net::SocketAddr;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread;
@@ -17,26 +17,12 @@ use handoff::link::tuner_client::{Incoming, RequestOutcome, TunerClient, TunerCl
 use handoff::link::tuner_machine::{self, TunerMachineOptions, TunerMachineReport};
 use handoff::link::tuner_protocol::{Telemetry, telemetry_flags};
 use handoff::params::Preset;
-use handoff::sim::scenario::{RunSetup, Scenario};
+use handoff::sim::scenario::RunSetup;
 
-/// One machine at a time: on a 2-core machine several at once only measure each other.
-static REAL_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+#[path = "support/real_time.rs"]
+mod real_time;
 
-fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
-    REAL_TIME.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
-}
-
-/// A loopback address with a port that was free a moment ago.
-fn free_address() -> SocketAddr {
-    UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap()
-}
-
-fn exp2() -> RunSetup {
-    RunSetup {
-        preset: Preset::paper(),
-        scenario: Scenario::shipped("exp2.json").unwrap(),
-    }
-}
+use real_time::{exp2, free_address, one_at_a_time};
 
 /// A machine in a thread, running `setup` at `speed`; the desktop binds `desktop`.
 struct Machine {

@@ -21,28 +21,12 @@ use handoff::link::protocol::{self, StatePacket, status};
 use handoff::link::stand_in::{self, GantrySimOptions, GantrySimReport};
 use handoff::link::udp::{UdpBackend, UdpLinkConfig};
 use handoff::params::Preset;
-use handoff::sim::scenario::{RunSetup, Scenario};
+use handoff::sim::scenario::RunSetup;
 
-/// The real-time tests run one at a time: on a 2-core machine, several stand-ins and hosts at once
-/// make commands miss their sample, which is a real effect of a loaded host but not what these
-/// tests measure.
-static REAL_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+#[path = "support/real_time.rs"]
+mod real_time;
 
-fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
-    REAL_TIME.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
-}
-
-/// A loopback address with a port that was free a moment ago.
-fn free_address() -> SocketAddr {
-    UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap()
-}
-
-fn exp2() -> RunSetup {
-    RunSetup {
-        preset: Preset::paper(),
-        scenario: Scenario::shipped("exp2.json").unwrap(),
-    }
-}
+use real_time::{exp2, free_address, one_at_a_time};
 
 /// A link whose timing allowances are generous: these tests are about counts and states, and the
 /// machine running them is shared.
