@@ -42,8 +42,8 @@ pub struct AttachRun {
     /// Telemetry samples judged.
     pub samples: usize,
     /// The machine's status at the start (what it ran when the desktop attached) and at the end.
-    pub first_status: TunerStatus,
-    pub last_status: TunerStatus,
+    pub first_status: TunerStatus<'static>,
+    pub last_status: TunerStatus<'static>,
     /// The checksum of the local preset (the setup's), to set beside the machine's.
     pub local_checksum: String,
     pub counters: TunerLinkCounters,

@@ -90,7 +90,7 @@ pub struct RequestOutcome {
 #[derive(Clone, Debug, PartialEq)]
 pub enum Incoming {
     Telemetry(Telemetry),
-    Status(TunerStatus),
+    Status(TunerStatus<'static>),
 }
 
 /// The desktop's counters of the tuner link.
@@ -133,7 +133,7 @@ pub struct TunerClient {
     next_sequence: u32,
     queue: VecDeque<TunerCommand>,
     in_flight: Option<InFlight>,
-    latest_status: Option<TunerStatus>,
+    latest_status: Option<TunerStatus<'static>>,
     outcomes: Vec<RequestOutcome>,
     last_telemetry: Option<u32>,
     telemetry_every: u32,
@@ -234,7 +234,7 @@ impl TunerClient {
     }
 
     /// The latest status from the machine.
-    pub fn status(&self) -> Option<&TunerStatus> {
+    pub fn status(&self) -> Option<&TunerStatus<'static>> {
         self.latest_status.as_ref()
     }
 
@@ -306,7 +306,7 @@ impl TunerClient {
         Some(telemetry)
     }
 
-    fn accept_status(&mut self, status: &TunerStatus) {
+    fn accept_status(&mut self, status: &TunerStatus<'static>) {
         self.counters.status_received += 1;
         if self.latest_status.is_none() {
             self.next_sequence = status.last_request.wrapping_add(1);
@@ -331,7 +331,7 @@ impl TunerClient {
         self.latest_status = Some(status.clone());
     }
 
-    fn finish(&mut self, sequence: u32, kind: &'static str, status: Option<&TunerStatus>) {
+    fn finish(&mut self, sequence: u32, kind: &'static str, status: Option<&TunerStatus<'static>>) {
         let refused = status.is_some_and(|s| s.last_result == RequestResult::Refused);
         self.outcomes.push(RequestOutcome {
             sequence,
@@ -339,11 +339,11 @@ impl TunerClient {
             accepted: status.map(|_| !refused),
             field: status
                 .filter(|_| refused)
-                .map(|s| s.refused_field.clone())
+                .map(|s| s.refused_field.to_string())
                 .unwrap_or_default(),
             message: status
                 .filter(|_| refused)
-                .map(|s| s.refusal.clone())
+                .map(|s| s.refusal.to_string())
                 .unwrap_or_default(),
             acknowledged_at_s: status.map(|s| s.time_s),
         });

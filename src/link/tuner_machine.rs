@@ -24,6 +24,7 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
+use crate::common::fixed_text::FaultText;
 use crate::common::signals::PlantTruth;
 use crate::control::{ControllerKind, Mode};
 use crate::host::backend::Backend;
@@ -290,7 +291,12 @@ impl<'a> TunerMachine<'a> {
     }
 
     fn send_status(&mut self) {
-        let status = self.status();
+        // The fault in words on the stack: a status copies no text to the heap.
+        let fault = self
+            .target
+            .fault()
+            .map(|f| FaultText::from_fmt(format_args!("{}", f.reason)));
+        let status = self.status(fault.as_ref().map_or("", FaultText::as_str));
         let encoded = tuner_protocol::encode_status(&status);
         let mut sealed = [0u8; STATUS_PACKET_LEN + TAG_LEN];
         self.send(&encoded, &mut sealed);
@@ -298,7 +304,7 @@ impl<'a> TunerMachine<'a> {
         self.report.status_sent += 1;
     }
 
-    fn status(&self) -> TunerStatus {
+    fn status<'s>(&'s self, fault: &'s str) -> TunerStatus<'s> {
         let r = &self.report;
         TunerStatus {
             sequence: self.status_sequence,
@@ -317,11 +323,11 @@ impl<'a> TunerMachine<'a> {
             max_period_error_us: (self.timer.max_error_s() * 1e6).min(f64::from(u32::MAX)) as u32,
             ramping: self.target.target_params() != *self.target.params(),
             kind: self.options.kind,
-            preset_name: self.target.preset_name().to_string(),
-            preset_checksum: self.target.preset_checksum().to_string(),
-            refused_field: self.refused_field.clone(),
-            refusal: self.refusal.clone(),
-            fault: self.target.fault().map(|f| f.reason.to_string()).unwrap_or_default(),
+            preset_name: self.target.preset_name().into(),
+            preset_checksum: self.target.preset_checksum().into(),
+            refused_field: self.refused_field.as_str().into(),
+            refusal: self.refusal.as_str().into(),
+            fault: fault.into(),
         }
     }
 

@@ -10,6 +10,8 @@
 //! the field that is wrong. Authentication is the link's ([`crate::link::auth`]): the tag is
 //! appended after these bytes.
 
+use std::borrow::Cow;
+
 use crate::common::axes::Axes;
 use crate::control::{ControllerKind, TareFailure};
 use crate::link::protocol::{
@@ -176,7 +178,7 @@ pub const FAULT_TEXT_BYTES: usize = 64;
 
 /// The machine's account of itself, sent every 0.1 s of its clock and after each request.
 #[derive(Clone, Debug, Default, PartialEq)]
-pub struct TunerStatus {
+pub struct TunerStatus<'a> {
     /// +1 per status packet.
     pub sequence: u32,
     pub session_id: u32,
@@ -200,13 +202,14 @@ pub struct TunerStatus {
     pub ramping: bool,
     /// The control law the machine runs.
     pub kind: ControllerKind,
-    pub preset_name: String,
-    pub preset_checksum: String,
+    // Texts borrowed on the machine (a status every 0.1 s copies nothing), owned when decoded.
+    pub preset_name: Cow<'a, str>,
+    pub preset_checksum: Cow<'a, str>,
     /// With `Refused`: the field, and the machine's words.
-    pub refused_field: String,
-    pub refusal: String,
+    pub refused_field: Cow<'a, str>,
+    pub refusal: Cow<'a, str>,
     /// The latched fault in words (empty: none).
-    pub fault: String,
+    pub fault: Cow<'a, str>,
 }
 
 mod telemetry_offset {
@@ -558,7 +561,7 @@ fn kind_code(kind: ControllerKind) -> u16 {
 const STATUS_RAMPING: u16 = 1 << 0;
 
 /// Encodes a status packet (the machine's side). Texts are cut to their fields.
-pub fn encode_status(s: &TunerStatus) -> [u8; STATUS_PACKET_LEN] {
+pub fn encode_status(s: &TunerStatus<'_>) -> [u8; STATUS_PACKET_LEN] {
     use status_offset::*;
     let mut out = [0u8; STATUS_PACKET_LEN];
     put_header(&mut out, STATUS_MAGIC);
@@ -591,7 +594,7 @@ pub fn encode_status(s: &TunerStatus) -> [u8; STATUS_PACKET_LEN] {
 }
 
 /// Decodes a status packet (the desktop's side).
-pub fn decode_status(bytes: &[u8]) -> Result<TunerStatus, DecodeError> {
+pub fn decode_status(bytes: &[u8]) -> Result<TunerStatus<'static>, DecodeError> {
     use status_offset::*;
     check_header(bytes, STATUS_MAGIC)?;
     check_len(bytes, STATUS_PACKET_LEN)?;
@@ -633,11 +636,11 @@ pub fn decode_status(bytes: &[u8]) -> Result<TunerStatus, DecodeError> {
         fault_code: get_u16(bytes, FAULT),
         max_period_error_us: get_u32(bytes, MAX_PERIOD_ERROR),
         ramping: get_u16(bytes, FLAGS) & STATUS_RAMPING != 0,
-        preset_name: get_text(bytes, NAME, PRESET_NAME_BYTES, "preset_name")?,
-        preset_checksum: get_text(bytes, CHECKSUM, CHECKSUM_BYTES, "preset_checksum")?,
-        refused_field: get_text(bytes, FIELD, FIELD_BYTES, "refused_field")?,
-        refusal: get_text(bytes, MESSAGE, MESSAGE_BYTES, "refusal")?,
-        fault: get_text(bytes, FAULT_TEXT, FAULT_TEXT_BYTES, "fault")?,
+        preset_name: get_text(bytes, NAME, PRESET_NAME_BYTES, "preset_name")?.into(),
+        preset_checksum: get_text(bytes, CHECKSUM, CHECKSUM_BYTES, "preset_checksum")?.into(),
+        refused_field: get_text(bytes, FIELD, FIELD_BYTES, "refused_field")?.into(),
+        refusal: get_text(bytes, MESSAGE, MESSAGE_BYTES, "refusal")?.into(),
+        fault: get_text(bytes, FAULT_TEXT, FAULT_TEXT_BYTES, "fault")?.into(),
     })
 }
 
@@ -699,9 +702,9 @@ mod tests {
         let status = TunerStatus {
             sequence: 3,
             preset_name: "paper".into(),
-            preset_checksum: "ab".repeat(32),
+            preset_checksum: "ab".repeat(32).into(),
             refused_field: "controller.outer.damping_base_ns_per_m.z".into(),
-            refusal: "Φ".repeat(200),
+            refusal: "Φ".repeat(200).into(),
             last_result: RequestResult::Refused,
             missed_control_steps: 7,
             kind: ControllerKind::ForcePosition,

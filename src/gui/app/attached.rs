@@ -33,7 +33,7 @@ pub enum AttachRequest {
 
 /// What the thread reports besides samples.
 enum Report {
-    Status(Box<TunerStatus>, TunerLinkCounters),
+    Status(Box<TunerStatus<'static>>, TunerLinkCounters),
     Outcome(RequestOutcome),
     /// A change the desktop's own check refused before sending.
     NotSent(String),
@@ -49,7 +49,7 @@ pub struct AttachSession {
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
     /// The machine's latest status and the desktop's counters.
-    pub status: Option<TunerStatus>,
+    pub status: Option<TunerStatus<'static>>,
     pub counters: TunerLinkCounters,
     /// The newest sample (its mode is what a toggle switches away from).
     pub latest: Option<Sample>,
