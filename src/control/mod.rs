@@ -688,15 +688,21 @@ fn release_feedforward_torque(
     measurement: &Measurement,
     state: &ControllerState,
 ) -> f64 {
-    let gain = p.transition.release_feedforward;
-    if gain == 0.0 || p.transition.axis_roles[axis] != AxisRole::Contacting {
-        return 0.0;
-    }
-    let weight = if d.target_mode == Mode::Autonomous { 1.0 } else { d.phi };
     // The raw F/T reading: the 10 Hz conditioning filter would hand over late. (Extrapolating
     // it over the actuation delay was tried: it trades a little of the drop for more overshoot.)
     let released_n = state.human_force_at_switch_n[axis] - measurement.human_force_n[axis];
-    p.model.transmission_m_per_rad[axis] * gain * weight * released_n
+    p.model.transmission_m_per_rad[axis] * handed_over_share(p, axis, d) * released_n
+}
+
+/// The share of a release the feed-forward hands to the motor: k_ff while AutM is the target,
+/// k_ff Φ while Φ falls back on the way to AgM, 0 with the extension off or off the contacting
+/// axis.
+fn handed_over_share(p: &ControllerParams, axis: usize, d: &Diagnostics) -> f64 {
+    if p.transition.axis_roles[axis] != AxisRole::Contacting {
+        return 0.0;
+    }
+    let weight = if d.target_mode == Mode::Autonomous { 1.0 } else { d.phi };
+    p.transition.release_feedforward * weight
 }
 
 /// The hand force the admittance (eqs. 9-10) sees. With the release feed-forward on a
@@ -705,12 +711,7 @@ fn release_feedforward_torque(
 /// would count twice, as the motor's push and as a (1 − Φ) K_h F_h that falls and retracts x_m.
 fn admittance_human_force(p: &ControllerParams, axis: usize, d: &Diagnostics, held_human_force_n: f64) -> f64 {
     let live = d.human_force_n[axis];
-    let gain = p.transition.release_feedforward;
-    if gain == 0.0 || p.transition.axis_roles[axis] != AxisRole::Contacting {
-        return live;
-    }
-    let weight = if d.target_mode == Mode::Autonomous { 1.0 } else { d.phi };
-    live + gain * weight * (held_human_force_n - live)
+    live + handed_over_share(p, axis, d) * (held_human_force_n - live)
 }
 
 /// The force-position baseline of one axis (see [`baselines`]); gravity fed forward. Returns τ.
