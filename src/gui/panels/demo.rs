@@ -18,27 +18,48 @@ pub struct DemoView<'a> {
     pub ghost_kind: Option<ControllerKind>,
 }
 
-/// The paper's experiments: (scenario file, button label, the axis the plots open on: the one
-/// the experiment is about).
-pub const DEMOS: [(&str, &str, usize); 3] = [
-    // A transition on a position-maintaining axis, X.
-    ("exp1.json", "Exp1", 0),
-    // On the contacting axis, Z.
-    ("exp2.json", "Exp2", 2),
-    // The assembly's press and hold, on Z.
-    ("exp3.json", "Exp3", 2),
+/// One of the paper's experiments, played by the scripted operator.
+pub struct Demo {
+    /// The shipped scenario file.
+    pub file: &'static str,
+    pub label: &'static str,
+    /// The axis the plots open on: the one the experiment is about.
+    pub axis: usize,
+    /// What it shows, in a few words (the top bar's Demos menu).
+    pub story: &'static str,
+}
+
+pub const DEMOS: [Demo; 3] = [
+    Demo {
+        file: "exp1.json",
+        label: "Exp1",
+        axis: 0,
+        story: "guide on X, switch at rest, let go",
+    },
+    Demo {
+        file: "exp2.json",
+        label: "Exp2",
+        axis: 2,
+        story: "press, switch and let go on Z",
+    },
+    Demo {
+        file: "exp3.json",
+        label: "Exp3",
+        axis: 2,
+        story: "the assembly: press, hold 30 s, lift away",
+    },
 ];
 
 /// The axis the plots open on for a demo.
 pub fn demo_axis(name: &str) -> Option<usize> {
-    DEMOS.iter().find(|d| d.0 == name).map(|d| d.2)
+    DEMOS.iter().find(|d| d.file == name).map(|d| d.axis)
 }
 
 pub fn show(ui: &mut Ui, view: &DemoView, actions: &mut Vec<Action>) {
     let is_link = matches!(view.run, RunKind::Link(_));
     ui.heading("Demo and compare");
     ui.horizontal(|ui| {
-        for (name, label, _) in DEMOS {
+        for Demo { file: name, label, .. } in DEMOS {
             let active = *view.run == RunKind::Demo(name);
             if ui
                 .selectable_label(active, format!("Play {label}"))

@@ -30,13 +30,6 @@ pub struct ToolbarView<'a> {
     pub sample_time_s: f64,
 }
 
-/// What each demo of [`DEMOS`](crate::gui::panels::demo::DEMOS) shows, for the top bar's menu.
-const DEMO_STORIES: [&str; 3] = [
-    "guide on X, switch at rest, let go",
-    "press, switch and let go on Z",
-    "the assembly: press, hold 30 s, lift away",
-];
-
 pub fn show(ui: &mut Ui, settings: &mut Settings, view: &ToolbarView, actions: &mut Vec<Action>) {
     preset_row(ui, settings, view, actions);
     backend_row(ui, settings, view, actions);
@@ -81,9 +74,9 @@ fn preset_row(ui: &mut Ui, settings: &mut Settings, view: &ToolbarView, actions:
         // The demos one click away at any window size (the demo panel itself is further down
         // the right panel).
         ui.menu_button("Demos", |ui| {
-            for ((name, label, _), what) in crate::gui::panels::demo::DEMOS.into_iter().zip(DEMO_STORIES) {
-                if ui.button(format!("{label}: {what}")).clicked() {
-                    actions.push(Action::StartDemo(name));
+            for demo in crate::gui::panels::demo::DEMOS {
+                if ui.button(format!("{}: {}", demo.label, demo.story)).clicked() {
+                    actions.push(Action::StartDemo(demo.file));
                     ui.close();
                 }
             }
