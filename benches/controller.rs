@@ -1,12 +1,13 @@
 //! Speed of the real-time path: one controller step, one full simulated sample (controller plus
-//! plant sub-steps and the scripted operator), and a whole Exp3 run against real time.
+//! plant sub-steps and the scripted operator), the metrics and verdict of a recorded run, and a
+//! whole Exp3 run against real time.
 
 use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use handoff::control::{Controller, ControllerKind, Mode};
-use handoff::eval::experiments;
+use handoff::eval::experiments::{self, RunSummarizer};
 use handoff::host::backend::Backend;
 use handoff::host::control_loop::ControlLoop;
 use handoff::params::Preset;
@@ -38,6 +39,25 @@ fn full_sample(c: &mut Criterion) {
     });
 }
 
+/// The metrics and the verdict of a whole Exp3 run (21 500 samples) from its recorded samples:
+/// what every run pays besides the controller and the plant.
+fn run_metrics(c: &mut Criterion) {
+    let setup = RunSetup {
+        preset: Preset::paper(),
+        scenario: Scenario::shipped("exp3.json").unwrap(),
+    };
+    let recorded = experiments::run(&setup, ControllerKind::Proposed).unwrap().record.samples;
+    c.bench_function("metrics and verdict of an exp3 run", |b| {
+        b.iter(|| {
+            let mut summarizer = RunSummarizer::new(&setup, ControllerKind::Proposed);
+            for sample in black_box(&recorded) {
+                summarizer.push(sample);
+            }
+            summarizer.finish(0.0, None)
+        })
+    });
+}
+
 fn exp3_run(c: &mut Criterion) {
     let setup = RunSetup {
         preset: Preset::paper(),
@@ -59,5 +79,5 @@ fn exp3_run(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, controller_step, full_sample, exp3_run);
+criterion_group!(benches, controller_step, full_sample, run_metrics, exp3_run);
 criterion_main!(benches);
