@@ -5,6 +5,7 @@
 
 pub mod baselines;
 pub mod inner;
+pub mod low_pass;
 pub mod observer;
 pub mod outer;
 pub mod passivity;
@@ -185,6 +186,9 @@ pub struct ControllerState {
     pub human_force_filtered_n: Axes,
     /// The saturated F/T reading through the observer's lag (the eq. 4 option).
     pub human_force_lagged_n: Axes,
+    /// The two filters' factors 1 − e^(−ωT): the conditioning's and each axis's observer lag.
+    pub human_force_smoothing: low_pass::SmoothingFactor,
+    pub observer_lag_smoothing: [low_pass::SmoothingFactor; 3],
     /// The torque commands sent, newest first: `[0]` is the previous sample's.
     pub sent_torque_nm: [Axes; MAX_ACTUATION_DELAY_SAMPLES + 1],
     pub tare: PayloadTare,
@@ -289,6 +293,20 @@ impl Controller {
     /// feedback (eqs. PO and PC, [`passivity::DrivePassivity`]), the passivity observers
     /// (eqs. 15-17), and the record of the torque sent for the observer's actuation delay.
     pub fn step(&mut self, params: &ControllerParams, measurement: &Measurement, requested: Mode) -> ControlOutput {
+        let mut output = ControlOutput::default();
+        output.command = self.step_into(params, measurement, requested, &mut output.diagnostics);
+        output
+    }
+
+    /// [`Controller::step`] with the diagnostics written into `d` (a sample's own, so that a
+    /// loop copies them nowhere) and the command returned.
+    pub fn step_into(
+        &mut self,
+        params: &ControllerParams,
+        measurement: &Measurement,
+        requested: Mode,
+        d: &mut Diagnostics,
+    ) -> ActuatorCommand {
         // The proposed scheme runs on `params` as they are: no copy of them every sample.
         let adjusted;
         let p = if self.kind == ControllerKind::Proposed {
@@ -298,32 +316,29 @@ impl Controller {
             &adjusted
         };
         let sensed = self.sense(p, measurement);
-        let mut d = self.advance_transition(p, &sensed, measurement, requested);
+        *d = self.advance_transition(p, &sensed, measurement, requested);
         let commanded = self.torque_that_acted(p);
         let command_velocity_before = Axes::from_fn(|axis, _| self.state.motion[axis].velocity_m_per_s);
         for axis in 0..3 {
-            self.estimate_environment_force(p, axis, measurement, commanded[axis], &mut d);
+            self.estimate_environment_force(p, axis, measurement, commanded[axis], d);
         }
-        self.observe_drives(p, measurement, &commanded, &mut d);
+        self.observe_drives(p, measurement, &commanded, d);
         for axis in 0..3 {
-            d.torque_nm[axis] = self.axis_torque(p, axis, measurement, &mut d);
+            d.torque_nm[axis] = self.axis_torque(p, axis, measurement, d);
         }
-        self.record_drive_sources(&d);
+        self.record_drive_sources(d);
         d.payload_estimate_kg = self.state.tare.payload_kg();
         d.payload_tare_under_way = self.state.tare.under_way();
         d.payload_tare_progress = self.state.tare.progress();
         d.payload_tare_failure = self.state.tare.failure;
-        self.observe_passivity(p, &command_velocity_before, &mut d);
-        self.observe_energy_ports(p, measurement, &commanded, &mut d);
+        self.observe_passivity(p, &command_velocity_before, d);
+        self.observe_energy_ports(p, measurement, &commanded, d);
         let s = &mut self.state;
         s.sent_torque_nm.copy_within(0..MAX_ACTUATION_DELAY_SAMPLES, 1);
         s.sent_torque_nm[0] = d.torque_nm;
-        ControlOutput {
-            command: ActuatorCommand {
-                joint_torque_nm: d.torque_nm,
-                enable: true,
-            },
-            diagnostics: d,
+        ActuatorCommand {
+            joint_torque_nm: d.torque_nm,
+            enable: true,
         }
     }
 
@@ -437,8 +452,7 @@ impl Controller {
         s.human_force_lagged_n[axis] = observer::lag_like_the_observer(
             s.human_force_lagged_n[axis],
             measurement.human_force_n[axis].clamp(-limit, limit),
-            bandwidth,
-            dt,
+            s.observer_lag_smoothing[axis].of(bandwidth * dt),
         );
         let contacting = p.transition.axis_roles[axis] == AxisRole::Contacting;
         let subtracted_human_force = if p.observer.lag_human_force && contacting {
@@ -573,7 +587,8 @@ impl Controller {
 
     /// The paper's practical note: F_h through a first-order low-pass, then saturated per axis.
     fn condition_human_force(&mut self, p: &ControllerParams, measured_n: &Axes) -> Axes {
-        let smoothing = 1.0 - (-std::f64::consts::TAU * p.human_force.filter_cutoff_hz * p.sample_time_s).exp();
+        let smoothing = (self.state.human_force_smoothing)
+            .of(std::f64::consts::TAU * p.human_force.filter_cutoff_hz * p.sample_time_s);
         let filtered = &mut self.state.human_force_filtered_n;
         *filtered += (measured_n - *filtered) * smoothing;
         filtered.zip_map(&p.human_force.saturation_n, |f, limit| f.clamp(-limit, limit))
