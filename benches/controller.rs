@@ -46,7 +46,10 @@ fn run_metrics(c: &mut Criterion) {
         preset: Preset::paper(),
         scenario: Scenario::shipped("exp3.json").unwrap(),
     };
-    let recorded = experiments::run(&setup, ControllerKind::Proposed).unwrap().record.samples;
+    let recorded = experiments::run(&setup, ControllerKind::Proposed)
+        .unwrap()
+        .record
+        .samples;
     c.bench_function("metrics and verdict of an exp3 run", |b| {
         b.iter(|| {
             let mut summarizer = RunSummarizer::new(&setup, ControllerKind::Proposed);

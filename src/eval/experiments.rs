@@ -4,6 +4,7 @@ use std::time::Instant;
 
 use serde::Serialize;
 
+use crate::common::axes::AxisRole;
 use crate::common::files::FileError;
 use crate::control::{ControllerKind, TARE_MIN_SPEED_M_PER_S};
 use crate::eval::metrics::{self, SignalSource, TransitionMetrics};
@@ -174,8 +175,11 @@ pub fn run_streamed<E: std::error::Error + 'static>(
     let mut summarizer = RunSummarizer::new(setup, kind);
     let started = Instant::now();
     let cpu_started = crate::common::cpu_time::thread_s();
+    let mut sample = Sample::default();
     for _ in 0..steps {
-        let sample = control.step().map_err(|fault| StreamError::Backend(Box::new(fault)))?;
+        control
+            .step_into(&mut sample)
+            .map_err(|fault| StreamError::Backend(Box::new(fault)))?;
         summarizer.push(&sample);
         sink(&sample).map_err(StreamError::Sink)?;
     }
@@ -238,6 +242,7 @@ pub struct RunSummarizer {
     scenario: String,
     kind: ControllerKind,
     sample_time_s: f64,
+    axis_roles: [AxisRole; 3],
     judge: verdict::Judge,
     meter: metrics::TransitionMeter,
     release_bound: ReleaseBoundMeter,
@@ -252,6 +257,7 @@ impl RunSummarizer {
             scenario: setup.scenario.name.clone(),
             kind,
             sample_time_s: params.sample_time_s,
+            axis_roles: params.transition.axis_roles,
             judge: verdict::Judge::new(&params, expectations(&setup.scenario)),
             meter: metrics::TransitionMeter::new(&params),
             release_bound: ReleaseBoundMeter::new(&params, &setup.scenario.plant),
@@ -262,8 +268,9 @@ impl RunSummarizer {
 
     /// Adds the next sample of the run.
     pub fn push(&mut self, sample: &Sample) {
-        self.judge.push(sample);
-        self.meter.push(sample);
+        let values = metrics::role_values(sample, &self.axis_roles);
+        self.judge.push_with_values(sample, &values);
+        self.meter.push_with_values(sample, &values);
         self.release_bound.push(sample);
         if self.first_fault.is_none() {
             self.first_fault = sample.fault;

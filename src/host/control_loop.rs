@@ -11,7 +11,7 @@
 use crate::common::axes::Axes;
 use crate::common::signals::PlantTruth;
 use crate::common::signals::{ActuatorCommand, Measurement};
-use crate::control::{ControlOutput, Controller, ControllerKind, Diagnostics, Mode};
+use crate::control::{Controller, ControllerKind, Diagnostics, Mode};
 use crate::host::backend::{Backend, BackendFault};
 use crate::host::safety::{Fault, FaultReason, SafetyLimits};
 use crate::params::ControllerParams;
@@ -233,19 +233,27 @@ impl ControlLoop {
     /// One sample: read the machine, [`update`](Self::update), write the command. A backend
     /// error latches a fault stop and is also returned, so a headless run can end there.
     pub fn step(&mut self) -> Result<Sample, BackendFault> {
+        let mut sample = Sample::default();
+        self.step_into(&mut sample)?;
+        Ok(sample)
+    }
+
+    /// [`ControlLoop::step`] into a sample the caller keeps (a long run reuses one rather than
+    /// moving 640 bytes through every return).
+    pub fn step_into(&mut self, sample: &mut Sample) -> Result<(), BackendFault> {
         let measurement = match self.backend.read() {
             Ok(m) => m,
             Err(error) => return Err(self.backend_failed(error)),
         };
         let truth = self.backend.truth();
-        let (sample, command) = self.update(&measurement, truth);
+        let command = self.update_into(&measurement, truth, sample);
         if let Err(error) = self.backend.write(&command) {
             // The command never reached the machine: the sample does not count, and the fault
             // is dated at it.
             self.steps -= 1;
             return Err(self.backend_failed(error));
         }
-        Ok(sample)
+        Ok(())
     }
 
     /// The update of a tick, apart from the backend's read and write: check the limits on the
@@ -253,6 +261,18 @@ impl ControlLoop {
     /// In a fault stop the command is the safe state (drives disabled). This is what a host that
     /// does its own I/O calls once per sample (the C API of a real-time target, `crate::capi`).
     pub fn update(&mut self, measurement: &Measurement, truth: Option<PlantTruth>) -> (Sample, ActuatorCommand) {
+        let mut sample = Sample::default();
+        let command = self.update_into(measurement, truth, &mut sample);
+        (sample, command)
+    }
+
+    /// [`ControlLoop::update`] into a sample the caller keeps; returns the command to write.
+    pub fn update_into(
+        &mut self,
+        measurement: &Measurement,
+        truth: Option<PlantTruth>,
+        sample: &mut Sample,
+    ) -> ActuatorCommand {
         if !is_finite(measurement) {
             self.trip(FaultReason::NonFiniteMeasurement);
         }
@@ -277,17 +297,19 @@ impl ControlLoop {
         }
         self.tare_level = measurement.tare_pressed;
         let time_s = self.time_s();
-        let mut output = if self.fault.is_some() {
-            self.safe_output(measurement)
+        let d = &mut sample.controller;
+        let mut command = if self.fault.is_some() {
+            *d = self.safe_diagnostics(measurement);
+            SAFE_COMMAND
         } else {
-            self.controller.step(&self.params, measurement, self.requested_mode)
+            self.controller
+                .step_into(&self.params, measurement, self.requested_mode, d)
         };
         if self.fault.is_none() {
-            let d = &output.diagnostics;
             if let Some(reason) = self.limits.check_controller(&d.environment_force_n, &d.torque_nm) {
                 self.trip(reason);
                 // Keep the diagnostics of the step that tripped (they show why); send the safe state.
-                output.command = SAFE_COMMAND;
+                command = SAFE_COMMAND;
             } else if d.switched {
                 self.events.push(LoopEvent {
                     time_s,
@@ -296,32 +318,26 @@ impl ControlLoop {
             }
         }
         self.steps += 1;
-        let sample = Sample {
-            time_s,
-            measurement: *measurement,
-            controller: output.diagnostics,
-            truth,
-            fault: self.fault,
-        };
-        (sample, output.command)
+        sample.time_s = time_s;
+        sample.measurement = *measurement;
+        sample.truth = truth;
+        sample.fault = self.fault;
+        command
     }
 
-    /// The output of a sample in a fault stop: the safe command, and diagnostics that still say
+    /// The diagnostics of a sample in a fault stop, whose command is the safe one: they still say
     /// where the robot is (the controller does not run, so its own terms are zero).
-    fn safe_output(&self, measurement: &Measurement) -> ControlOutput {
+    fn safe_diagnostics(&self, measurement: &Measurement) -> Diagnostics {
         let transmission = &self.params.model.transmission_m_per_rad;
         let position_m = measurement.joint_position_rad.component_mul(transmission);
-        ControlOutput {
-            command: SAFE_COMMAND,
-            diagnostics: Diagnostics {
-                target_mode: self.requested_mode,
-                position_m,
-                velocity_m_per_s: measurement.joint_velocity_rad_per_s.component_mul(transmission),
-                human_force_n: measurement.human_force_n,
-                desired_position_m: position_m,
-                command_position_m: position_m,
-                ..Diagnostics::default()
-            },
+        Diagnostics {
+            target_mode: self.requested_mode,
+            position_m,
+            velocity_m_per_s: measurement.joint_velocity_rad_per_s.component_mul(transmission),
+            human_force_n: measurement.human_force_n,
+            desired_position_m: position_m,
+            command_position_m: position_m,
+            ..Diagnostics::default()
         }
     }
 
