@@ -126,20 +126,6 @@ pub fn contact_force(sample: &Sample, source: SignalSource, axis: usize) -> f64 
     }
 }
 
-fn generated_energy(window: &[WindowRow]) -> Option<f64> {
-    let has_port = window.iter().any(|s| s.has_port);
-    has_port.then(|| {
-        let lowest = window.iter().map(|s| s.port_energy_j).fold(0.0, f64::min);
-        if lowest < 0.0 { -lowest } else { 0.0 }
-    })
-}
-
-/// How far below zero a passivity observer's reading fell (0 when it never did), J; NaN readings
-/// (none recorded) are skipped.
-fn deepest_fall_j(readings: impl Iterator<Item = f64>) -> f64 {
-    0.0 - readings.filter(|e| e.is_finite()).fold(0.0, f64::min)
-}
-
 /// The largest retreat from the peak excursion after it: with d(t) the displacement along the
 /// direction of the largest |d|, max over t after the peak of d_peak − d(t).
 fn reversal_after_peak(displacement: impl Iterator<Item = f64> + Clone) -> f64 {
@@ -296,9 +282,11 @@ pub fn transitions(samples: &[Sample], params: &ControllerParams, source: Signal
 pub struct TransitionMeter {
     params: ControllerParams,
     capacity: usize,
-    /// The open AutM window's first `capacity` samples, as the few signals the metrics read
-    /// ([`WindowRow`], 176 bytes instead of a whole 640-byte [`Sample`]).
+    /// The open AutM window's first `capacity` samples, as the signals the metrics read of each
+    /// ([`WindowRow`], 56 bytes instead of a whole 640-byte [`Sample`]).
     window: Vec<WindowRow>,
+    /// What the metrics need of the open window besides its rows, kept as it goes.
+    window_extent: WindowExtent,
     in_window: bool,
     /// ẋ_m of the sample before the open window's switch.
     window_before: Option<Axes>,
@@ -316,6 +304,7 @@ impl TransitionMeter {
             params: *params,
             capacity: ((MAX_WINDOW_S / params.sample_time_s).round() as usize).max(1),
             window: Vec::new(),
+            window_extent: WindowExtent::default(),
             in_window: false,
             window_before: None,
             previous: None,
@@ -326,6 +315,11 @@ impl TransitionMeter {
 
     /// Adds the next sample of the run.
     pub fn push(&mut self, sample: &Sample) {
+        self.push_with_values(sample, &role_values(sample, &self.params.transition.axis_roles));
+    }
+
+    /// [`TransitionMeter::push`] with the sample's [`role_values`] already worked out.
+    pub fn push_with_values(&mut self, sample: &Sample, values: &[[f64; 3]; 2]) {
         if self.stopped {
             return;
         }
@@ -344,7 +338,11 @@ impl TransitionMeter {
             }
         }
         if self.in_window && self.window.len() < self.capacity {
-            self.window.push(WindowRow::of(sample));
+            self.window_extent.add(sample, self.window.is_empty());
+            self.window.push(WindowRow {
+                time_s: sample.time_s,
+                values: *values,
+            });
         }
         self.previous = Some(sample.controller.command_velocity_m_per_s);
     }
@@ -352,15 +350,18 @@ impl TransitionMeter {
     fn close(&mut self) {
         if self.in_window && !self.window.is_empty() {
             let before = self.window_before.as_ref();
-            for (closed, source) in self
-                .closed
-                .iter_mut()
-                .zip([SignalSource::Truth, SignalSource::Estimate])
-            {
-                closed.push(window_metrics(before, &self.window, &self.params, source));
+            for (closed, source) in self.closed.iter_mut().zip(SOURCES) {
+                closed.push(window_metrics(
+                    before,
+                    &self.window,
+                    &self.window_extent,
+                    &self.params,
+                    source,
+                ));
             }
         }
         self.window.clear();
+        self.window_extent = WindowExtent::default();
         self.in_window = false;
     }
 
@@ -376,54 +377,82 @@ impl TransitionMeter {
     }
 }
 
-/// What [`window_metrics`] reads of a [`Sample`]: a 30 s AutM hold keeps 15 000 of them, and a
-/// whole sample each (640 bytes) made their copying and the page faults of the fresh buffer a
+/// What [`window_metrics`] reads of each [`Sample`]: a 30 s AutM hold keeps 15 000 of them, and
+/// a whole sample each (640 bytes) made their copying and the page faults of the fresh buffer a
 /// tenth of an Exp3 run's CPU time.
 #[derive(Clone, Copy, Debug)]
 struct WindowRow {
     time_s: f64,
-    /// The truth's position and contact force, when the backend reported them.
-    truth: Option<(Axes, Axes)>,
-    position_m: Axes,
-    environment_force_n: Axes,
-    desired_force_n: Axes,
-    command_velocity_m_per_s: Axes,
-    has_port: bool,
-    port_energy_j: f64,
-    environment_port_energy_j: f64,
-    actuator_port_energy_j: f64,
+    /// [truth, estimate] per axis: the contact force magnitude on a contacting axis, the position
+    /// on a position-maintaining one ([`role_values`]).
+    values: [Axes3; 2],
 }
 
+type Axes3 = [f64; 3];
+
 impl WindowRow {
-    fn of(s: &Sample) -> Self {
-        Self {
-            time_s: s.time_s,
-            truth: s.truth.map(|t| (t.position_m, t.contact_force_n)),
-            position_m: s.controller.position_m,
-            environment_force_n: s.controller.environment_force_n,
-            desired_force_n: s.controller.desired_force_n,
-            command_velocity_m_per_s: s.controller.command_velocity_m_per_s,
-            has_port: s.controller.target_force_n != Axes::zeros(),
-            port_energy_j: s.controller.port_energy_j,
-            environment_port_energy_j: s.controller.environment_port_energy_j,
-            actuator_port_energy_j: s.controller.actuator_port_energy_j,
+    fn value(&self, source: SignalSource, axis: usize) -> f64 {
+        self.values[source_index(source)][axis]
+    }
+}
+
+/// Per source ([truth, estimate]) and axis, the value the metrics and the verdict follow on it:
+/// [`contact_force`] on a contacting axis, [`position`] on a position-maintaining one.
+pub fn role_values(s: &Sample, roles: &[AxisRole; 3]) -> [[f64; 3]; 2] {
+    let value = |source, axis: usize| match roles[axis] {
+        AxisRole::Contacting => contact_force(s, source, axis),
+        AxisRole::PositionMaintaining => position(s, source, axis),
+    };
+    SOURCES.map(|source| [0, 1, 2].map(|axis| value(source, axis)))
+}
+
+/// The measures in the order of [`role_values`]'s rows and of every per-measure state.
+pub const SOURCES: [SignalSource; 2] = [SignalSource::Truth, SignalSource::Estimate];
+
+/// The index of `source` in [`role_values`]'s rows.
+pub fn source_index(source: SignalSource) -> usize {
+    match source {
+        SignalSource::Truth => 0,
+        SignalSource::Estimate => 1,
+    }
+}
+
+/// What a window's metrics read of its samples besides the rows, accumulated as they come.
+#[derive(Clone, Copy, Debug, Default)]
+struct WindowExtent {
+    /// ẋ_m of the window's first sample (the speed at a switch at the start of a run).
+    first_command_velocity_m_per_s: Axes,
+    /// F_d of its latest sample.
+    last_desired_force_n: Axes,
+    /// Whether some sample had an F_ta port (the force-position baseline has none).
+    has_port: bool,
+    /// The lowest readings of the three passivity observers, J (0 when never below; NaN
+    /// readings skipped): the F_ta → ẋ_m port, the environment and the actuator ports.
+    lowest_port_energy_j: f64,
+    lowest_environment_port_energy_j: f64,
+    lowest_actuator_port_energy_j: f64,
+}
+
+impl WindowExtent {
+    fn add(&mut self, s: &Sample, first: bool) {
+        let d = &s.controller;
+        if first {
+            self.first_command_velocity_m_per_s = d.command_velocity_m_per_s;
         }
+        self.last_desired_force_n = d.desired_force_n;
+        self.has_port |= d.target_force_n != Axes::zeros();
+        self.lowest_port_energy_j = self.lowest_port_energy_j.min(d.port_energy_j);
+        let lowest_finite = |lowest: f64, e: f64| if e.is_finite() { lowest.min(e) } else { lowest };
+        self.lowest_environment_port_energy_j =
+            lowest_finite(self.lowest_environment_port_energy_j, d.environment_port_energy_j);
+        self.lowest_actuator_port_energy_j =
+            lowest_finite(self.lowest_actuator_port_energy_j, d.actuator_port_energy_j);
     }
 
-    /// [`position`] of the sample.
-    fn position(&self, source: SignalSource, axis: usize) -> f64 {
-        match (source, &self.truth) {
-            (SignalSource::Truth, Some((position, _))) => position[axis],
-            _ => self.position_m[axis],
-        }
-    }
-
-    /// [`contact_force`] of the sample.
-    fn contact_force(&self, source: SignalSource, axis: usize) -> f64 {
-        match (source, &self.truth) {
-            (SignalSource::Truth, Some((_, force))) => force[axis].abs(),
-            _ => self.environment_force_n[axis].abs(),
-        }
+    /// Energy generated on the F_ta → ẋ_m port: its observer's deepest fall below zero; `None`
+    /// without a port.
+    fn generated_energy_j(&self) -> Option<f64> {
+        self.has_port.then_some(0.0 - self.lowest_port_energy_j)
     }
 }
 
@@ -431,11 +460,15 @@ impl WindowRow {
 fn window_metrics(
     before_velocity: Option<&Axes>,
     window: &[WindowRow],
+    extent: &WindowExtent,
     params: &ControllerParams,
     source: SignalSource,
 ) -> TransitionMetrics {
     let first = &window[0];
-    let command_speed = command_speed_at_switch(before_velocity, first);
+    let command_speed = before_velocity
+        .unwrap_or(&extent.first_command_velocity_m_per_s)
+        .iter()
+        .fold(0.0_f64, |m, v| m.max(v.abs()));
     let dt = params.sample_time_s;
     let roles = params.transition.axis_roles;
     let settled_len = ((SETTLED_WINDOW_S / dt) as usize).clamp(1, window.len());
@@ -447,9 +480,9 @@ fn window_metrics(
         window_s: window.len() as f64 * dt,
         position_overshoot_mm: position.overshoot_m * 1000.0,
         position_reversal_mm: position.reversal_m * 1000.0,
-        energy_generated_j: generated_energy(window),
-        environment_energy_generated_j: deepest_fall_j(window.iter().map(|s| s.environment_port_energy_j)),
-        actuator_energy_generated_j: deepest_fall_j(window.iter().map(|s| s.actuator_port_energy_j)),
+        energy_generated_j: extent.generated_energy_j(),
+        environment_energy_generated_j: 0.0 - extent.lowest_environment_port_energy_j,
+        actuator_energy_generated_j: 0.0 - extent.lowest_actuator_port_energy_j,
         position_oscillation_count: position.oscillations,
         command_speed_at_switch_m_per_s: command_speed,
         ready_at_switch: command_speed <= params.transition.stationary_speed_m_per_s,
@@ -465,18 +498,10 @@ fn window_metrics(
         min_contact_force_n: None,
     };
     if let Some(axis) = (0..3).find(|&a| roles[a] == AxisRole::Contacting) {
-        add_force_metrics(&mut metrics, window, tail, axis, dt);
+        let desired = extent.last_desired_force_n[axis].abs();
+        add_force_metrics(&mut metrics, window, tail, axis, desired, dt);
     }
     metrics
-}
-
-/// The motion command's speed as the switch came: ẋ_m of the sample before it
-/// (the window's first sample when the run starts switched).
-fn command_speed_at_switch(before_velocity: Option<&Axes>, first: &WindowRow) -> f64 {
-    before_velocity
-        .unwrap_or(&first.command_velocity_m_per_s)
-        .iter()
-        .fold(0.0_f64, |m, v| m.max(v.abs()))
 }
 
 /// The worst of the position-maintaining axes over one window, each axis measured
@@ -500,17 +525,15 @@ fn position_excursion(
     let mut oscillations = 0;
     let mut reversal: f64 = 0.0;
     for axis in (0..3).filter(|&a| roles[a] == AxisRole::PositionMaintaining) {
-        let x_s = first.position(source, axis);
-        reversal = reversal.max(reversal_after_peak(
-            window.iter().map(|s| s.position(source, axis) - x_s),
-        ));
+        let x_s = first.value(source, axis);
+        reversal = reversal.max(reversal_after_peak(window.iter().map(|s| s.value(source, axis) - x_s)));
         overshoot = window
             .iter()
-            .map(|s| (s.position(source, axis) - x_s).abs())
+            .map(|s| (s.value(source, axis) - x_s).abs())
             .fold(overshoot, f64::max);
-        let x_final = tail.iter().map(|s| s.position(source, axis)).sum::<f64>() / tail.len() as f64;
+        let x_final = tail.iter().map(|s| s.value(source, axis)).sum::<f64>() / tail.len() as f64;
         oscillations = oscillations.max(count_swings(
-            window.iter().map(|s| s.position(source, axis)),
+            window.iter().map(|s| s.value(source, axis)),
             x_final,
             POSITION_OSCILLATION_BAND_M,
         ));
@@ -525,22 +548,28 @@ fn position_excursion(
 /// Fills the contact-force metrics of `metrics` from the contacting axis; left
 /// `None` when the axis was not in contact at the switch, since a drop or an
 /// overshoot measured from no contact means nothing.
-fn add_force_metrics(metrics: &mut TransitionMetrics, window: &[WindowRow], tail: &[WindowRow], axis: usize, dt: f64) {
+fn add_force_metrics(
+    metrics: &mut TransitionMetrics,
+    window: &[WindowRow],
+    tail: &[WindowRow],
+    axis: usize,
+    desired: f64,
+    dt: f64,
+) {
     let source = metrics.source;
     let t_s = window[0].time_s;
-    let at_switch = window[0].contact_force(source, axis);
+    let at_switch = window[0].value(source, axis);
     if at_switch < CONTACT_THRESHOLD_N {
         return;
     }
-    let forces = || window.iter().map(|s| s.contact_force(source, axis));
-    let settled = tail.iter().map(|s| s.contact_force(source, axis)).sum::<f64>() / tail.len() as f64;
+    let forces = || window.iter().map(|s| s.value(source, axis));
+    let settled = tail.iter().map(|s| s.value(source, axis)).sum::<f64>() / tail.len() as f64;
     let min = forces().fold(f64::INFINITY, f64::min);
     let max = forces().fold(f64::NEG_INFINITY, f64::max);
     let band = SETTLING_BAND * settled;
     let last_outside = window
         .iter()
-        .rposition(|s| (s.contact_force(source, axis) - settled).abs() > band);
-    let desired = window[window.len() - 1].desired_force_n[axis].abs();
+        .rposition(|s| (s.value(source, axis) - settled).abs() > band);
     metrics.contact_force_at_switch_n = Some(at_switch);
     metrics.desired_force_n = Some(desired);
     metrics.force_drop_n = Some((at_switch - min).max(0.0));
@@ -563,21 +592,23 @@ mod tests {
 
     #[test]
     fn generated_energy_is_the_observers_deepest_fall_below_zero() {
-        let sample = |energy_j: f64| {
-            let mut s = Sample::default();
-            s.controller.target_force_n.x = 1.0;
-            s.controller.port_energy_j = energy_j;
-            WindowRow::of(&s)
+        let extent_of = |readings_j: &[f64], has_port: bool| {
+            let mut extent = WindowExtent::default();
+            for (i, &energy_j) in readings_j.iter().enumerate() {
+                let mut s = Sample::default();
+                s.controller.target_force_n.x = if has_port { 1.0 } else { 0.0 };
+                s.controller.port_energy_j = energy_j;
+                extent.add(&s, i == 0);
+            }
+            extent
         };
-        let window: Vec<WindowRow> = [0.2, 0.1, -0.3, -0.1, 0.4].into_iter().map(sample).collect();
-        assert_eq!(generated_energy(&window), Some(0.3));
-        let passive: Vec<WindowRow> = [0.2, 0.0, 0.5].into_iter().map(sample).collect();
-        assert_eq!(generated_energy(&passive), Some(0.0));
         assert_eq!(
-            generated_energy(&[WindowRow::of(&Sample::default())]),
-            None,
-            "no F_ta port"
+            extent_of(&[0.2, 0.1, -0.3, -0.1, 0.4], true).generated_energy_j(),
+            Some(0.3)
         );
+        assert_eq!(extent_of(&[0.2, 0.0, 0.5], true).generated_energy_j(), Some(0.0));
+        assert_eq!(extent_of(&[0.2, f64::NAN, -0.1], true).generated_energy_j(), Some(0.1));
+        assert_eq!(extent_of(&[-0.3], false).generated_energy_j(), None, "no F_ta port");
     }
 
     #[test]

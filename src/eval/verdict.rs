@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use crate::common::axes::{AXIS_NAMES, AxisRole};
 use crate::control::{Mode, TareFailure};
-use crate::eval::metrics::{self, SignalSource};
+use crate::eval::metrics::{self, SOURCES, SignalSource};
 use crate::host::control_loop::Sample;
 use crate::host::safety::Fault;
 use crate::params::ControllerParams;
@@ -262,9 +262,6 @@ pub fn judge(
     judge.finish(end_fault)
 }
 
-/// The measures a run can be judged on, in the order of the judge's per-measure state.
-const SOURCES: [SignalSource; 2] = [SignalSource::Truth, SignalSource::Estimate];
-
 /// The verdict of a run reached as its samples arrive. It keeps the last
 /// [`LIMIT_CYCLE_WINDOW_S`] of samples (six numbers each, for the oscillation test at the end of
 /// each AutM window), the times of the loop's switches and the findings; nothing grows with the
@@ -337,6 +334,12 @@ impl Judge {
 
     /// Adds the next sample of the run.
     pub fn push(&mut self, s: &Sample) {
+        self.push_with_values(s, &metrics::role_values(s, &self.params.transition.axis_roles));
+    }
+
+    /// [`Judge::push`] with the sample's [`metrics::role_values`] already worked out (a run's
+    /// summary shares them with its metrics).
+    pub fn push_with_values(&mut self, s: &Sample, values: &[[f64; 3]; 2]) {
         // A link run joined with a stand-in's truth may miss the truth of a few samples; those
         // fall back to the estimates sample by sample.
         self.any_truth |= s.truth.is_some();
@@ -382,17 +385,13 @@ impl Judge {
         if self.tail.len() == self.tail_len {
             self.tail.pop_front();
         }
-        let value = |source, axis| match roles[axis] {
-            AxisRole::Contacting => metrics::contact_force(s, source, axis),
-            AxisRole::PositionMaintaining => metrics::position(s, source, axis),
-        };
         let target = |axis: usize| match roles[axis] {
             AxisRole::Contacting => s.controller.desired_force_n[axis].abs(),
             AxisRole::PositionMaintaining => s.controller.desired_position_m[axis],
         };
         self.tail.push_back(TailRow {
             time_s: s.time_s,
-            values: SOURCES.map(|source| [0, 1, 2].map(|axis| value(source, axis))),
+            values: *values,
             targets: [0, 1, 2].map(target),
             has_truth: s.truth.is_some(),
         });
