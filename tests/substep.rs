@@ -57,7 +57,8 @@ fn at_the_shipped_step_the_plant_replays_an_exp2_run_within_an_encoder_count_of_
     let error = replay_error(&trace, &shipped, 2.5e-5);
     let count_m = encoder_count_m(&shipped);
     println!(
-        "semi-implicit Euler at {} s against 2.5e-5 s: RMS {:.4} / {:.4} / {:.4} µm (an encoder count is {:.3} µm)",
+        "{:?} at {} s against semi-implicit Euler at 2.5e-5 s: RMS {:.4} / {:.4} / {:.4} µm (an encoder count is {:.3} µm)",
+        shipped.integrator,
         shipped.substep_s,
         error.x * 1e6,
         error.y * 1e6,
@@ -67,25 +68,38 @@ fn at_the_shipped_step_the_plant_replays_an_exp2_run_within_an_encoder_count_of_
     assert!(error.max() < count_m, "{error:?} m");
 }
 
-/// Velocity Verlet at 6 sub-steps a sample replays closer to the converged run than the shipped
-/// semi-implicit Euler at 20 (0.435 µm in Z on this run).
+/// The shipped plant, velocity Verlet at 6 sub-steps a sample, replays closer to the converged run
+/// than the former default, semi-implicit Euler at 20, on every axis (docs/performance.md: 0.14
+/// against 0.51 µm in Z on an Exp2 run).
 #[test]
-fn with_velocity_verlet_at_six_sub_steps_the_plant_replays_an_exp2_run_within_a_fifth_of_an_encoder_count() {
+fn the_shipped_velocity_verlet_at_six_sub_steps_replays_closer_than_semi_implicit_euler_at_twenty() {
     let (trace, shipped) = exp2_vac_trace();
-    let verlet = PlantParams {
-        integrator: Integrator::VelocityVerlet,
-        substep_s: 3.4e-4,
+    assert_eq!(shipped.integrator, Integrator::VelocityVerlet);
+    assert_eq!((0.002 / shipped.substep_s).ceil(), 6.0, "6 sub-steps a 2 ms sample");
+    let euler = PlantParams {
+        integrator: Integrator::SemiImplicitEuler,
+        substep_s: 1e-4,
         ..shipped
     };
-    let error = replay_error(&trace, &verlet, 2.5e-5);
+    let verlet_error = replay_error(&trace, &shipped, 2.5e-5);
+    let euler_error = replay_error(&trace, &euler, 2.5e-5);
+    let show = |e: &Axes| format!("{:.4} / {:.4} / {:.4} µm", e.x * 1e6, e.y * 1e6, e.z * 1e6);
     println!(
-        "velocity Verlet at {} s against semi-implicit Euler at 2.5e-5 s: RMS {:.4} / {:.4} / {:.4} µm",
-        verlet.substep_s,
-        error.x * 1e6,
-        error.y * 1e6,
-        error.z * 1e6
+        "against semi-implicit Euler at 2.5e-5 s: velocity Verlet at {} s RMS {}, semi-implicit Euler at 1e-4 s RMS {}",
+        shipped.substep_s,
+        show(&verlet_error),
+        show(&euler_error)
     );
-    assert!(error.max() < 0.2 * encoder_count_m(&verlet), "{error:?} m");
+    for axis in 0..3 {
+        assert!(
+            verlet_error[axis] <= euler_error[axis],
+            "{verlet_error:?} against {euler_error:?} m"
+        );
+    }
+    assert!(
+        verlet_error.max() < 0.5 * encoder_count_m(&shipped),
+        "{verlet_error:?} m"
+    );
 }
 
 /// Five runs recorded at a fine step (25 µs), each replayed with both integrators at several

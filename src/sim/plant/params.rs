@@ -85,7 +85,8 @@ pub struct PlantParams {
     pub substep_s: f64,
     /// Samples between a command and its effect at the motor.
     pub actuation_delay_samples: u32,
-    /// How the sub-steps integrate (absent in a file: semi-implicit Euler).
+    /// How the sub-steps integrate. Absent in a file: semi-implicit Euler, which is what a file
+    /// written before the field existed meant; the shipped scenarios say velocity Verlet.
     #[serde(default)]
     pub integrator: Integrator,
     pub sensor: ForceSensorParams,
@@ -96,13 +97,19 @@ pub struct PlantParams {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Integrator {
-    /// First order; the shipped scenarios' scheme, at 20 sub-steps a sample.
+    /// First order; the shipped scenarios' scheme until 2026-12-20, at 20 sub-steps a sample.
     #[default]
     SemiImplicitEuler,
-    /// Second order, with finer samples on bristle slip-backs and brake changes: at 6 sub-steps
-    /// its open-loop error is below semi-implicit Euler's at 20 (docs/performance.md).
+    /// Second order, with finer samples on bristle slip-backs and brake changes: the shipped
+    /// scenarios' scheme, at 6 sub-steps a sample ([`DEFAULT_SUBSTEP_S`]), where its open-loop
+    /// error is below semi-implicit Euler's at 20 (docs/performance.md).
     VelocityVerlet,
 }
+
+/// The shipped plant step: 6 velocity-Verlet sub-steps a 2 ms sample (ceil(2 ms / h) = 6), the
+/// coarsest step of the convergence study whose open-loop error stays within a fifth of an
+/// encoder count (docs/performance.md, `tests/substep.rs`).
+pub const DEFAULT_SUBSTEP_S: f64 = 3.334e-4;
 
 /// The longest actuation delay the plant models.
 pub const MAX_ACTUATION_DELAY_SAMPLES: u32 = 8;
@@ -222,9 +229,9 @@ impl Default for PlantParams {
             encoder_counts_per_rev: 131072.0,
             payload_kg: 0.0,
             gravity_m_per_s2: 9.81,
-            substep_s: 1.0e-4,
+            substep_s: DEFAULT_SUBSTEP_S,
             actuation_delay_samples: 1,
-            integrator: Integrator::SemiImplicitEuler,
+            integrator: Integrator::VelocityVerlet,
             sensor: ForceSensorParams {
                 noise_std_n: 0.05,
                 bias_n: Axes::zeros(),
