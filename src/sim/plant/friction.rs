@@ -135,7 +135,14 @@ impl LugreStepper {
             return dry;
         }
         let ratio = velocity_m_per_s * self.inverse_stribeck_speed_s_per_m;
-        dry + self.stribeck_rise_n * exp_neg(ratio * ratio)
+        let q = ratio * ratio;
+        // Sliding well above the Stribeck speed, e^(−q) < 4.3e-18: with F_s − F_c below 8 g the
+        // bump is under half a unit in the last place of g, so the sum is g to the bit and the
+        // exponential need not be taken.
+        if q > STRIBECK_NEGLIGIBLE_ABOVE && self.stribeck_rise_n < 8.0 * dry {
+            return dry;
+        }
+        dry + self.stribeck_rise_n * exp_neg(q)
     }
 
     /// Whether g(v) is the same at every speed (F_s = F_c, no Stribeck bump): then a caller with
@@ -257,6 +264,10 @@ pub struct FrictionForce {
     pub total_n: f64,
 }
 
+/// (v / v_s)² beyond which the Stribeck bump e^(−(v / v_s)²) is below 4.3·10⁻¹⁸ (see
+/// [`LugreStepper::sliding_level_n`]).
+const STRIBECK_NEGLIGIBLE_ABOVE: f64 = 40.0;
+
 /// Below this argument the two exponentials of the step are summed as Taylor series: a carriage
 /// at rest or creeping (most of a run) then costs a few multiplications instead of two libm calls.
 const SERIES_BELOW: f64 = 1.0e-3;
@@ -287,6 +298,31 @@ mod tests {
     use super::*;
 
     const STEP_S: f64 = 1.0e-4;
+
+    #[test]
+    fn skipping_the_stribeck_bump_at_speed_leaves_the_sliding_level_the_same_to_the_bit() {
+        for (coulomb_n, static_n) in [(4.0, 5.0), (0.5, 4.0), (1e-3, 8e-3), (42.0, 300.0)] {
+            let stepper = LugreStepper::new(
+                &LugreParams {
+                    coulomb_n,
+                    static_n,
+                    ..params()
+                },
+                STEP_S,
+            );
+            for speed in [6.33e-3, 6.4e-3, 0.01, 0.1, 1.0, -0.02] {
+                for extra in [0.0, 0.3, 12.0] {
+                    let ratio: f64 = speed / 1.0e-3;
+                    let full = coulomb_n + extra + (static_n - coulomb_n) * (-ratio * ratio).exp();
+                    assert_eq!(
+                        stepper.sliding_level_n(speed, extra),
+                        full,
+                        "{coulomb_n} {static_n} {speed} {extra}"
+                    );
+                }
+            }
+        }
+    }
 
     /// A Z-axis-like carriage: 5.25 kg with a friction of 4 N sliding, 5 N break-away.
     const MASS_KG: f64 = 5.25;
