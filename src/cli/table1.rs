@@ -24,6 +24,11 @@ pub struct Table1Args {
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Run every experiment on this plant: `plant.KEY=VALUE` (repeatable), e.g.
+    /// `--set plant.integrator=semi_implicit_euler --set plant.substep_s=1e-4` for the plant
+    /// shipped before 2026-12-20.
+    #[arg(long = "set", value_name = "plant.KEY=VALUE")]
+    pub plant_sets: Vec<String>,
     /// With --operators, a population column: each controller's p50 / p95 / worst over the
     /// operators (a separate table in the text output, `population` in the JSON rows).
     #[command(flatten)]
@@ -38,7 +43,10 @@ pub(super) fn table1(args: Table1Args) -> anyhow::Result<()> {
         (None, false) => Some(Preset::extended()),
     };
     let operators = args.operators.sample()?;
-    let rows = experiments::table1(&preset, extended.as_ref())?;
+    if operators.is_some() && !args.plant_sets.is_empty() {
+        anyhow::bail!("--set and --operators together are not supported: the population column runs the shipped plant");
+    }
+    let rows = experiments::table1_on(&preset, extended.as_ref(), &args.plant_sets)?;
     let populations = match &operators {
         Some(operators) => Some(handoff::eval::population::table1_population(
             &preset,
@@ -68,7 +76,15 @@ pub(super) fn table1(args: Table1Args) -> anyhow::Result<()> {
         outln!("{}", serde_json::to_string_pretty(&rows)?);
         return Ok(());
     }
-    outln!("Table I, simulated gantry, preset `{}`\n", preset.name);
+    if args.plant_sets.is_empty() {
+        outln!("Table I, simulated gantry, preset `{}`\n", preset.name);
+    } else {
+        outln!(
+            "Table I, simulated gantry with {}, preset `{}`\n",
+            args.plant_sets.join(", "),
+            preset.name
+        );
+    }
     outln!(
         "Each metric twice: **est.** from the controller's estimates (measured position, observer F̂_en: \
          the paper's measure, its robot had one F/T sensor, at the wrist) | **true** from the simulated plant.\n"

@@ -416,11 +416,34 @@ pub enum TableError {
 /// `extended` when given; each row twice, with the shipped operator and with [`PAPER_TIMING`].
 /// (The population column is [`crate::eval::population::table1_population`].)
 pub fn table1(preset: &Preset, extended: Option<&Preset>) -> Result<Vec<TableRow>, TableError> {
+    table1_on(preset, extended, &[])
+}
+
+/// [`table1`] with `plant_assignments` (`plant.KEY=VALUE`, as `--set` takes them) applied to
+/// every experiment's scenario: Table I on another plant, e.g. another integrator.
+pub fn table1_on(
+    preset: &Preset,
+    extended: Option<&Preset>,
+    plant_assignments: &[String],
+) -> Result<Vec<TableRow>, TableError> {
     use rayon::prelude::*;
+    if let Some(other) = plant_assignments.iter().find(|a| !a.trim_start().starts_with("plant.")) {
+        return Err(TableError::Scenario(FileError::Invalid {
+            source_name: "--set".into(),
+            message: format!(
+                "`{other}`: Table I takes plant.KEY=VALUE only (the experiments' own scenarios otherwise)"
+            ),
+        }));
+    }
     EXPERIMENTS
         .par_iter()
         .map(|e| {
-            let scenario = Scenario::shipped(e.scenario_file)?;
+            let mut on_plant = RunSetup {
+                preset: preset.clone(),
+                scenario: Scenario::shipped(e.scenario_file)?,
+            };
+            on_plant.set_all(plant_assignments.iter().map(|a| ("--set", a.as_str())))?;
+            let scenario = on_plant.scenario;
             let paper_timed = PAPER_TIMING.apply(&scenario);
             // Streamed: Table I keeps no record, only each run's summary.
             let run_with = |preset: &Preset, scenario: &Scenario, controller| {
