@@ -22,7 +22,7 @@ import subprocess
 import sys
 import tempfile
 
-BINARY = os.path.join(os.path.dirname(__file__), "..", "target", "release", "handoff")
+BINARY = os.environ.get('HANDOFF_BINARY', os.path.join(os.path.dirname(__file__), '..', 'target', 'release', 'handoff'))
 CASES = [(s, c) for s in ("exp1", "exp2", "exp3") for c in ("proposed", "vac", "force-position")]
 TRACE_CASES = [(s, c) for s in ("exp2", "exp3") for c in ("proposed", "vac")]
 TRACES = {"x_true_z [m]": 1e6, "F_en_true_z [N]": 1.0}
@@ -35,7 +35,11 @@ def run(scenario, controller, step_s, csv_path=None, integrator=None):
         command += ["--set", f"plant.integrator={integrator}"]
     if csv_path:
         command += ["--csv", csv_path]
-    return json.loads(subprocess.run(command, capture_output=True, text=True, check=True).stdout)
+    done = subprocess.run(command, capture_output=True, text=True)
+    # 3 (not stable) and 4 (stable, off target) are verdicts, not failures of the command.
+    if done.returncode not in (0, 3, 4):
+        raise subprocess.CalledProcessError(done.returncode, command, done.stdout, done.stderr)
+    return json.loads(done.stdout)
 
 
 def metric_changes(a, b):
