@@ -155,7 +155,7 @@ fn exp3_holds_position_and_contact_for_30_s_after_a_smooth_transition() {
 fn halving_the_plant_sub_step_changes_the_exp2_metrics_by_under_one_percent() {
     let coarse = setup("exp2.json");
     let mut fine = coarse.clone();
-    fine.set("plant.substep_s=5e-5").unwrap();
+    fine.scenario.plant.substep_s = coarse.scenario.plant.substep_s / 2.0;
     for kind in [ControllerKind::Proposed, ControllerKind::Vac] {
         let (a, b) = (run(&coarse, kind), run(&fine, kind));
         let (a, b) = (first(&a), first(&b));

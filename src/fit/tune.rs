@@ -366,16 +366,17 @@ impl Default for SearchOptions {
 pub const DEFAULT_STOP_SPREAD: f64 = 1e-6;
 
 /// Sub-steps a control sample of the window's quick search, velocity Verlet (the CLI's
-/// `--search-substep` and `--search-integrator` take any): 6 instead of the shipped scenarios' 20
-/// of semi-implicit Euler, closer to a converged run and ≈ 0.64 of the CPU (docs/performance.md).
-pub const QUICK_SEARCH_SUBSTEPS: f64 = 6.0;
+/// `--search-substep` and `--search-integrator` take any): 4 instead of the shipped scenarios' 6,
+/// whose closed-loop metrics stay within the fine steps' own scatter (3.9 % at worst, every
+/// verdict the converged run's: docs/performance.md) at about two thirds of the plant's CPU.
+pub const QUICK_SEARCH_SUBSTEPS: f64 = 4.0;
 
 impl SearchOptions {
     /// A search on velocity Verlet at [`QUICK_SEARCH_SUBSTEPS`] sub-steps a sample of
     /// `sample_time_s`.
     pub fn quick(sample_time_s: f64) -> Self {
         Self {
-            // A hair above T / 6, so that the plant's ceil(T / h) is 6 and not 7 by rounding.
+            // A hair above T / n, so that the plant's ceil(T / h) is n and not n + 1 by rounding.
             plant_substep_s: Some(sample_time_s / QUICK_SEARCH_SUBSTEPS * (1.0 + 1e-9)),
             plant_integrator: Some(Integrator::VelocityVerlet),
             ..Self::default()
