@@ -34,7 +34,7 @@ fn full_sample(c: &mut Criterion) {
     let scenario = Scenario::shipped("exp2.json").unwrap();
     let gantry = SimulatedGantry::from_scenario(&scenario, params.sample_time_s);
     let mut control = ControlLoop::new(Box::new(gantry), ControllerKind::Proposed, params);
-    c.bench_function("full sample (controller + 20 plant sub-steps)", |b| {
+    c.bench_function("full sample (controller + the shipped plant's 6 sub-steps)", |b| {
         b.iter(|| control.step().unwrap())
     });
 }
@@ -71,14 +71,15 @@ fn exp3_run(c: &mut Criterion) {
     group.bench_function("exp3 (43 s simulated)", |b| {
         b.iter(|| experiments::run(&setup, ControllerKind::Proposed).unwrap())
     });
-    // The plant as velocity Verlet at 6 sub-steps a sample, closer to a converged run than the
-    // shipped semi-implicit Euler at 20 (tests/substep.rs).
-    let mut verlet = setup.clone();
-    verlet.scenario.plant.integrator = Integrator::VelocityVerlet;
-    verlet.scenario.plant.substep_s = 3.4e-4;
-    group.bench_function("exp3 (43 s simulated), velocity Verlet at 6 sub-steps", |b| {
-        b.iter(|| experiments::run(&verlet, ControllerKind::Proposed).unwrap())
-    });
+    // The plant shipped before 2026-12-20, semi-implicit Euler at 20 sub-steps a sample, for the
+    // ratio against the shipped velocity Verlet at 6 (tests/substep.rs).
+    let mut euler = setup.clone();
+    euler.scenario.plant.integrator = Integrator::SemiImplicitEuler;
+    euler.scenario.plant.substep_s = 1e-4;
+    group.bench_function(
+        "exp3 (43 s simulated), the former plant: semi-implicit Euler at 20 sub-steps",
+        |b| b.iter(|| experiments::run(&euler, ControllerKind::Proposed).unwrap()),
+    );
     group.finish();
 }
 
