@@ -68,6 +68,7 @@ impl ControllerKind {
             p.transition.latch_command_position = false;
             p.inner.bumpless_transfer = false;
             p.inner.passivity_fade_per_j = Axes::zeros();
+            p.inner.speed_lead = Axes::zeros();
         }
         if self == ControllerKind::Vac {
             p.outer.alpha_transition_per_n = Axes::zeros();
@@ -198,6 +199,8 @@ pub struct ControllerState {
     pub actuator_port: passivity::PassivityObserver,
     /// The drives' passivity observers and controllers (see [`passivity::DrivePassivity`]).
     pub drives: [passivity::DrivePassivity; 3],
+    /// The measured joint speeds' recent past, for the sliding feedback's phase lead (eq. PL).
+    pub speed_leads: [passivity::SpeedLead; 3],
     /// F_h at the latest switch to AutM (the release feed-forward's reference): the raw reading
     /// the feed-forward compares with, and the conditioned one the admittance keeps seeing.
     pub human_force_at_switch_n: Axes,
@@ -286,7 +289,8 @@ impl Controller {
     /// its own: sense (x = J q, conditioned F_h), the transition (Φ, x_d, F_d: eqs. 13-14), the
     /// force estimate per axis (eqs. 3-4, the F_h lag option and the payload tare), the unified
     /// law per axis (eqs. 9-12 and 19-25) with the passivity controller's share of its sliding
-    /// feedback (eqs. PO and PC, [`passivity::DrivePassivity`]), the passivity observers
+    /// feedback (eqs. PO and PC, [`passivity::DrivePassivity`]) damping the phase-led joint speed
+    /// (eq. PL, [`passivity::SpeedLead`]), the passivity observers
     /// (eqs. 15-17), and the record of the torque sent for the observer's actuation delay.
     pub fn step(&mut self, params: &ControllerParams, measurement: &Measurement, requested: Mode) -> ControlOutput {
         // The proposed scheme runs on `params` as they are: no copy of them every sample.
@@ -305,8 +309,9 @@ impl Controller {
             self.estimate_environment_force(p, axis, measurement, commanded[axis], &mut d);
         }
         self.observe_drives(p, measurement, &commanded, &mut d);
+        let damped_speed = self.lead_joint_speeds(p, measurement);
         for axis in 0..3 {
-            d.torque_nm[axis] = self.axis_torque(p, axis, measurement, &mut d);
+            d.torque_nm[axis] = self.axis_torque(p, axis, measurement, damped_speed[axis], &mut d);
         }
         self.record_drive_sources(&d);
         d.payload_estimate_kg = self.state.tare.payload_kg();
@@ -464,13 +469,23 @@ impl Controller {
         }
     }
 
+    /// The joint speeds the inner loops' sliding feedback damps: the measured ones with the phase
+    /// lead of eq. (PL) (as measured with `inner.speed_lead` at 0).
+    fn lead_joint_speeds(&mut self, p: &ControllerParams, measurement: &Measurement) -> Axes {
+        Axes::from_fn(|axis, _| {
+            self.state.speed_leads[axis].led_speed(p.inner.speed_lead[axis], measurement.joint_velocity_rad_per_s[axis])
+        })
+    }
+
     /// The torque of one axis from its law: the unified one (eqs. 9-12, 19-25, with the release
-    /// feed-forward extension) or the force-position baseline. Records the motion command.
+    /// feed-forward extension, damping `damped_speed_rad_per_s`, eq. PL) or the force-position
+    /// baseline. Records the motion command.
     fn axis_torque(
         &mut self,
         p: &ControllerParams,
         axis: usize,
         measurement: &Measurement,
+        damped_speed_rad_per_s: f64,
         d: &mut Diagnostics,
     ) -> f64 {
         let s = &mut self.state;
@@ -478,15 +493,13 @@ impl Controller {
             ControllerKind::ForcePosition => force_position_axis(p, axis, &mut s.motion[axis], d),
             ControllerKind::Proposed | ControllerKind::Vac => {
                 let held_human_force_n = s.conditioned_human_force_at_switch_n[axis];
-                unified_axis(
-                    p,
-                    axis,
-                    &mut s.motion[axis],
-                    &mut s.inner[axis],
-                    measurement,
-                    held_human_force_n,
-                    d,
-                ) + release_feedforward_torque(p, axis, d, measurement, s)
+                let joint = UnifiedJoint {
+                    motion: &mut s.motion[axis],
+                    inner: &mut s.inner[axis],
+                    damped_speed_rad_per_s,
+                };
+                unified_axis(p, axis, joint, measurement, held_human_force_n, d)
+                    + release_feedforward_torque(p, axis, d, measurement, s)
             }
         };
         d.command_position_m[axis] = s.motion[axis].position_m;
@@ -597,17 +610,29 @@ impl Controller {
     }
 }
 
+/// One axis's state for the unified law, and the joint speed its sliding feedback damps.
+struct UnifiedJoint<'a> {
+    motion: &'a mut MotionCommand,
+    inner: &'a mut InnerLoopJoint,
+    /// The measured joint speed with the phase lead of eq. (PL), rad/s.
+    damped_speed_rad_per_s: f64,
+}
+
 /// The unified law of one axis: eqs. (9)-(12) for the motion command, then eqs. (19)-(25) for
 /// the torque that tracks it. Returns τ.
 fn unified_axis(
     p: &ControllerParams,
     axis: usize,
-    motion: &mut MotionCommand,
-    inner: &mut InnerLoopJoint,
+    joint: UnifiedJoint,
     measurement: &Measurement,
     held_human_force_n: f64,
     d: &mut Diagnostics,
 ) -> f64 {
+    let UnifiedJoint {
+        motion,
+        inner,
+        damped_speed_rad_per_s,
+    } = joint;
     let (phi, environment, desired_force) = (d.phi, d.environment_force_n[axis], d.desired_force_n[axis]);
     let human_force = admittance_human_force(p, axis, d, held_human_force_n);
     let law = DampingLaw {
@@ -670,7 +695,7 @@ fn unified_axis(
             inner_phi,
             &command,
             measurement.joint_position_rad[axis],
-            measurement.joint_velocity_rad_per_s[axis],
+            damped_speed_rad_per_s,
             MIN_INERTIA_FRACTION * p.model.inertia_kg_m2[axis],
             p.sample_time_s,
         )

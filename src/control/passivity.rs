@@ -166,6 +166,42 @@ impl DrivePassivity {
     }
 }
 
+/// The phase lead that keeps a drive's sliding feedback a damper on a stiff contact: the
+/// measured joint speed the inner loop feeds back (eqs. 19-21) is replaced by
+///
+/// ```text
+/// q̇_L,n = q̇_n + c_L (q̇_n − 2 q̇_{n−1} + q̇_{n−2})                                (PL)
+/// ```
+///
+/// A speed fed back through the loop's lag (the encoder difference, ½ sample, and the torque
+/// acting a sample later and held over it, 1½: 2 samples in all) stops being a damper above
+/// the frequency the lag turns by 90°, 62 Hz at T = 2 ms; a 5 kg tool on a 1e6 N/m contact rings
+/// at 70 Hz, so K_s s feeds it (the 64 Hz limit cycle). The second difference leads there:
+/// D(θ) = 1 − 4 c_L sin²(θ/2) e^{−jθ}, at 70 Hz (θ = 0.88) with c_L = 1 a lead of 46° at 0.78 of
+/// the gain, which puts the fed-back speed back inside ±90° of the tool's. At low frequencies
+/// D → 1 (a constant or a steadily changing speed has no second difference): the tracking the
+/// loop was tuned for is untouched. Above the contact it amplifies, 1 + 4 c_L at the Nyquist
+/// frequency, which bounds c_L (1.5 rings at 121 Hz on the 1e6 N/m contact).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SpeedLead {
+    /// q̇_{n−1} and q̇_{n−2}, rad/s.
+    previous_rad_per_s: [f64; 2],
+    started: bool,
+}
+
+impl SpeedLead {
+    /// Eq. (PL) for this sample's measured speed; `lead` = c_L (0: off, the speed as measured).
+    pub fn led_speed(&mut self, lead: f64, speed_rad_per_s: f64) -> f64 {
+        if !self.started {
+            self.started = true;
+            self.previous_rad_per_s = [speed_rad_per_s; 2];
+        }
+        let [one_back, two_back] = self.previous_rad_per_s;
+        self.previous_rad_per_s = [speed_rad_per_s, one_back];
+        speed_rad_per_s + lead * (speed_rad_per_s - 2.0 * one_back + two_back)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -337,5 +373,51 @@ mod tests {
         assert!((pc.feedback_kept(0.5 / deficit) - 0.5).abs() < 1e-12);
         assert_eq!(pc.feedback_kept(2.0 / deficit), 0.0);
         assert_eq!(pc.feedback_kept(0.0), 1.0, "off");
+    }
+
+    #[test]
+    fn the_speed_lead_passes_a_constant_or_steadily_changing_speed_unchanged() {
+        let mut lead = SpeedLead::default();
+        assert_eq!(lead.led_speed(1.0, 2.0), 2.0, "starts at rest on its first sample");
+        assert_eq!(lead.led_speed(1.0, 2.0), 2.0);
+        let mut ramp = SpeedLead::default();
+        for k in 0..5 {
+            let v = 0.5 + 0.1 * k as f64;
+            let led = ramp.led_speed(1.0, v);
+            assert!((led - v).abs() < 1e-12, "sample {k}: {led} against {v}");
+        }
+        let mut off = SpeedLead::default();
+        for v in [0.0, 3.0, -1.0] {
+            assert_eq!(off.led_speed(0.0, v), v);
+        }
+    }
+
+    /// The in-phase part of a speed fed back through `lag_samples` of delay, against the speed:
+    /// positive while the feedback −b q̇ is a damper. Over whole periods of a sinusoid.
+    fn damping_share(lead: f64, frequency_hz: f64, lag_samples: usize) -> f64 {
+        let omega_t = std::f64::consts::TAU * frequency_hz * DT;
+        let mut speed_lead = SpeedLead::default();
+        let led: Vec<f64> = (0..4000)
+            .map(|n| speed_lead.led_speed(lead, (omega_t * n as f64).sin()))
+            .collect();
+        let (mut in_phase, mut power) = (0.0, 0.0);
+        for n in 1000..4000 {
+            let v = (omega_t * n as f64).sin();
+            in_phase += led[n - lag_samples] * v;
+            power += v * v;
+        }
+        in_phase / power
+    }
+
+    #[test]
+    fn through_two_samples_of_lag_the_led_speed_is_a_damper_at_a_stiff_contacts_70_hz_and_the_measured_one_is_not() {
+        // The loop's lag is 2 samples (the encoder difference and the held, delayed torque).
+        let (measured, led) = (damping_share(0.0, 70.0, 2), damping_share(1.0, 70.0, 2));
+        assert!(measured < 0.0, "the measured speed feeds the contact: {measured}");
+        assert!(led > 0.3, "the led speed damps it: {led}");
+        // Below the lag's 90° (62 Hz at 2 ms) both damp, the lead leaving slow motion alone.
+        assert!(
+            damping_share(0.0, 5.0, 2) > 0.9 && (damping_share(1.0, 5.0, 2) - damping_share(0.0, 5.0, 2)).abs() < 0.05
+        );
     }
 }

@@ -122,6 +122,12 @@ pub struct InnerLoopParams {
     /// a gain ramp turning it on passes through gentle values.
     #[serde(default = "Axes::zeros")]
     pub passivity_fade_per_j: Axes,
+    /// Extension beyond the paper, 0 (off) by default: c_L, the weight of the second difference
+    /// of the measured joint speed added to the speed the sliding feedback damps, a phase lead
+    /// that keeps K_s s a damper through the loop's 2-sample lag at a stiff contact's 70 Hz
+    /// (eq. PL, `control::passivity::SpeedLead`), dimensionless, 0 ..= 1.5.
+    #[serde(default = "Axes::zeros")]
+    pub speed_lead: Axes,
 }
 
 /// Generalized-momentum observer, eqs. (3)-(4).
