@@ -3,6 +3,7 @@
 
 use std::path::Path;
 
+use handoff::common::axes::Axes;
 use handoff::control::ControllerKind;
 use handoff::eval::experiments;
 use handoff::eval::metrics::TransitionMetrics;
@@ -81,6 +82,7 @@ fn the_extensions_are_off_in_the_papers_preset_and_never_reach_the_baselines() {
         c.transition.stopping_deceleration_m_per_s2 = 0.0;
         c.transition.release_feedforward = 0.0;
         c.inner.bumpless_transfer = false;
+        c.inner.speed_lead = Axes::zeros();
         c.observer.lag_human_force = false;
         c.transition.latch_command_position = false;
         let (_, b) = exp1_switched_at(same, 4.5, kind);
