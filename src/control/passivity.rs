@@ -380,11 +380,14 @@ mod tests {
         let mut lead = SpeedLead::default();
         assert_eq!(lead.led_speed(1.0, 2.0), 2.0, "starts at rest on its first sample");
         assert_eq!(lead.led_speed(1.0, 2.0), 2.0);
+        // A ramp, once two samples of it are in the history (before, the start reads as a step).
         let mut ramp = SpeedLead::default();
-        for k in 0..5 {
+        for k in 0..6 {
             let v = 0.5 + 0.1 * k as f64;
             let led = ramp.led_speed(1.0, v);
-            assert!((led - v).abs() < 1e-12, "sample {k}: {led} against {v}");
+            if k >= 2 {
+                assert!((led - v).abs() < 1e-12, "sample {k}: {led} against {v}");
+            }
         }
         let mut off = SpeedLead::default();
         for v in [0.0, 3.0, -1.0] {
