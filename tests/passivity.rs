@@ -168,6 +168,31 @@ fn with_the_speed_lead_as_shipped_the_limit_cycle_contact_is_stable_and_generate
     }
 }
 
+/// `after` is stable and on target, and its estimated force drop and overshoot are within
+/// `tolerance_n` of `before`'s.
+fn assert_stable_on_target_with_the_estimates_within(
+    file: &str,
+    before: &RunOutcome,
+    after: &RunOutcome,
+    tolerance_n: f64,
+) {
+    let v = &after.summary.verdict;
+    assert!(v.stable, "{file}: {:?}", v.reasons);
+    assert_eq!(v.on_target, OnTarget::OnTarget, "{file}: {:?}", v.targets);
+    let (a, b) = (
+        before.summary.first_estimated().unwrap(),
+        after.summary.first_estimated().unwrap(),
+    );
+    for (name, x, y) in [
+        ("estimated force drop", a.force_drop_n, b.force_drop_n),
+        ("estimated force overshoot", a.force_overshoot_n, b.force_overshoot_n),
+    ] {
+        let (x, y) = (x.unwrap(), y.unwrap());
+        println!("{file} {name}: {x:.3} → {y:.3} N");
+        assert!((x - y).abs() < tolerance_n, "{file} {name}: {x} → {y}");
+    }
+}
+
 /// The lead leaves the shipped runs stable, on target and nearly as they were without it (its
 /// second difference is zero for a steady or steadily changing speed); the true steady-state
 /// error only falls (measured: exp2 1.48 → 0.60 %, exp3 0.05 → 0.02 %, the contact's small ring
@@ -176,10 +201,12 @@ fn with_the_speed_lead_as_shipped_the_limit_cycle_contact_is_stable_and_generate
 fn with_the_speed_lead_the_shipped_exp2_and_exp3_stay_stable_on_target_and_nearly_unchanged() {
     for file in ["exp2.json", "exp3.json"] {
         let (without, with) = (run(file, WITHOUT_THE_LEAD, &[]), run(file, AS_SHIPPED, &[]));
-        let v = &with.summary.verdict;
-        assert!(v.stable, "{file}: {:?}", v.reasons);
-        assert_eq!(v.on_target, OnTarget::OnTarget, "{file}: {:?}", v.targets);
-        assert!(v.oscillations.is_empty(), "{file}: {:?}", v.oscillations);
+        assert_stable_on_target_with_the_estimates_within(file, &without, &with, 0.05);
+        assert!(
+            with.summary.verdict.oscillations.is_empty(),
+            "{file}: {:?}",
+            with.summary.verdict.oscillations
+        );
         let error_pct = |o: &RunOutcome| o.summary.first().unwrap().steady_state_error_pct.unwrap();
         println!(
             "{file} true ss error: {:.3} → {:.3} %",
@@ -187,18 +214,6 @@ fn with_the_speed_lead_the_shipped_exp2_and_exp3_stay_stable_on_target_and_nearl
             error_pct(&with)
         );
         assert!(error_pct(&with) <= error_pct(&without) + 0.05, "{file}");
-        let (a, b) = (
-            without.summary.first_estimated().unwrap(),
-            with.summary.first_estimated().unwrap(),
-        );
-        for (name, x, y) in [
-            ("estimated force drop", a.force_drop_n, b.force_drop_n),
-            ("estimated force overshoot", a.force_overshoot_n, b.force_overshoot_n),
-        ] {
-            let (x, y) = (x.unwrap(), y.unwrap());
-            println!("{file} {name}: {x:.3} → {y:.3} N");
-            assert!((x - y).abs() < 0.05, "{file} {name}: {x} → {y}");
-        }
     }
 }
 
@@ -247,25 +262,16 @@ fn with_the_passivity_controller_on_the_shipped_exp2_and_exp3_stay_stable_on_tar
             ..AS_SHIPPED
         };
         let (off, on) = (run(file, AS_SHIPPED, &[]), run(file, with_the_controller, &[]));
-        let v = &on.summary.verdict;
-        assert!(v.stable, "{file}: {:?}", v.reasons);
-        assert_eq!(v.on_target, OnTarget::OnTarget, "{file}: {:?}", v.targets);
-        let (a, b) = (off.summary.first().unwrap(), on.summary.first().unwrap());
-        let (ea, eb) = (
-            off.summary.first_estimated().unwrap(),
-            on.summary.first_estimated().unwrap(),
-        );
-        // Measured: the estimated overshoot of exp3 moves most, 0.09 → 0.22 N; a third of a
+        // Measured: the estimated overshoot of exp3 moves most, 0.10 → 0.28 N; a third of a
         // newton is 0.6 % of the 55 N contact.
-        for (name, x, y) in [
-            ("settled true force", a.settled_force_n, b.settled_force_n),
-            ("estimated force drop", ea.force_drop_n, eb.force_drop_n),
-            ("estimated force overshoot", ea.force_overshoot_n, eb.force_overshoot_n),
-        ] {
-            let (x, y) = (x.unwrap(), y.unwrap());
-            println!("{file} {name}: {x:.3} → {y:.3} N");
-            assert!((x - y).abs() < 0.33, "{file} {name}: {x} → {y}");
-        }
+        assert_stable_on_target_with_the_estimates_within(file, &off, &on, 0.33);
+        let settled = |o: &RunOutcome| o.summary.first().unwrap().settled_force_n.unwrap();
+        println!(
+            "{file} settled true force: {:.3} → {:.3} N",
+            settled(&off),
+            settled(&on)
+        );
+        assert!((settled(&off) - settled(&on)).abs() < 0.33, "{file}");
     }
 }
 

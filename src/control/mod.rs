@@ -610,6 +610,15 @@ impl Controller {
     }
 }
 
+/// The motion command in joint space, q_m = J⁻¹ x_m and its derivatives.
+fn joint_command(motion: &MotionCommand, transmission_m_per_rad: f64) -> JointCommand {
+    JointCommand {
+        position_rad: motion.position_m / transmission_m_per_rad,
+        velocity_rad_per_s: motion.velocity_m_per_s / transmission_m_per_rad,
+        acceleration_rad_per_s2: motion.acceleration_m_per_s2 / transmission_m_per_rad,
+    }
+}
+
 /// One axis's state for the unified law, and the joint speed its sliding feedback damps.
 struct UnifiedJoint<'a> {
     motion: &'a mut MotionCommand,
@@ -628,11 +637,6 @@ fn unified_axis(
     held_human_force_n: f64,
     d: &mut Diagnostics,
 ) -> f64 {
-    let UnifiedJoint {
-        motion,
-        inner,
-        damped_speed_rad_per_s,
-    } = joint;
     let (phi, environment, desired_force) = (d.phi, d.environment_force_n[axis], d.desired_force_n[axis]);
     let human_force = admittance_human_force(p, axis, d, held_human_force_n);
     let law = DampingLaw {
@@ -659,17 +663,13 @@ fn unified_axis(
         position_m: d.desired_position_m[axis],
         ..DesiredMotion::default()
     };
-    let integrated = outer::integrate_motion_command(motion, &impedance, phi, &desired, target_force, p.sample_time_s);
-    *motion = outer::cap_command_speed(motion, integrated, d.command_speed_cap_m_per_s, p.sample_time_s);
+    let integrated =
+        outer::integrate_motion_command(joint.motion, &impedance, phi, &desired, target_force, p.sample_time_s);
+    *joint.motion = outer::cap_command_speed(joint.motion, integrated, d.command_speed_cap_m_per_s, p.sample_time_s);
     d.damping_ns_per_m[axis] = damping;
     d.target_force_n[axis] = target_force;
 
-    let j = p.model.transmission_m_per_rad[axis];
-    let command = JointCommand {
-        position_rad: motion.position_m / j,
-        velocity_rad_per_s: motion.velocity_m_per_s / j,
-        acceleration_rad_per_s2: motion.acceleration_m_per_s2 / j,
-    };
+    let command = joint_command(joint.motion, p.model.transmission_m_per_rad[axis]);
     let gains = InnerGains {
         velocity_gain_per_s: p.inner.velocity_gain_per_s[axis],
         position_gain_per_s: p.inner.position_gain_per_s[axis],
@@ -682,20 +682,23 @@ fn unified_axis(
     };
     if d.switched && p.inner.bumpless_transfer {
         let position_error = measurement.joint_position_rad[axis] - command.position_rad;
-        inner.transfer_bumplessly(&gains, d.target_mode == Mode::Autonomous, position_error);
+        joint
+            .inner
+            .transfer_bumplessly(&gains, d.target_mode == Mode::Autonomous, position_error);
     }
     let inner_phi = match p.inner.mode {
         InnerLoopMode::Unified => phi,
         InnerLoopMode::VelocityOnly => 0.0,
     };
-    inner
+    joint
+        .inner
         .update(
             &gains,
             second_parameter(axis),
             inner_phi,
             &command,
             measurement.joint_position_rad[axis],
-            damped_speed_rad_per_s,
+            joint.damped_speed_rad_per_s,
             MIN_INERTIA_FRACTION * p.model.inertia_kg_m2[axis],
             p.sample_time_s,
         )
