@@ -4,6 +4,7 @@
 
 use serde::Serialize;
 
+use crate::common::axes::Axes;
 use crate::common::files::FileError;
 use crate::control::ControllerKind;
 use crate::eval::experiments::{self, RunSummary};
@@ -20,7 +21,7 @@ pub struct Variant {
 }
 
 /// All on, each off in turn, all off.
-pub const VARIANTS: [Variant; 7] = [
+pub const VARIANTS: [Variant; 8] = [
     Variant {
         name: "extended (all on)",
         apply: |_| {},
@@ -46,8 +47,13 @@ pub const VARIANTS: [Variant; 7] = [
         apply: |c| c.transition.latch_command_position = false,
     },
     Variant {
+        name: "without the speed lead (eq. PL)",
+        apply: |c| c.inner.speed_lead = Axes::zeros(),
+    },
+    Variant {
         name: "paper (all off)",
         apply: |c| {
+            c.inner.speed_lead = Axes::zeros();
             c.transition.stopping_deceleration_m_per_s2 = 0.0;
             c.inner.bumpless_transfer = false;
             c.transition.release_feedforward = 0.0;
@@ -65,9 +71,10 @@ pub struct Case {
     pub overrides: &'static [&'static str],
 }
 
-/// The cases: a switch while moving (Exp1 switched at 1.5 s), the shipped Exp2 handover, and the
-/// hardest handover of the Exp2 grid (0.1 s release, 2e5 N/m, the nearly friction-free gantry).
-pub const CASES: [Case; 3] = [
+/// The cases: a switch while moving (Exp1 switched at 1.5 s), the shipped Exp2 handover, the
+/// hardest handover of the Exp2 grid (0.1 s release, 2e5 N/m, the nearly friction-free gantry),
+/// and the stiff friction-free contact that cycles through the loop's delay (issue 22).
+pub const CASES: [Case; 4] = [
     Case {
         name: "exp1, switch at 1.5 s (moving)",
         scenario_file: "exp1.json",
@@ -86,6 +93,15 @@ pub const CASES: [Case; 3] = [
             "plant.platform.stiffness_n_per_m=2e5",
             "plant.coulomb_friction_n.z=0.5",
             "plant.static_friction_n.z=0.5",
+        ],
+    },
+    Case {
+        name: "exp2, 1e6 N/m, friction-free Z (the limit cycle)",
+        scenario_file: "exp2.json",
+        overrides: &[
+            "plant.platform.stiffness_n_per_m=1e6",
+            "plant.coulomb_friction_n.z=0",
+            "plant.static_friction_n.z=0",
         ],
     },
 ];
