@@ -9,7 +9,10 @@ nearly friction-free Z (F_c = F_s = 0.5 N), and
   against D_lat, the drop the gantry's sensing-to-acting latency makes unavoidable
   (src/eval/release_bound.rs), with the 1 N target and the envelope max(1 N, D_lat);
 - prints the Markdown table of docs/operators.md (binned by D_lat), and with --write puts it
-  between the `handover-bound table` markers there.
+  between the `handover-bound table` markers there;
+- with --write also puts the per-stiffness tables of the population's first 16 operators (the
+  same operators as `--samples 16`: operator i of a seed does not depend on N) between the
+  `handover-16 table: GANTRY` markers of docs/operators.md.
 
 Usage: scripts/handover-bound.py BINARY [--seed S] [--samples N] [--write]
 """
@@ -58,6 +61,36 @@ def table(rows_by_gantry):
             over_bound = sum(max(x.values()) > max(1.0, r["unavoidable_release_drop_n"]) for x, r in zip(f, inside))
             lines.append(f"| {gantry} | {lo:g} – {hi:g} | {len(inside)} | {worst('drop_e'):.2f} \\| {worst('drop_t'):.2f} "
                          f"| {worst('over_e'):.2f} \\| {worst('over_t'):.2f} | {over_target} | {over_bound} |")
+    return "\n".join(lines) + "\n"
+
+
+SIXTEEN = re.compile(r"(<!-- handover-16 table: (.*?) -->\n)(.*?)(<!-- end handover-16 table -->)", re.DOTALL)
+
+
+def nearest_rank(values, q):
+    """The nearest-rank q-quantile of (value, operator) pairs, as the CLI's population rows."""
+    ordered = sorted(values, key=lambda v: v[0])
+    return ordered[max(0, min(len(ordered) - 1, -(-int(q * len(ordered) * 1000) // 1000) - 1))]
+
+
+def stiffness_table(rows, operators=16):
+    """p50 / p95 / worst of drop and overshoot per platform stiffness over the first operators."""
+    lines = ["| platform stiffness [N/m] | drop est. p50 / p95 / worst (#) | drop true p50 / p95 / worst (#) "
+             "| overshoot est. p50 / p95 / worst (#) | overshoot true p50 / p95 / worst (#) "
+             "| operators over 1 N (any of the four) | of them with D_lat > 1 N | not stable |",
+             "|---|---|---|---|---|---|---|---|"]
+    for stiffness in STIFFNESS.split(","):
+        inside = [r for r in rows if r["operator"]["index"] < operators and dict(r["point"])["plant.platform.stiffness_n_per_m"] == stiffness]
+        cells = []
+        for key in ("drop_e", "drop_t", "over_e", "over_t"):
+            values = [(figures(r)[key] or 0.0, r["operator"]["index"]) for r in inside]
+            p50, p95 = nearest_rank(values, 0.5)[0], nearest_rank(values, 0.95)[0]
+            worst = max(values, key=lambda v: v[0])
+            cells.append(f"{p50:.2f} / {p95:.2f} / {worst[0]:.2f} (#{worst[1]})")
+        over = sorted(r["operator"]["index"] for r in inside if max((v or 0.0) for v in figures(r).values()) > 1.0)
+        with_bound = sum(1 for r in inside if r["operator"]["index"] in over and r["unavoidable_release_drop_n"] > 1.0)
+        unstable = sum(1 for r in inside if not r["stable"])
+        lines.append(f"| {stiffness} | {' | '.join(cells)} | {len(over)} of {len(inside)}: {over} | {with_bound} | {unstable} |")
     return "\n".join(lines) + "\n"
 
 
@@ -114,7 +147,9 @@ def main():
         page = PAGE.read_text()
         if not MARKERS.search(page):
             raise SystemExit(f"{PAGE} has no handover-bound table markers")
-        PAGE.write_text(MARKERS.sub(lambda m: m.group(1) + text + m.group(3), page))
+        page = MARKERS.sub(lambda m: m.group(1) + text + m.group(3), page)
+        page = SIXTEEN.sub(lambda m: m.group(1) + stiffness_table(rows[m.group(2)]) + m.group(4), page)
+        PAGE.write_text(page)
 
 
 if __name__ == "__main__":
