@@ -55,11 +55,11 @@ for threads in 2 1; do
   # shellcheck disable=SC2086
   RAYON_NUM_THREADS=$threads /usr/bin/time -f "  %e s wall, %U s user CPU" "$h" sweep --scenario exp2 --controller proposed \
     --operators default --samples 100 $grid9 --json > /dev/null
-  echo "\`handoff tune --scenario exp2 $tune9 $params --budget $budget --stop-spread 0\`"
+  echo "\`handoff tune --scenario exp2 $tune9 $params --budget $budget --stop-spread 0 --operators script\`"
   # shellcheck disable=SC2086
   RAYON_NUM_THREADS=$threads /usr/bin/time -f "  %e s wall, %U s user CPU" "$h" tune --scenario exp2 $tune9 $params \
-    --budget "$budget" --stop-spread 0 --json > /tmp/perf-tune.json || [ $? -eq 3 ]
-  python3 -c 'import json; d=json.load(open("/tmp/perf-tune.json")); print("  evaluations:", d.get("evaluations"), " worst-case cost:", d.get("worst_cost") or d.get("cost"))' || true
+    --budget "$budget" --stop-spread 0 --operators script --json > /tmp/perf-tune.json || [ $? -eq 3 ]
+  python3 -c 'import json; d=json.load(open("/tmp/perf-tune.json")); print("  evaluations:", d["evaluations"], " worst-case cost before / after:", d["before"]["worst_cost"], "/", d["after"]["worst_cost"])' || true
   load
 done
 
