@@ -542,6 +542,15 @@ impl History {
         self.series_of(&self.phi, from_s, to_s, max_points, 1.0)
     }
 
+    /// The sample within half a sample period of `t_s`, if there is one (the sample period
+    /// taken from the two nearest samples).
+    pub fn sample_at(&self, t_s: f64) -> Option<Sample> {
+        let i = self.nearest_index(t_s)?;
+        let neighbour = if i + 1 < self.len() { i + 1 } else { i.checked_sub(1)? };
+        let half_period = (self.time_s[neighbour] - self.time_s[i]).abs() / 2.0;
+        ((self.time_s[i] - t_s).abs() < half_period).then(|| self.sample(i))
+    }
+
     /// Switch times with their target modes.
     pub fn switch_times(&self) -> impl Iterator<Item = (f64, Mode)> + '_ {
         self.switches.iter().map(|&(i, mode)| (self.time_s[i], mode))
@@ -551,11 +560,31 @@ impl History {
     /// library's format (units in the header), and the event log's entries in that range as
     /// `# event` lines (as `crate::eval::record::Record` writes them), atomically: a temporary file, then a rename.
     pub fn write_csv(&self, path: &Path, range_s: Option<(f64, f64)>, events: &[Event]) -> std::io::Result<usize> {
+        self.write_csv_compared(path, range_s, events, &[])
+    }
+
+    /// [`write_csv`](Self::write_csv) with the columns of compared runs (their name and
+    /// history) after this one's: each row carries every run's sample at its time, or empty
+    /// fields where a run has none within half a sample (a fault stop, or a run that began
+    /// later), so the comparison can be plotted again from the file.
+    pub fn write_csv_compared(
+        &self,
+        path: &Path,
+        range_s: Option<(f64, f64)>,
+        events: &[Event],
+        compared: &[(&str, &History)],
+    ) -> std::io::Result<usize> {
         let in_range = |t: f64| !range_s.is_some_and(|(from, to)| t < from || t >= to);
+        let names: Vec<&str> = compared.iter().map(|(name, _)| *name).collect();
         // The library's writer: atomic, keeps a replaced file's mode, refuses a device.
-        let mut csv = crate::eval::record::CsvWriter::create(path)?;
+        let mut csv = crate::eval::record::CsvWriter::create_compared(path, &names)?;
+        let mut twins: Vec<Option<Sample>> = vec![None; compared.len()];
         for i in (0..self.len()).filter(|&i| in_range(self.time_s[i])) {
-            csv.write_sample(&self.sample(i))?;
+            let t = self.time_s[i];
+            for (slot, (_, history)) in twins.iter_mut().zip(compared) {
+                *slot = history.sample_at(t);
+            }
+            csv.write_compared(&self.sample(i), &twins)?;
         }
         let kept: Vec<Event> = events.iter().filter(|e| in_range(e.time_s)).cloned().collect();
         csv.finish(&kept)
@@ -824,5 +853,29 @@ mod tests {
         assert_eq!(truth.contact_force_n, Axes::new(0.0, 0.0, 30.0));
         assert!(truth.in_contact);
         assert_eq!(back.measurement.joint_velocity_rad_per_s, Axes::new(0.5, 0.0, -1.25));
+    }
+
+    #[test]
+    fn a_compared_csv_row_holds_each_runs_sample_at_its_time_and_empty_fields_where_a_run_has_none() {
+        let main = history_of((0..10).map(|i| i as f64));
+        // The twin's samples stop after 5 (a fault stop, say): its later rows are empty.
+        let twin = history_of((0..5).map(|i| 100.0 + i as f64));
+        let path = std::env::temp_dir().join(format!("handoff-history-compared-{}.csv", std::process::id()));
+        let rows = main.write_csv_compared(&path, None, &[], &[("vac", &twin)]).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        std::fs::remove_file(&path).ok();
+        assert_eq!(rows, 10);
+        let mut reader = csv::Reader::from_reader(text.as_bytes());
+        let header: Vec<String> = reader.headers().unwrap().iter().map(String::from).collect();
+        let main_x = header.iter().position(|h| h == "x_x [m]").unwrap();
+        let twin_x = header.iter().position(|h| h == "vac:x_x [m]").unwrap();
+        assert_eq!(header.len(), 1 + 2 * (2 + 3 * crate::eval::record::AXIS_COLUMNS.len()));
+        let records: Vec<csv::StringRecord> = reader.records().map(Result::unwrap).collect();
+        assert_eq!(&records[3][main_x], "3");
+        assert_eq!(&records[3][twin_x], "103");
+        assert_eq!(&records[7][main_x], "7");
+        assert_eq!(&records[7][twin_x], "", "no twin sample at 14 ms");
+        assert_eq!(twin.sample_at(0.014).map(|s| s.time_s), None, "past its samples: none");
+        assert_eq!(twin.sample_at(0.0081).map(|s| s.time_s), Some(0.008));
     }
 }

@@ -173,10 +173,21 @@ impl Record {
 
     /// The CSV header's fields: `time [s]`, `mode`, `phi [-]`, `x_x [m]`, ...
     pub fn csv_header_fields() -> Vec<String> {
-        let mut fields = vec!["time [s]".to_string(), "mode".into(), "phi [-]".into()];
-        for axis in AXIS_NAMES {
-            for (name, unit) in AXIS_COLUMNS {
-                fields.push(format!("{name}_{axis} [{unit}]"));
+        Self::csv_header_fields_compared(&[])
+    }
+
+    /// The header's fields with a compared run's columns after the main run's, for each of
+    /// `compared` (its name, e.g. `vac`): `vac:mode`, `vac:phi [-]`, `vac:x_x [m]`, ... (the
+    /// rows share the time column).
+    pub fn csv_header_fields_compared(compared: &[&str]) -> Vec<String> {
+        let mut fields = vec!["time [s]".to_string()];
+        for prefix in std::iter::once(String::new()).chain(compared.iter().map(|name| format!("{name}:"))) {
+            fields.push(format!("{prefix}mode"));
+            fields.push(format!("{prefix}phi [-]"));
+            for axis in AXIS_NAMES {
+                for (name, unit) in AXIS_COLUMNS {
+                    fields.push(format!("{prefix}{name}_{axis} [{unit}]"));
+                }
             }
         }
         fields
@@ -196,10 +207,10 @@ impl Record {
     /// The samples with `from_s <= time < to_s` (all of them for `None`) as CSV text, followed
     /// by the event log as comment lines.
     pub fn to_csv(&self, range_s: Option<(f64, f64)>) -> String {
-        let mut csv = CsvRows::new(Vec::new()).expect("writing to memory");
+        let mut csv = CsvRows::new(Vec::new(), &[]).expect("writing to memory");
         for sample in &self.samples {
             if range_s.is_none_or(|(from, to)| sample.time_s >= from && sample.time_s < to) {
-                csv.write_sample(sample).expect("writing to memory");
+                csv.write_sample(sample, &[]).expect("writing to memory");
             }
         }
         let mut bytes = csv.into_inner().expect("writing to memory");
@@ -239,20 +250,36 @@ struct CsvRows<W: std::io::Write> {
 }
 
 impl<W: std::io::Write> CsvRows<W> {
-    /// Starts the rows on `out` with the header.
-    fn new(out: W) -> csv::Result<Self> {
+    /// Starts the rows on `out` with the header, and the columns of each `compared` run.
+    fn new(out: W, compared: &[&str]) -> csv::Result<Self> {
         let mut csv = csv::Writer::from_writer(out);
-        csv.write_record(Record::csv_header_fields())?;
+        csv.write_record(Record::csv_header_fields_compared(compared))?;
         Ok(Self {
             csv,
             field: String::new(),
         })
     }
 
-    /// One sample's row. Unknown truths (a real machine) are written as empty fields.
-    fn write_sample(&mut self, sample: &Sample) -> csv::Result<()> {
-        let c = &sample.controller;
+    /// One sample's row, then each compared run's sample at that time (empty fields where it
+    /// has none). Unknown truths (a real machine) are written as empty fields.
+    fn write_sample(&mut self, sample: &Sample, compared: &[Option<Sample>]) -> csv::Result<()> {
         self.number(sample.time_s)?;
+        self.sample_fields(Some(sample))?;
+        for twin in compared {
+            self.sample_fields(twin.as_ref())?;
+        }
+        self.csv.write_record(None::<&[u8]>)
+    }
+
+    /// A sample's fields after the time: mode, Φ and the per-axis channels.
+    fn sample_fields(&mut self, sample: Option<&Sample>) -> csv::Result<()> {
+        let Some(sample) = sample else {
+            for _ in 0..2 + 3 * AXIS_COLUMNS.len() {
+                self.csv.write_field("")?;
+            }
+            return Ok(());
+        };
+        let c = &sample.controller;
         self.csv.write_field(c.target_mode.short_name())?;
         self.number(c.phi)?;
         for axis in 0..3 {
@@ -263,7 +290,7 @@ impl<W: std::io::Write> CsvRows<W> {
                 }
             }
         }
-        self.csv.write_record(None::<&[u8]>)
+        Ok(())
     }
 
     fn number(&mut self, value: f64) -> csv::Result<()> {
@@ -292,16 +319,30 @@ pub struct CsvWriter {
 impl CsvWriter {
     /// Starts the trace at `path` and writes its header.
     pub fn create(path: &Path) -> std::io::Result<Self> {
+        Self::create_compared(path, &[])
+    }
+
+    /// Starts a trace whose rows also carry the columns of each `compared` run (named by it,
+    /// see [`Record::csv_header_fields_compared`]).
+    pub fn create_compared(path: &Path, compared: &[&str]) -> std::io::Result<Self> {
         let file = AtomicFile::create(path)?;
         Ok(Self {
-            rows: CsvRows::new(file)?,
+            rows: CsvRows::new(file, compared)?,
             count: 0,
         })
     }
 
     /// Appends one sample's row.
     pub fn write_sample(&mut self, sample: &Sample) -> std::io::Result<()> {
-        self.rows.write_sample(sample)?;
+        self.write_compared(sample, &[])
+    }
+
+    /// Appends one sample's row with the compared runs' samples at its time (`None`: that run
+    /// has no sample there), in the order of the names given to [`create_compared`].
+    ///
+    /// [`create_compared`]: CsvWriter::create_compared
+    pub fn write_compared(&mut self, sample: &Sample, compared: &[Option<Sample>]) -> std::io::Result<()> {
+        self.rows.write_sample(sample, compared)?;
         self.count += 1;
         Ok(())
     }

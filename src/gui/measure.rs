@@ -146,7 +146,16 @@ impl Measured {
             .copied()
             .unwrap_or(0.0);
         let t = self.app.status.timing;
-        let compare = self.app.ghost_kind.map_or("none".to_string(), |k| k.name().to_string());
+        let compare = if self.app.compared.is_empty() {
+            "none".to_string()
+        } else {
+            self.app
+                .compared
+                .iter()
+                .map(|c| c.name())
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
         eprintln!(
             "HANDOFF_MEASURE {what}, compare with: {compare}, window {:.0}×{:.0} points",
             self.drawn_size.x, self.drawn_size.y

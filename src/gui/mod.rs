@@ -22,14 +22,16 @@ mod png_export;
 mod presets;
 
 #[cfg(test)]
+mod compare_tests;
+#[cfg(test)]
 mod fit_tests;
 #[cfg(test)]
 mod tests;
 
 use std::path::PathBuf;
 
-use handoff::control::ControllerKind;
 use handoff::params::Preset;
+use panels::compare::Compared;
 
 pub use app::{HandoffApp, Settings};
 
@@ -75,30 +77,31 @@ fn renderer_from_env() -> anyhow::Result<eframe::Renderer> {
     }
 }
 
-/// A demo to start with, from `HANDOFF_DEMO=exp1|exp2|exp3|interactive[+vac|+force-position]`
-/// (for the screenshots and measurements: the window opens on default settings and plays the
-/// experiment, or the interactive gantry, compared with the baseline).
-fn demo_from_env() -> anyhow::Result<Option<(Option<&'static str>, Option<ControllerKind>)>> {
+/// A demo to start with, from `HANDOFF_DEMO=exp1|exp2|exp3|compare|interactive` followed by
+/// compared runs, each after a `+` (`vac`, `force-position`, `paper`, `extended`): for the
+/// screenshots and measurements, the window opens on default settings and plays the
+/// experiment, or the interactive gantry, compared with those runs (`compare` brings its own).
+fn demo_from_env() -> anyhow::Result<Option<(Option<&'static str>, Vec<Compared>)>> {
     let Ok(text) = std::env::var("HANDOFF_DEMO") else {
         return Ok(None);
     };
-    let (name, baseline) = text
-        .split_once('+')
-        .map_or((text.as_str(), None), |(n, b)| (n, Some(b)));
-    let scenario = match name {
+    let mut parts = text.split('+');
+    let scenario = match parts.next().unwrap_or_default() {
         "exp1" => Some("exp1.json"),
         "exp2" => Some("exp2.json"),
         "exp3" => Some("exp3.json"),
+        "compare" => Some(panels::demo::COMPARE_DEMO.id),
         "interactive" => None,
-        other => anyhow::bail!("HANDOFF_DEMO: `{other}` is none of exp1, exp2, exp3, interactive"),
+        other => anyhow::bail!("HANDOFF_DEMO: `{other}` is none of exp1, exp2, exp3, compare, interactive"),
     };
-    let baseline = match baseline {
-        None => None,
-        Some("vac") => Some(ControllerKind::Vac),
-        Some("force-position") => Some(ControllerKind::ForcePosition),
-        Some(other) => anyhow::bail!("HANDOFF_DEMO: baseline `{other}` is neither vac nor force-position"),
-    };
-    Ok(Some((scenario, baseline)))
+    let compared = parts
+        .map(|name| {
+            Compared::parse(name).ok_or_else(|| {
+                anyhow::anyhow!("HANDOFF_DEMO: compared run `{name}` is none of vac, force-position, paper, extended")
+            })
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    Ok(Some((scenario, compared)))
 }
 
 /// Tells glibc's allocator to keep freed memory rather than hand it back at once. A software GL
@@ -164,8 +167,8 @@ pub fn run(options: LaunchOptions) -> anyhow::Result<()> {
             if let Some(warning) = warning {
                 app.message = Some(app::Message::new(warning, true));
             }
-            if let Some((scenario, baseline)) = demo {
-                app.apply(app::Action::SetCompare(baseline));
+            if let Some((scenario, compared)) = demo {
+                app.apply(app::Action::SetCompare(compared));
                 if let Some(scenario) = scenario {
                     app.apply(app::Action::StartDemo(scenario));
                 }

@@ -901,9 +901,9 @@ fn exp2_compared_with_vac(until_s: f64) -> Harness<'static, HandoffApp> {
     settle(&mut harness, 3);
     // What the demo panel's "vac" and "Play Exp2" do (the panel is scrolled out of view at
     // this size; the panel itself is not what this test is about).
-    harness.state_mut().apply(super::app::Action::SetCompare(Some(
-        handoff::control::ControllerKind::Vac,
-    )));
+    harness.state_mut().apply(super::app::Action::SetCompare(vec![
+        super::panels::compare::Compared::Vac,
+    ]));
     harness.state_mut().apply(super::app::Action::StartDemo("exp2.json"));
     for _ in 0..2000 {
         settle(&mut harness, 1);
@@ -918,7 +918,7 @@ fn exp2_compared_with_vac(until_s: f64) -> Harness<'static, HandoffApp> {
         }
     }
     assert!(harness.state().views.history.last_time_s().unwrap() >= until_s);
-    assert!(harness.state().views.ghost_history.is_some(), "the baseline runs");
+    assert_eq!(harness.state().views.twin_histories.len(), 1, "the baseline runs");
     harness
 }
 
@@ -928,9 +928,9 @@ fn the_exp2_compare_demo_shows_the_baselines_drop_tall_in_one_sign_with_named_co
     use handoff::eval::record::AxisChannel;
     let mut harness = exp2_compared_with_vac(9.0);
     // Legend entries name each controller's contact force; event markers add none.
-    harness.get_by_label("proposed: contact force");
+    harness.get_by_label("proposed/paper: contact force");
     harness.get_by_label("vac: contact force");
-    harness.get_by_label("proposed: F_en (est.)");
+    harness.get_by_label("proposed/paper: F_en (est.)");
     harness.get_by_label("vac: F_en (est.)");
     harness.get_by_label_contains("y fitted around the switch");
     let app = harness.state();
@@ -939,9 +939,11 @@ fn the_exp2_compare_demo_shows_the_baselines_drop_tall_in_one_sign_with_named_co
         app.views.history.first_time_s().unwrap(),
         app.views.history.last_time_s().unwrap(),
     );
+    let twins = app.twin_views();
     let data = super::panels::plots::PlotData {
         history: &app.views.history,
-        ghost: app.views.ghost_history.as_ref().zip(app.ghost_kind),
+        main_name: "proposed/paper",
+        twins: &twins,
         events: &app.views.events,
         paused: false,
         contacting: [false, false, true],
@@ -971,7 +973,7 @@ fn the_exp2_compare_demo_shows_the_baselines_drop_tall_in_one_sign_with_named_co
     // Fitted around the switch, not stretched to the approach from 0 N nor to −55 N.
     assert!(y_lo > 30.0 && y_hi < 80.0, "{y_lo}..{y_hi}");
     // The baseline's drop of its estimate (the paper's measure) spans a quarter of the height.
-    let ghost = app.views.ghost_history.as_ref().unwrap();
+    let ghost = &app.views.twin_histories[0];
     let before = ghost.value(
         Channel::Axis(AxisChannel::EnvironmentForceEstimate),
         2,

@@ -1,4 +1,4 @@
-//! The control thread's per-cycle work: apply the host's commands, step the loop (and its twin),
+//! The control thread's per-cycle work: apply the host's commands, step the loop (and its twins),
 //! publish the tick, the event log's new entries and the status. The pacing around it is in
 //! [`super::pacing`].
 
@@ -7,7 +7,7 @@ use std::time::Instant;
 use crate::host::safety::FaultReason;
 use crate::params::GainRamp;
 
-use super::rig::Rig;
+use super::rig::{MAX_TWINS, Rig};
 use super::timing::{JitterHistogram, TimingStats};
 use super::{Command, LoopStatus, Pace, RigEvent, Tick};
 use crate::common::fixed_text::FaultText;
@@ -109,12 +109,16 @@ impl ControlCore {
                     self.ramp = Some(GainRamp::new(from, params, ramp_s));
                 } else {
                     self.ramp = None;
-                    self.rig.loops().for_each(|l| l.params = params);
+                    self.rig.loops_following_params().for_each(|l| l.params = params);
                 }
             }
             Command::SetPlant(plant) => {
                 let rig = &mut *self.rig;
-                for mailbox in rig.main_plant.iter_mut().chain(rig.ghost_plant.iter_mut()) {
+                for mailbox in rig
+                    .main_plant
+                    .iter_mut()
+                    .chain(rig.twins.iter_mut().map(|t| &mut t.plant))
+                {
                     let _ = mailbox.push(plant);
                 }
             }
@@ -207,10 +211,10 @@ impl ControlCore {
         if arrived {
             self.ramp = None;
         }
-        self.rig.loops().for_each(|l| l.params = params);
+        self.rig.loops_following_params().for_each(|l| l.params = params);
     }
 
-    /// One control sample of the main loop and its twin, published as a tick.
+    /// One control sample of the main loop and its twins, published as a tick.
     pub(super) fn step(&mut self) {
         self.steps_requested = self.steps_requested.saturating_sub(1);
         self.advance_ramp();
@@ -221,12 +225,15 @@ impl ControlCore {
         // step is not published (the fault shows in the status and the event log).
         let Ok(main) = result else { return };
         let main_stationary = rig.main.controller.is_stationary(&rig.main.params);
-        let ghost = rig.ghost.as_mut().and_then(|g| g.step().ok());
+        let mut twins = [None; MAX_TWINS];
+        for (slot, twin) in twins.iter_mut().zip(rig.twins.iter_mut()) {
+            *slot = twin.control.step().ok();
+        }
         let tick = Tick {
             rig_generation: self.generation,
             main,
             main_stationary,
-            ghost,
+            twins,
         };
         if self.ticks.push(tick).is_err() {
             self.dropped_ticks += 1;

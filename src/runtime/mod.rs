@@ -46,7 +46,7 @@ use crate::sim::plant::PlantParams;
 use self::core::{ControlCore, ThreadEnds};
 pub use crate::common::fixed_text::FaultText;
 pub use core::PacingConfig;
-pub use rig::Rig;
+pub use rig::{MAX_TWINS, Rig};
 pub use timing::TimingStats;
 
 /// How fast the loop runs relative to the wall clock.
@@ -99,7 +99,7 @@ pub enum Command {
     Replace(Box<Rig>),
 }
 
-/// One sample of the main loop, and of the baseline twin in compare mode.
+/// One sample of the main loop, and of each twin in compare mode.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Tick {
     /// Counts rig replacements, so a host can tell that a new run has begun.
@@ -107,7 +107,15 @@ pub struct Tick {
     pub main: Sample,
     /// True when the main loop's motion command is stationary (ẋ_m ≈ 0, Theorem 1's condition).
     pub main_stationary: bool,
-    pub ghost: Option<Sample>,
+    /// The twins' samples in the order the rig added them (`None` past the rig's twins).
+    pub twins: [Option<Sample>; MAX_TWINS],
+}
+
+impl Tick {
+    /// The first twin's sample (the baseline of a single comparison).
+    pub fn ghost(&self) -> Option<&Sample> {
+        self.twins[0].as_ref()
+    }
 }
 
 /// An entry of the main loop's event log (switch, fault stop, reset), tagged with the rig it

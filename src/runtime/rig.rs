@@ -1,5 +1,5 @@
-//! What the control thread runs: the main loop, an optional baseline twin, and the live-knob
-//! mailboxes of their simulated gantries.
+//! What the control thread runs: the main loop, up to [`MAX_TWINS`] compared twins, and the
+//! live-knob mailboxes of their simulated gantries.
 
 use crate::common::signals::{ActuatorCommand, Measurement};
 use crate::common::signals::{HandInput, PlantTruth};
@@ -38,12 +38,23 @@ impl Backend for LiveGantry {
     }
 }
 
-/// One loop to run, with an optional baseline twin that gets the same hand and mode requests.
+/// Most twins a rig runs beside its main loop (compare mode): a tick carries one sample of
+/// each in a fixed array, so publishing it allocates nothing.
+pub const MAX_TWINS: usize = 3;
+
+/// A compared loop on its own plant: it gets the main loop's hand and mode requests, and its
+/// parameter set either follows the main loop's edits or stays its own (another preset).
+pub(super) struct Twin {
+    pub(super) control: ControlLoop,
+    pub(super) plant: rtrb::Producer<PlantParams>,
+    pub(super) follows_main_params: bool,
+}
+
+/// One loop to run, with up to [`MAX_TWINS`] twins that get the same hand and mode requests.
 pub struct Rig {
     pub(super) main: ControlLoop,
     pub(super) main_plant: Option<rtrb::Producer<PlantParams>>,
-    pub(super) ghost: Option<ControlLoop>,
-    pub(super) ghost_plant: Option<rtrb::Producer<PlantParams>>,
+    pub(super) twins: Vec<Twin>,
     /// Pause when the main loop's simulated time reaches this (the end of a scenario).
     pub stop_at_s: Option<f64>,
 }
@@ -52,7 +63,10 @@ impl std::fmt::Debug for Rig {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Rig")
             .field("main", &self.main.controller.kind)
-            .field("ghost", &self.ghost.as_ref().map(|g| g.controller.kind))
+            .field(
+                "twins",
+                &self.twins.iter().map(|t| t.control.controller.kind).collect::<Vec<_>>(),
+            )
             .field("stop_at_s", &self.stop_at_s)
             .finish()
     }
@@ -73,8 +87,7 @@ impl Rig {
         Self {
             main,
             main_plant: None,
-            ghost: None,
-            ghost_plant: None,
+            twins: Vec::new(),
             stop_at_s: None,
         }
     }
@@ -88,11 +101,30 @@ impl Rig {
         }
     }
 
-    /// Adds a baseline controller on a twin plant (compare mode).
-    pub fn with_ghost(mut self, gantry: SimulatedGantry, kind: ControllerKind) -> Self {
+    /// Adds a baseline controller on a twin plant (compare mode), running the main loop's
+    /// parameter set and its edits.
+    pub fn with_ghost(self, gantry: SimulatedGantry, kind: ControllerKind) -> Self {
+        self.with_twin(gantry, kind, None)
+    }
+
+    /// Adds a controller on a twin plant (compare mode): with `own_params` it runs that set
+    /// whatever the main loop's edits (another preset), else the main loop's. Beyond
+    /// [`MAX_TWINS`] twins the rig is returned unchanged.
+    pub fn with_twin(
+        mut self,
+        gantry: SimulatedGantry,
+        kind: ControllerKind,
+        own_params: Option<ControllerParams>,
+    ) -> Self {
+        if self.twins.len() >= MAX_TWINS {
+            return self;
+        }
         let (backend, plant) = live_gantry(gantry);
-        self.ghost = Some(ControlLoop::new(backend, kind, self.main.params));
-        self.ghost_plant = Some(plant);
+        self.twins.push(Twin {
+            control: ControlLoop::new(backend, kind, own_params.unwrap_or(self.main.params)),
+            plant,
+            follows_main_params: own_params.is_none(),
+        });
         self
     }
 
@@ -105,11 +137,26 @@ impl Rig {
         &self.main
     }
 
+    /// The first twin (the baseline of a single comparison).
     pub fn ghost(&self) -> Option<&ControlLoop> {
-        self.ghost.as_ref()
+        self.twins.first().map(|t| &t.control)
     }
 
+    /// The twins' loops, in the order they were added (the order of [`Tick::twins`]).
+    ///
+    /// [`Tick::twins`]: super::Tick::twins
+    pub fn twins(&self) -> impl Iterator<Item = &ControlLoop> {
+        self.twins.iter().map(|t| &t.control)
+    }
+
+    /// Every loop: what the hand, the mode requests and the faults go to.
     pub(super) fn loops(&mut self) -> impl Iterator<Item = &mut ControlLoop> {
-        std::iter::once(&mut self.main).chain(self.ghost.as_mut())
+        std::iter::once(&mut self.main).chain(self.twins.iter_mut().map(|t| &mut t.control))
+    }
+
+    /// The loops whose parameter set follows the main loop's edits and ramps.
+    pub(super) fn loops_following_params(&mut self) -> impl Iterator<Item = &mut ControlLoop> {
+        let twins = self.twins.iter_mut().filter(|t| t.follows_main_params);
+        std::iter::once(&mut self.main).chain(twins.map(|t| &mut t.control))
     }
 }

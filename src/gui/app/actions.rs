@@ -151,14 +151,18 @@ impl HandoffApp {
             Action::ExportCsv { path, range_s } => self.export_csv(&path, range_s),
             Action::StartDemo(name) => {
                 self.run = RunKind::Demo(name);
-                if let Some(axis) = crate::gui::panels::demo::demo_axis(name) {
-                    self.settings.plots.axis = axis;
+                if let Some(demo) = crate::gui::panels::demo::demo(name) {
+                    self.settings.plots.axis = demo.axis;
+                    self.settings.plots.together = false;
+                    if let Some(compare) = demo.compare {
+                        self.settings.compare = compare.to_vec();
+                    }
                 }
                 self.apply(Action::Reset);
             }
             Action::StopDemo => self.back_to_interactive(),
-            Action::SetCompare(kind) => {
-                self.settings.compare_with = kind;
+            Action::SetCompare(selection) => {
+                self.settings.compare = crate::gui::panels::compare::normalized(&selection);
                 self.apply(Action::Reset);
             }
             Action::SavePng { path, whole_window } => self.png_request = Some((path, whole_window)),
@@ -271,7 +275,7 @@ impl HandoffApp {
         self.message = None;
         match self.build_rig() {
             Ok((rig, plant_reference)) => {
-                self.ghost_kind = self.settings.compare_with;
+                self.compared = crate::gui::panels::compare::normalized(&self.settings.compare);
                 if self.run != RunKind::Interactive {
                     self.plant = plant_reference;
                     self.tuning.clear_refused(ParamSet::Plant);
@@ -359,8 +363,22 @@ impl HandoffApp {
 
     fn export_csv(&mut self, path: &std::path::Path, range_s: Option<(f64, f64)>) {
         let events: Vec<Event> = self.views.events.iter().map(Event::from).collect();
-        match self.views.history.write_csv(path, range_s, &events) {
-            Ok(rows) => self.info(format!("exported {rows} samples to {}", path.display())),
+        // The compared runs' columns after the main run's, named as in the legend.
+        let compared: Vec<(&str, &handoff::eval::history::History)> = self
+            .compared
+            .iter()
+            .zip(&self.views.twin_histories)
+            .map(|(c, h)| (c.name(), h))
+            .collect();
+        let written = self.views.history.write_csv_compared(path, range_s, &events, &compared);
+        let runs = if compared.is_empty() {
+            String::new()
+        } else {
+            let names: Vec<&str> = compared.iter().map(|(name, _)| *name).collect();
+            format!(" with the columns of {}", names.join(", "))
+        };
+        match written {
+            Ok(rows) => self.info(format!("exported {rows} samples to {}{runs}", path.display())),
             Err(e) => self.error(format!("could not export to {}: {e}", path.display())),
         }
     }

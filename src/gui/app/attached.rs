@@ -224,8 +224,8 @@ impl crate::gui::app::HandoffApp {
                 self.send(handoff::runtime::Command::SetPaused(true));
                 self.paused = true;
                 self.run = super::RunKind::Link(session.description.clone());
-                self.views = super::RunViews::begin(self.views.generation + 1, false);
-                self.ghost_kind = None;
+                self.views = super::RunViews::begin(self.views.generation + 1, 0);
+                self.compared.clear();
                 self.link_error = None;
                 self.info(format!(
                     "attached to {}: the machine runs the controller; gain edits, the mode switch, tare and \
@@ -274,7 +274,7 @@ impl crate::gui::app::HandoffApp {
                 rig_generation: views.generation,
                 main: shown,
                 main_stationary: stationary,
-                ghost: None,
+                twins: Default::default(),
             });
         });
         let machine_ramping = session.status.as_ref().is_some_and(|s| s.ramping);
@@ -295,7 +295,7 @@ impl crate::gui::app::HandoffApp {
         self.cursors.scrub_s = None;
         self.views
             .metrics
-            .refresh(&self.views.history, None, &self.params, None, false);
+            .refresh(&self.views.history, &[], &self.params, None, false);
     }
 }
 

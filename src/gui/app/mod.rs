@@ -19,6 +19,7 @@ use handoff::runtime::{Command, LoopStatus, PacingConfig, Rig, Runtime, Tick};
 use handoff::sim::plant::PlantParams;
 
 use super::frame_stats::FrameStats;
+use super::panels::compare::Compared;
 use super::panels::fit::{self, FitPanels, FitView};
 use super::panels::hand_view::{self, HandView};
 use super::panels::plots;
@@ -92,8 +93,8 @@ pub struct HandoffApp {
     pub message: Option<Message>,
     pub frames: FrameStats,
     pub run: RunKind,
-    /// Runs with a ghost: the baseline of the current run.
-    pub ghost_kind: Option<ControllerKind>,
+    /// The runs compared in the current run, in the order of its rig's twins.
+    pub compared: Vec<Compared>,
     /// Manual runtime (tests): samples stepped per frame.
     pub manual_steps_per_frame: usize,
     native_dialogs: bool,
@@ -154,14 +155,14 @@ impl HandoffApp {
             preset_source,
             plant_reference: plant,
             plant,
-            views: RunViews::begin(0, false),
+            views: RunViews::begin(0, 0),
             status: LoopStatus::default(),
             hand_view: HandView::default(),
             last_hand: HandInput::RELEASED,
             message: None,
             frames: FrameStats::default(),
             run: RunKind::Interactive,
-            ghost_kind: None,
+            compared: Vec::new(),
             manual_steps_per_frame: 10,
             native_dialogs: threaded,
             available_presets: Vec::new(),
@@ -182,7 +183,7 @@ impl HandoffApp {
             fit: FitPanels::default(),
             attached: None,
         };
-        if app.settings.compare_with.is_some() {
+        if !app.settings.compare.is_empty() {
             app.apply(Action::Reset);
         }
         Ok(app)
@@ -234,24 +235,27 @@ impl HandoffApp {
         let mut latest = None;
         let views = &mut self.views;
         let transmission = self.params.model.transmission_m_per_rad;
+        let twins = self.compared.len();
         self.runtime.drain_ticks(|tick| {
             if tick.rig_generation != views.generation {
-                *views = RunViews::begin(tick.rig_generation, tick.ghost.is_some());
+                *views = RunViews::begin(tick.rig_generation, twins);
             }
-            if views.ghost_history.is_none() && tick.ghost.is_some() && views.history.is_empty() {
-                // The run began without a sample (see below); its twin's history starts here.
-                views.ghost_history = Some(History::new());
+            if views.twin_histories.len() < twins && views.history.is_empty() {
+                // The run began without a sample (see below); its twins' histories start here.
+                views.twin_histories.resize_with(twins, History::new);
             }
             // A fault stop's samples show the measured robot and gaps, not the zeros of the
             // controller that holds.
             let tick = Tick {
                 main: history::for_display(&tick.main, &transmission),
-                ghost: tick.ghost.map(|g| history::for_display(&g, &transmission)),
+                twins: tick.twins.map(|g| g.map(|g| history::for_display(&g, &transmission))),
                 ..*tick
             };
             views.history.push(&tick.main);
-            if let (Some(g), Some(h)) = (&tick.ghost, views.ghost_history.as_mut()) {
-                h.push(g);
+            for (sample, h) in tick.twins.iter().zip(views.twin_histories.iter_mut()) {
+                if let Some(sample) = sample {
+                    h.push(sample);
+                }
             }
             latest = Some(tick);
         });
@@ -262,14 +266,14 @@ impl HandoffApp {
         // A new rig that has delivered no sample yet (a link waiting for its machine): its run
         // has begun all the same.
         if self.status.rig_generation > self.views.generation {
-            self.views = RunViews::begin(self.status.rig_generation, false);
+            self.views = RunViews::begin(self.status.rig_generation, 0);
         }
         let mut new_events = Vec::new();
         self.runtime.drain_events(|e| new_events.push(*e));
         for e in new_events {
             // Every tick of an older rig was drained above, so a newer rig's event starts its run.
             if e.rig_generation > self.views.generation {
-                self.views = RunViews::begin(e.rig_generation, false);
+                self.views = RunViews::begin(e.rig_generation, 0);
             }
             if e.rig_generation == self.views.generation {
                 self.views.push_event(e.event);
@@ -280,10 +284,11 @@ impl HandoffApp {
             // Running again: the views follow the newest sample.
             self.cursors.scrub_s = None;
         }
-        let ghost = self.views.ghost_history.as_ref().zip(self.ghost_kind);
-        self.views
+        let views = &mut self.views;
+        let twins: Vec<_> = views.twin_histories.iter().zip(self.compared.iter().copied()).collect();
+        views
             .metrics
-            .refresh(&self.views.history, ghost, &self.params, self.cursors.scrub_s, false);
+            .refresh(&views.history, &twins, &self.params, self.cursors.scrub_s, false);
     }
 
     /// The instant the views show: the time cursor's sample while paused and scrubbing, else
@@ -293,18 +298,38 @@ impl HandoffApp {
             return self.views.latest;
         };
         let index = self.views.history.nearest_index(t)?;
-        let ghost = self
-            .views
-            .ghost_history
-            .as_ref()
-            .and_then(|g| g.nearest_index(t).map(|i| g.sample(i)));
+        let mut twins = [None; handoff::runtime::MAX_TWINS];
+        for (slot, g) in twins.iter_mut().zip(&self.views.twin_histories) {
+            *slot = g.nearest_index(t).map(|i| g.sample(i));
+        }
         Some(Tick {
             rig_generation: self.views.generation,
             main: self.views.history.sample(index),
             // The readiness light stays the live one: a switch acts now, not at the cursor.
             main_stationary: self.views.latest.is_some_and(|l| l.main_stationary),
-            ghost,
+            twins,
         })
+    }
+
+    /// The main run's name beside compared runs: the proposed controller and the preset it
+    /// runs, marked when edited ("proposed/paper", "proposed/paper (edited)").
+    pub fn main_run_name(&self) -> String {
+        let edited = if self.params == self.preset.controller {
+            ""
+        } else {
+            " (edited)"
+        };
+        format!("{}/{}{edited}", ControllerKind::Proposed.name(), self.preset.name)
+    }
+
+    /// The compared runs' histories with what they are (what the plots and metrics are given).
+    #[cfg(test)]
+    pub fn twin_views(&self) -> Vec<(&History, Compared)> {
+        self.views
+            .twin_histories
+            .iter()
+            .zip(self.compared.iter().copied())
+            .collect()
     }
 
     /// The mode as the operator reads it, and Φ (tests read it here).
@@ -483,9 +508,17 @@ impl HandoffApp {
             );
         }
         let roles = &self.params.transition.axis_roles;
+        let twins: Vec<_> = self
+            .views
+            .twin_histories
+            .iter()
+            .zip(self.compared.iter().copied())
+            .collect();
+        let main_name = self.main_run_name();
         let data = plots::PlotData {
             history: &self.views.history,
-            ghost: self.views.ghost_history.as_ref().zip(self.ghost_kind),
+            main_name: &main_name,
+            twins: &twins,
             events: &self.views.events,
             paused: self.status.paused,
             contacting: std::array::from_fn(|axis| roles[axis] == handoff::common::axes::AxisRole::Contacting),
@@ -602,10 +635,11 @@ impl HandoffApp {
             transmission_m_per_rad: self.params.model.transmission_m_per_rad,
             limit_rad_per_s: SafetyLimits::default().max_joint_velocity_rad_per_s,
         };
+        let twin_colors: Vec<egui::Color32> = self.compared.iter().map(|c| c.color()).collect();
         if let Some(hand) = hand_view::show(
             ui,
             &mut self.hand_view,
-            tick.as_ref(),
+            (tick.as_ref(), &twin_colors),
             &self.plant,
             &mut self.settings.hand,
             &gauge,
@@ -617,12 +651,12 @@ impl HandoffApp {
         let demo = DemoView {
             run: &self.run,
             finished: self.status.finished,
-            compare_with: self.settings.compare_with,
-            ghost_kind: self.ghost_kind,
+            compare: &self.settings.compare,
+            compared: &self.compared,
         };
         panels::demo::show(ui, &demo, actions);
         ui.separator();
-        self.views.metrics.show(ui, ControllerKind::Proposed, self.ghost_kind);
+        self.views.metrics.show(ui, ControllerKind::Proposed);
     }
 
     /// Sends a requested screenshot command; writes the PNG when its frame has arrived.

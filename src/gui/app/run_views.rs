@@ -16,8 +16,8 @@ pub struct RunViews {
     /// The rig generation (see [`Tick::rig_generation`]) these views belong to.
     pub generation: u64,
     pub history: History,
-    /// The baseline twin's history in compare mode.
-    pub ghost_history: Option<History>,
+    /// The compared twins' histories in compare mode, in the order of the rig's twins.
+    pub twin_histories: Vec<History>,
     /// The newest tick.
     pub latest: Option<Tick>,
     /// The main loop's event log of this run (switches, fault stops, resets), the newest
@@ -27,12 +27,12 @@ pub struct RunViews {
 }
 
 impl RunViews {
-    /// Empty views for the run of rig `generation`, with a baseline history when it has a twin.
-    pub fn begin(generation: u64, with_ghost: bool) -> Self {
+    /// Empty views for the run of rig `generation`, with a history for each of its `twins`.
+    pub fn begin(generation: u64, twins: usize) -> Self {
         Self {
             generation,
             history: History::new(),
-            ghost_history: with_ghost.then(History::new),
+            twin_histories: (0..twins).map(|_| History::new()).collect(),
             latest: None,
             events: VecDeque::new(),
             metrics: MetricsPanel::default(),

@@ -1,4 +1,4 @@
-//! What the app runs: the interactive gantry, a demo scenario (either with a baseline twin), or
+//! What the app runs: the interactive gantry, a demo scenario (either with compared twins), or
 //! a machine over the UDP link, and how a run is started, connected and handed back.
 
 use std::time::{Duration, Instant};
@@ -17,6 +17,7 @@ use handoff::sim::scenario::{RunSetup, Scenario};
 
 use super::{HandoffApp, START_POSITION_M};
 use crate::gui::panels::commands::RunKind;
+use crate::gui::panels::compare::normalized;
 use crate::gui::panels::hand_view::HandView;
 use crate::gui::panels::settings::Settings;
 
@@ -34,6 +35,22 @@ pub(super) fn interactive_gantry(plant: PlantParams, dt: f64) -> SimulatedGantry
         Operator::Interactive(HandInput::RELEASED),
         dt,
     )
+}
+
+/// The scenario of demo `id`: its shipped file with the demo's overrides (a demo's id is its
+/// file for the paper's experiments).
+pub(super) fn demo_scenario(id: &str) -> Result<Scenario, String> {
+    let demo = crate::gui::panels::demo::demo(id);
+    let scenario = Scenario::shipped(demo.map_or(id, |d| d.file)).map_err(|e| e.to_string())?;
+    let mut setup = RunSetup {
+        preset: handoff::params::Preset::paper(),
+        scenario,
+    };
+    let overrides = demo.map_or(&[][..], |d| d.overrides);
+    setup
+        .set_all(overrides.iter().map(|a| ("demo", *a)))
+        .map_err(|e| format!("demo {id}: {e}"))?;
+    Ok(setup.scenario)
 }
 
 /// The pace the settings ask for (the speed clamped to what the runtime accepts).
@@ -57,21 +74,26 @@ impl HandoffApp {
                     ControllerKind::Proposed,
                     self.params,
                 );
-                if let Some(kind) = self.settings.compare_with {
-                    rig = rig.with_ghost(interactive_gantry(self.plant, dt), kind);
+                for compared in normalized(&self.settings.compare) {
+                    rig = rig.with_twin(
+                        interactive_gantry(self.plant, dt),
+                        compared.kind(),
+                        compared.own_params(),
+                    );
                 }
                 Ok((rig, self.plant_reference))
             }
             RunKind::Demo(name) => {
-                let scenario = Scenario::shipped(name).map_err(|e| e.to_string())?;
+                let scenario = demo_scenario(name)?;
                 let mut rig = Rig::simulated(
                     SimulatedGantry::from_scenario(&scenario, dt),
                     ControllerKind::Proposed,
                     self.params,
                 )
                 .with_stop_at(Some(scenario.duration_s));
-                if let Some(kind) = self.settings.compare_with {
-                    rig = rig.with_ghost(SimulatedGantry::from_scenario(&scenario, dt), kind);
+                for compared in normalized(&self.settings.compare) {
+                    let gantry = SimulatedGantry::from_scenario(&scenario, dt);
+                    rig = rig.with_twin(gantry, compared.kind(), compared.own_params());
                 }
                 Ok((rig, scenario.plant))
             }
@@ -152,7 +174,7 @@ impl HandoffApp {
                 ));
                 self.run = RunKind::Link(description.clone());
                 self.link_error = None;
-                self.ghost_kind = None;
+                self.compared.clear();
                 self.start_run(rig);
                 self.info(format!(
                     "connected to {description}{}: waiting for state packets (fault stop after {:.1} s without one; \

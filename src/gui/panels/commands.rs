@@ -4,10 +4,10 @@
 use std::path::PathBuf;
 
 use handoff::common::signals::HandInput;
-use handoff::control::ControllerKind;
 use handoff::params::ControllerParams;
 use handoff::sim::plant::PlantParams;
 
+use super::compare::Compared;
 use super::tuning::FieldKey;
 
 /// How far a single step advances.
@@ -78,7 +78,7 @@ pub enum Action {
     },
     StartDemo(&'static str),
     StopDemo,
-    SetCompare(Option<ControllerKind>),
+    SetCompare(Vec<Compared>),
     Hand(HandInput),
     /// Connect the UDP link from the form (replacing the current backend).
     ConnectLink,

@@ -121,7 +121,7 @@ fn projection_view(
     ui: &mut Ui,
     projection: Projection,
     view: &mut HandView,
-    tick: Option<&Tick>,
+    (tick, twin_colors): (Option<&Tick>, &[Color32]),
     plant: &PlantParams,
     settings: &HandSettings,
     height: f32,
@@ -142,7 +142,7 @@ fn projection_view(
         .map_or(tick.main.controller.position_m, |t| t.position_m);
     let holder = t.to_screen(position[a], position[b]);
     view.holder_screen[projection as usize] = Some(holder);
-    draw_holder(&painter, &t, projection, tick, holder, visuals);
+    draw_holder(&painter, &t, projection, (tick, twin_colors), holder, visuals);
     let grab = Grab {
         response: &response,
         painter: &painter,
@@ -213,19 +213,22 @@ fn caption_text(painter: &egui::Painter, left_top: egui::Pos2, galley: std::sync
     rect
 }
 
-/// The ghost's tool, the tool and its holder, and the forces on it.
+/// The compared runs' tools (a ring in each run's colour), the tool and its holder, and the
+/// forces on it.
 fn draw_holder(
     painter: &egui::Painter,
     t: &ViewTransform,
     projection: Projection,
-    tick: &Tick,
+    (tick, twin_colors): (&Tick, &[Color32]),
     holder: Pos2,
     visuals: &egui::Visuals,
 ) {
     let (a, b) = components(projection);
-    if let Some(ghost) = &tick.ghost {
-        let g = ghost.truth.map_or(ghost.controller.position_m, |t| t.position_m);
-        painter.circle_stroke(t.to_screen(g[a], g[b]), 7.0, Stroke::new(2.0, Color32::from_gray(150)));
+    for (twin, color) in tick.twins.iter().zip(twin_colors) {
+        if let Some(twin) = twin {
+            let g = twin.truth.map_or(twin.controller.position_m, |t| t.position_m);
+            painter.circle_stroke(t.to_screen(g[a], g[b]), 7.0, Stroke::new(2.0, *color));
+        }
     }
     // Tool (filled) and the holder around it (ring).
     painter.circle_filled(holder, 5.0, visuals.strong_text_color());
@@ -362,14 +365,15 @@ fn speed_gauge(ui: &mut Ui, tick: &Tick, gauge: &SpeedGauge) {
 pub fn show(
     ui: &mut Ui,
     view: &mut HandView,
-    tick: Option<&Tick>,
+    (tick, twin_colors): (Option<&Tick>, &[Color32]),
     plant: &PlantParams,
     settings: &mut HandSettings,
     speed: &SpeedGauge,
 ) -> Option<HandInput> {
     let (top_height, side_height) = projection_heights(ui, plant);
-    let mut hand = projection_view(ui, Projection::Top, view, tick, plant, settings, top_height);
-    hand = projection_view(ui, Projection::Side, view, tick, plant, settings, side_height).or(hand);
+    let shown = (tick, twin_colors);
+    let mut hand = projection_view(ui, Projection::Top, view, shown, plant, settings, top_height);
+    hand = projection_view(ui, Projection::Side, view, shown, plant, settings, side_height).or(hand);
     if let Some(tick) = tick {
         speed_gauge(ui, tick, speed);
     }

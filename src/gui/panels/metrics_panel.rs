@@ -15,6 +15,8 @@ use handoff::params::ControllerParams;
 
 use handoff::eval::history::History;
 
+use super::compare::Compared;
+
 /// A row of the metrics table: its label and how to format the value.
 type MetricRow = (&'static str, fn(&TransitionMetrics) -> String);
 
@@ -34,10 +36,10 @@ pub struct BothMeasures {
 pub struct MetricsPanel {
     /// The primary measure: the truth where there is one, else the estimate.
     pub main: Option<TransitionMetrics>,
-    pub ghost: Option<TransitionMetrics>,
     /// Both measures, for the table.
     pub main_both: BothMeasures,
-    pub ghost_both: BothMeasures,
+    /// Each compared run's, in the order of its twins.
+    pub twins: Vec<(Compared, BothMeasures)>,
     last_refresh: Option<Instant>,
     /// The history length and time cursor seen at the last refresh, to skip work when nothing
     /// changed.
@@ -93,7 +95,7 @@ impl MetricsPanel {
     pub fn refresh(
         &mut self,
         history: &History,
-        ghost: Option<(&History, ControllerKind)>,
+        twins: &[(&History, Compared)],
         params: &ControllerParams,
         until_s: Option<f64>,
         force: bool,
@@ -108,14 +110,17 @@ impl MetricsPanel {
         self.last_len = history.len();
         self.last_until = until_s;
         self.main_both = latest_window(history, params, ControllerKind::Proposed, until_s);
-        self.ghost_both = ghost.map_or_else(BothMeasures::default, |(h, kind)| {
-            latest_window(h, params, kind, until_s)
-        });
+        self.twins = twins
+            .iter()
+            .map(|&(h, compared)| {
+                let own = compared.own_params().unwrap_or(*params);
+                (compared, latest_window(h, &own, compared.kind(), until_s))
+            })
+            .collect();
         self.main = self.main_both.primary();
-        self.ghost = self.ghost_both.primary();
     }
 
-    pub fn show(&self, ui: &mut Ui, main_kind: ControllerKind, ghost_kind: Option<ControllerKind>) {
+    pub fn show(&self, ui: &mut Ui, main_kind: ControllerKind) {
         ui.heading("Transition metrics");
         if self.main.is_none() {
             ui.weak("Switch to AutM to see the metrics of the transition.");
@@ -139,8 +144,8 @@ impl MetricsPanel {
         ];
         // One table per controller (narrow enough for the panel): a column per measure.
         let mut tables = vec![(main_kind.name().to_string(), &self.main_both)];
-        if let Some(kind) = ghost_kind {
-            tables.push((format!("{} (baseline)", kind.name()), &self.ghost_both));
+        for (compared, measures) in &self.twins {
+            tables.push((format!("{} (compared)", compared.name()), measures));
         }
         for (title, measures) in tables {
             ui.strong(&title);
@@ -257,7 +262,7 @@ mod tests {
         assert!(app.status.fault.is_some());
         app.views
             .metrics
-            .refresh(&app.views.history, None, &app.params, None, true);
+            .refresh(&app.views.history, &[], &app.params, None, true);
         let m = app.views.metrics.main.expect("the switch's window has metrics");
         assert!(m.switch_time_s.is_finite() && m.window_s.is_finite() && m.position_overshoot_mm.is_finite());
         for value in [

@@ -9,7 +9,8 @@
 //! - [`mode_switch`]: the switch button, the mode and Φ, the readiness light.
 //! - [`fault_banner`]: the red box of a fault stop.
 //! - [`events`]: the run's event log.
-//! - [`demo`]: the demo scenarios and compare mode.
+//! - [`demo`]: the demo scenarios and the compare checkboxes.
+//! - [`compare`]: compare mode's runs (a controller and its parameter set each).
 //! - [`export`]: CSV and PNG export.
 //! - [`plots`]: the stacked time plots, cursors and scrubbing.
 //! - [`tuning`]: the gain editor (sliders, typed values, undo).
@@ -19,6 +20,7 @@
 //! - [`fit`]: the Identify and Suggest gains windows, their computations on worker threads.
 
 pub mod commands;
+pub mod compare;
 pub mod demo;
 pub mod events;
 pub mod export;

@@ -3,7 +3,6 @@
 use eframe::egui;
 use egui::{Color32, Ui};
 use egui_plot::{GridInput, Legend, Line, LineStyle, Plot, PlotPoints, VLine, uniform_grid_spacer};
-use handoff::control::ControllerKind;
 use handoff::control::Mode;
 use handoff::host::control_loop::{LoopEvent, LoopEventKind};
 use serde::{Deserialize, Serialize};
@@ -13,6 +12,8 @@ use std::rc::Rc;
 
 use handoff::eval::history::{Channel, History, Series};
 use handoff::eval::record::AxisChannel;
+
+use super::compare::Compared;
 
 /// Plot choices, persisted.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -79,16 +80,27 @@ fn line(plot_ui: &mut egui_plot::PlotUi, name: &str, series: Series, color: Colo
     }
 }
 
-/// The baseline's trace: dashed, paler, named after its controller ("vac: contact force (true)")
-/// so the legend says which line is which. The dashes are cut in time, [`DASH_PX`] on and
-/// [`GAP_PX`] off along the time axis: egui's own dashes follow the line's length, so a noisy
-/// force trace became thousands of separately drawn dashes (12–17 ms of a software-rendered
-/// frame at 1400×900).
+/// A compared run's trace, in its run's colour, named after the run ("vac: contact force") so
+/// the legend says which line is which. A true signal (the contact force, the position) is
+/// solid; an estimate or a controller's internal signal is dashed, the dashes cut in time,
+/// [`DASH_PX`] on and [`GAP_PX`] off along the time axis: egui's own dashes follow the line's
+/// length, so a noisy force trace became thousands of separately drawn dashes (12–17 ms of a
+/// software-rendered frame at 1400×900).
 /// Zoomed in to fewer points than a dash holds, egui's dashes are cheap and look right.
-fn ghost_line(plot_ui: &mut egui_plot::PlotUi, name: &str, series: Series, color: Color32, (lo, hi): (f64, f64)) {
+fn twin_line(
+    plot_ui: &mut egui_plot::PlotUi,
+    name: &str,
+    series: Series,
+    color: Color32,
+    dashed: bool,
+    (lo, hi): (f64, f64),
+) {
+    if !dashed {
+        line(plot_ui, name, series, color);
+        return;
+    }
     let width_px = f64::from(plot_ui.response().rect.width()).max(1.0);
     let period_s = (hi - lo) / width_px * (DASH_PX + GAP_PX);
-    let color = color.gamma_multiply(0.6);
     for segment in series.segments {
         let span_s = segment.last().zip(segment.first()).map_or(0.0, |(b, a)| b[0] - a[0]);
         let dense = period_s > 0.0 && segment.len() as f64 >= 4.0 * span_s / period_s;
@@ -109,6 +121,14 @@ fn ghost_line(plot_ui: &mut egui_plot::PlotUi, name: &str, series: Series, color
             );
         }
     }
+}
+
+/// Whether a compared run draws `channel` solid: the plant's truth, not an estimate.
+fn is_true_signal(channel: Channel) -> bool {
+    matches!(
+        channel,
+        Channel::Axis(AxisChannel::TrueContactForce) | Channel::Axis(AxisChannel::Position)
+    )
 }
 
 /// Length of a baseline dash and of the gap after it, in pixels of the time axis.
@@ -161,7 +181,7 @@ pub fn controls(ui: &mut Ui, settings: &mut PlotSettings, show_export: &mut bool
     });
 }
 
-/// The channels the baseline is drawn for: what the comparison is about (the contact force and
+/// The channels the compared runs are drawn for: what the comparison is about (the contact force and
 /// its estimate, the position, B_d, Φ). Its F_h, x_m, x_d and F_d would double the legend and
 /// bury the proposed traces in the 100 px a plot has at 1280×720.
 fn ghosted(channel: Channel) -> bool {
@@ -364,7 +384,7 @@ fn readout_lines(
     traces: &[Trace],
     decimals: usize,
     history: &History,
-    ghost: Option<(&History, ControllerKind)>,
+    twins: &[(&History, Compared)],
     axis: usize,
 ) -> Vec<(String, Option<Color32>)> {
     let mut lines = vec![(
@@ -396,16 +416,16 @@ fn readout_lines(
             }
         };
         let mut text = format!("{name}: {}", text_of(history));
-        if let Some((ghost, kind)) = ghost.filter(|_| ghosted(channel)) {
-            // At two cursors the baseline gives its Δ only: the line must fit a narrow plot.
-            let ghost_text = match at {
-                At::One(t) => number(value_of(ghost, t)),
+        for (twin, compared) in twins.iter().filter(|_| ghosted(channel)) {
+            // At two cursors a compared run gives its Δ only: the line must fit a narrow plot.
+            let twin_text = match at {
+                At::One(t) => number(value_of(twin, t)),
                 At::Two(a, b) => {
-                    let delta = value_of(ghost, a).zip(value_of(ghost, b)).map(|(a, b)| b - a);
+                    let delta = value_of(twin, a).zip(value_of(twin, b)).map(|(a, b)| b - a);
                     format!("Δ {}", number(delta))
                 }
             };
-            text += &format!(" | {}: {ghost_text}", kind.name());
+            text += &format!(" | {}: {twin_text}", compared.name());
         }
         lines.push((text, Some(color)));
     }
@@ -471,11 +491,13 @@ fn cursor_row(ui: &mut Ui, paused: bool, history: &History, cursors: &mut Cursor
     });
 }
 
-/// What the plots draw from: the session, its baseline, the loop's events, and which axes make
-/// contact (their force plot is the pressing-force view).
+/// What the plots draw from: the session, its compared runs, the loop's events, and which axes
+/// make contact (their force plot is the pressing-force view).
 pub struct PlotData<'a> {
     pub history: &'a History,
-    pub ghost: Option<(&'a History, ControllerKind)>,
+    /// The main run's name in the legend beside compared runs ("proposed/paper").
+    pub main_name: &'a str,
+    pub twins: &'a [(&'a History, Compared)],
     pub events: &'a VecDeque<LoopEvent>,
     pub paused: bool,
     pub contacting: [bool; 3],
@@ -526,8 +548,8 @@ pub(crate) fn pressing_fit(data: &PlotData, axis: usize, lo: f64, hi: f64) -> Op
             continue;
         }
         add(data.history.value_range(channel, axis, from, hi, scale));
-        if let Some((ghost, _)) = data.ghost.filter(|_| ghosted(channel)) {
-            add(ghost.value_range(channel, axis, from, hi, scale));
+        for (twin, _) in data.twins.iter().filter(|_| ghosted(channel)) {
+            add(twin.value_range(channel, axis, from, hi, scale));
         }
     }
     let (a, b) = range?;
@@ -535,11 +557,11 @@ pub(crate) fn pressing_fit(data: &PlotData, axis: usize, lo: f64, hi: f64) -> Op
     Some(([a - pad, b + pad], switch))
 }
 
-/// The legend name of a proposed trace: with a baseline drawn, prefixed with its controller
-/// ("proposed: contact force" beside "vac: contact force").
-fn main_name(name: &str, channel: Channel, ghost: Option<(&History, ControllerKind)>) -> String {
-    if ghost.is_some() && ghosted(channel) {
-        format!("{}: {name}", ControllerKind::Proposed.name())
+/// The legend name of a main run's trace: with compared runs drawn, prefixed with the run
+/// ("proposed/paper: contact force" beside "vac: contact force").
+fn main_name(name: &str, channel: Channel, data: &PlotData) -> String {
+    if !data.twins.is_empty() && ghosted(channel) {
+        format!("{}: {name}", data.main_name)
     } else {
         name.to_string()
     }
@@ -730,7 +752,7 @@ fn show_stack(
     // Side by side, a readout covers most of its narrow plot: only the hovered one shows it.
     if let Some(at) = readout_time(shared).filter(|_| !settings.together || response.inner.is_some()) {
         let traces: &[Trace] = if is_phi { &PHI } else { stack.traces };
-        let lines = readout_lines(at, traces, stack.decimals, data.history, data.ghost, axis);
+        let lines = readout_lines(at, traces, stack.decimals, data.history, data.twins, axis);
         readout(ui, response.response.rect, lines);
     }
     if is_pressing || (stack.id == "forces" && axis == 2) {
@@ -798,7 +820,7 @@ fn configured_plot<'a>(
     plot
 }
 
-/// A stack's traces over `lo..hi`, with the ghost controller's beside those it shows.
+/// A stack's traces over `lo..hi`, with the compared runs' beside those they show.
 fn stack_lines(
     plot_ui: &mut egui_plot::PlotUi,
     stack: &Stack,
@@ -807,35 +829,37 @@ fn stack_lines(
     (lo, hi): (f64, f64),
     max_points: usize,
 ) {
-    let (history, ghost) = (data.history, data.ghost);
+    let history = data.history;
     for &(name, channel, color, scale) in stack.traces {
         if channel == Channel::Axis(AxisChannel::TrueContactForce) && !history.has_truth {
             continue;
         }
         line(
             plot_ui,
-            &main_name(name, channel, ghost),
+            &main_name(name, channel, data),
             history.series(channel, axis, lo, hi, max_points, scale),
             color,
         );
-        if let Some((ghost, kind)) = ghost.filter(|_| ghosted(channel)) {
-            ghost_line(
+        for (twin, compared) in data.twins.iter().filter(|_| ghosted(channel)) {
+            twin_line(
                 plot_ui,
-                &format!("{}: {name}", kind.name()),
-                ghost.series(channel, axis, lo, hi, max_points, scale),
-                color,
+                &format!("{}: {name}", compared.name()),
+                twin.series(channel, axis, lo, hi, max_points, scale),
+                compared.color(),
+                !is_true_signal(channel),
                 (lo, hi),
             );
         }
     }
     if stack.traces.is_empty() {
         line(plot_ui, "Φ", history.phi_series(lo, hi, max_points), PHI_COLOR);
-        if let Some((ghost, kind)) = ghost {
-            ghost_line(
+        for (twin, compared) in data.twins {
+            twin_line(
                 plot_ui,
-                &format!("{}: Φ", kind.name()),
-                ghost.phi_series(lo, hi, max_points),
-                PHI_COLOR,
+                &format!("{}: Φ", compared.name()),
+                twin.phi_series(lo, hi, max_points),
+                compared.color(),
+                true,
                 (lo, hi),
             );
         }
@@ -1006,27 +1030,20 @@ mod tests {
             s.controller.damping_ns_per_m.z = 50.0;
             ghost.push(&s);
         }
-        let lines = readout_lines(
-            At::Two(0.2, 0.4),
-            &DAMPING,
-            1,
-            &main,
-            Some((&ghost, ControllerKind::Vac)),
-            2,
-        );
+        let lines = readout_lines(At::Two(0.2, 0.4), &DAMPING, 1, &main, &[(&ghost, Compared::Vac)], 2);
         let texts: Vec<&str> = lines.iter().map(|(t, _)| t.as_str()).collect();
         assert_eq!(texts[0], "A 0.200 s → B 0.400 s, Δt = 0.200 s");
         assert_eq!(
             texts[1],
             format!(
                 "{DAMPING_SYMBOL}: 200.0 → 300.0 (Δ 100.0) | {}: Δ 0.0",
-                ControllerKind::Vac.name()
+                Compared::Vac.name()
             )
         );
-        let one = readout_lines(At::One(0.5), &DAMPING, 1, &main, None, 2);
+        let one = readout_lines(At::One(0.5), &DAMPING, 1, &main, &[], 2);
         assert_eq!(one[1].0, format!("{DAMPING_SYMBOL}: 350.0"));
         // Beyond the samples: no value, not a stale one.
-        let beyond = readout_lines(At::One(5.0), &DAMPING, 1, &main, None, 2);
+        let beyond = readout_lines(At::One(5.0), &DAMPING, 1, &main, &[], 2);
         assert_eq!(beyond[1].0, format!("{DAMPING_SYMBOL}: –"));
     }
 

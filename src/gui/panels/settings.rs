@@ -2,9 +2,9 @@
 
 use std::path::PathBuf;
 
-use handoff::control::ControllerKind;
 use serde::{Deserialize, Serialize};
 
+use super::compare::Compared;
 use super::hand_view::HandSettings;
 use super::link::LinkSettings;
 use super::plots::PlotSettings;
@@ -23,7 +23,8 @@ pub struct Settings {
     pub speed: f64,
     pub as_fast_as_possible: bool,
     pub block_switch_while_moving: bool,
-    pub compare_with: Option<ControllerKind>,
+    /// The runs compare mode adds (empty: none).
+    pub compare: Vec<Compared>,
     pub show_tuning: bool,
     /// The UDP link's form.
     pub link: LinkSettings,
@@ -44,7 +45,7 @@ impl Default for Settings {
             speed: 1.0,
             as_fast_as_possible: false,
             block_switch_while_moving: false,
-            compare_with: None,
+            compare: Vec::new(),
             show_tuning: true,
             link: LinkSettings::default(),
             show_link_form: false,

@@ -76,7 +76,7 @@ fn preset_row(ui: &mut Ui, settings: &mut Settings, view: &ToolbarView, actions:
         ui.menu_button("Demos", |ui| {
             for demo in crate::gui::panels::demo::DEMOS {
                 if ui.button(format!("{}: {}", demo.label, demo.story)).clicked() {
-                    actions.push(Action::StartDemo(demo.file));
+                    actions.push(Action::StartDemo(demo.id));
                     ui.close();
                 }
             }

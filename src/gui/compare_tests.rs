@@ -1,0 +1,183 @@
+//! Compare mode driven through the real UI (kittest): the compare demo with its three runs and
+//! caption, a compared run unticked, and the CSV of a compared run.
+
+use egui_kittest::Harness;
+use egui_kittest::kittest::Queryable;
+use handoff::eval::history::{Channel, History};
+use handoff::eval::record::AxisChannel;
+
+use super::app::{Action, HandoffApp};
+use super::panels::commands::RunKind;
+use super::panels::compare::Compared;
+use super::panels::demo::COMPARE_DEMO;
+use super::tests::{harness_of, settle};
+
+const CONTACT: Channel = Channel::Axis(AxisChannel::TrueContactForce);
+
+/// The compare demo started from the top bar's Demos menu, as a user starts it.
+fn compare_demo(width: f32, height: f32) -> Harness<'static, HandoffApp> {
+    let mut harness = harness_of(width, height, 0.25);
+    settle(&mut harness, 2);
+    harness.get_by_label("Demos").click();
+    settle(&mut harness, 2);
+    harness
+        .get_by_label(&format!("{}: {}", COMPARE_DEMO.label, COMPARE_DEMO.story))
+        .click();
+    settle(&mut harness, 2);
+    harness
+}
+
+/// Steps until the main run has reached `until_s` of the scenario.
+fn play_until(harness: &mut Harness<'static, HandoffApp>, until_s: f64) {
+    harness.state_mut().manual_steps_per_frame = 50;
+    for _ in 0..2000 {
+        if harness
+            .state()
+            .views
+            .history
+            .last_time_s()
+            .is_some_and(|t| t >= until_s)
+        {
+            break;
+        }
+        settle(harness, 1);
+    }
+    assert!(harness.state().views.history.last_time_s().unwrap() >= until_s);
+}
+
+/// The true contact force's drop and overshoot after the latest switch, as the metrics panel
+/// (and `handoff run`) measure them: (main run's, then each compared run's).
+fn true_drops_and_overshoots(harness: &mut Harness<'static, HandoffApp>) -> Vec<(f64, f64)> {
+    let app = harness.state_mut();
+    let views = &mut app.views;
+    let twins: Vec<(&History, Compared)> = views.twin_histories.iter().zip(app.compared.iter().copied()).collect();
+    let metrics = &mut views.metrics;
+    metrics.refresh(&views.history, &twins, &app.params, None, true);
+    std::iter::once(&metrics.main_both)
+        .chain(metrics.twins.iter().map(|(_, m)| m))
+        .map(|m| {
+            let truth = m.truth.as_ref().expect("a simulated run has the truth");
+            (truth.force_drop_n.unwrap(), truth.force_overshoot_n.unwrap())
+        })
+        .collect()
+}
+
+#[test]
+fn the_compare_demo_starts_with_three_runs_and_shows_the_drop_the_overshoot_and_the_handover_in_the_true_force() {
+    let mut harness = compare_demo(1280.0, 720.0);
+    {
+        let app = harness.state();
+        assert_eq!(app.run, RunKind::Demo(COMPARE_DEMO.id));
+        assert_eq!(app.compared, [Compared::ProposedExtended, Compared::Vac]);
+        assert_eq!(app.settings.compare, app.compared);
+        assert_eq!(app.views.twin_histories.len(), 2, "two twins beside the main run");
+        assert_eq!(app.main_run_name(), "proposed/paper");
+    }
+    harness.get_by_label_contains("Watch the true contact force");
+    play_until(&mut harness, 9.0);
+    for run in ["proposed/paper", "proposed/extended", "vac"] {
+        harness.get_by_label(&format!("{run}: contact force"));
+        harness.get_by_label(&format!("{run}: F_en (est.)"));
+    }
+    // What the caption says, on the true contact force (the plant's, not an estimate).
+    let measured = true_drops_and_overshoots(&mut harness);
+    let [(_, paper_overshoot), (ext_drop, ext_overshoot), (vac_drop, _)] = measured[..] else {
+        panic!("three runs: {measured:?}")
+    };
+    assert!(vac_drop > 4.0, "vac's contact force drops {vac_drop} N");
+    assert!(paper_overshoot > 5.0, "the paper scheme overshoots {paper_overshoot} N");
+    assert!(
+        ext_drop.max(ext_overshoot) < 0.3,
+        "the extended scheme hands over: drop {ext_drop} N, overshoot {ext_overshoot} N"
+    );
+    let app = harness.state();
+    let end = app.views.history.last_time_s().unwrap();
+    let twins = app.twin_views();
+    // Visible without zooming: in the fitted pressing view each effect spans a fifth of it.
+    let data = super::panels::plots::PlotData {
+        history: &app.views.history,
+        main_name: "proposed/paper",
+        twins: &twins,
+        events: &app.views.events,
+        paused: false,
+        contacting: [false, false, true],
+    };
+    let first = app.views.history.first_time_s().unwrap();
+    let ([y_lo, y_hi], _) = super::panels::plots::pressing_fit(&data, 2, first, end).expect("a fit");
+    for (what, size) in [("vac's drop", vac_drop), ("the paper's overshoot", paper_overshoot)] {
+        assert!(
+            size / (y_hi - y_lo) > 0.2,
+            "{what}: {size} N of a {y_lo}..{y_hi} N plot"
+        );
+    }
+}
+
+#[test]
+fn unticking_a_compared_run_removes_its_run_and_its_curves() {
+    let mut harness = compare_demo(1920.0, 1080.0);
+    play_until(&mut harness, 1.0);
+    harness.get_by_label("vac: contact force");
+    harness.get_by_label("vac").click();
+    settle(&mut harness, 3);
+    let app = harness.state();
+    assert_eq!(app.settings.compare, [Compared::ProposedExtended]);
+    assert_eq!(app.compared, [Compared::ProposedExtended]);
+    assert_eq!(app.views.twin_histories.len(), 1);
+    assert!(
+        harness.query_by_label("vac: contact force").is_none(),
+        "vac's curves are gone"
+    );
+    harness.get_by_label("proposed/extended: contact force");
+    // Ticked again, it runs again.
+    harness.get_by_label("vac").click();
+    settle(&mut harness, 3);
+    assert_eq!(harness.state().compared, [Compared::ProposedExtended, Compared::Vac]);
+    harness.get_by_label("vac: contact force");
+}
+
+#[test]
+fn the_csv_of_a_compared_run_carries_each_compared_runs_columns_named_by_run() {
+    let mut harness = compare_demo(1280.0, 720.0);
+    play_until(&mut harness, 3.0);
+    let path = std::env::temp_dir().join(format!("handoff-compare-{}.csv", std::process::id()));
+    harness.state_mut().apply(Action::ExportCsv {
+        path: path.clone(),
+        range_s: None,
+    });
+    let text = std::fs::read_to_string(&path).expect("the CSV is written");
+    std::fs::remove_file(&path).ok();
+    let mut reader = csv::ReaderBuilder::new()
+        .comment(Some(b'#'))
+        .from_reader(text.as_bytes());
+    let header: Vec<String> = reader.headers().unwrap().iter().map(String::from).collect();
+    let column = |name: &str| {
+        header
+            .iter()
+            .position(|h| h == name)
+            .unwrap_or_else(|| panic!("no column {name}"))
+    };
+    let main = column("F_en_true_z [N]");
+    let extended = column("proposed/extended:F_en_true_z [N]");
+    let vac = column("vac:F_en_true_z [N]");
+    column("vac:mode");
+    column("proposed/extended:phi [-]");
+    let app = harness.state();
+    let rows: Vec<csv::StringRecord> = reader.records().map(Result::unwrap).collect();
+    assert_eq!(rows.len(), app.views.history.len());
+    // Every run's value in a row is that run's sample at the row's time.
+    let row = &rows[rows.len() - 1];
+    let t: f64 = row[0].parse().unwrap();
+    for (index, history) in [
+        (main, &app.views.history),
+        (extended, &app.views.twin_histories[0]),
+        (vac, &app.views.twin_histories[1]),
+    ] {
+        let recorded = history.value(CONTACT, 2, history.nearest_index(t).unwrap());
+        let written: f64 = row[index].parse().unwrap();
+        assert!(
+            (written - recorded).abs() < 1e-4,
+            "column {}: {written} vs {recorded}",
+            header[index]
+        );
+    }
+}
