@@ -368,6 +368,50 @@ mod tests {
     }
 
     #[test]
+    fn twins_step_with_the_main_loop_and_only_those_without_their_own_set_follow_its_edits() {
+        let params = ControllerParams::paper();
+        let gantry = || {
+            SimulatedGantry::new(
+                PlantParams::default(),
+                Axes::new(0.4, 0.3, 0.15),
+                1,
+                Operator::Interactive(HandInput::RELEASED),
+                params.sample_time_s,
+            )
+        };
+        let rig = Rig::simulated(gantry(), ControllerKind::Proposed, params)
+            .with_ghost(gantry(), ControllerKind::Vac)
+            .with_twin(gantry(), ControllerKind::Proposed, Some(params))
+            .with_twin(gantry(), ControllerKind::Proposed, None)
+            .with_twin(gantry(), ControllerKind::Proposed, None);
+        assert_eq!(rig.twins().count(), MAX_TWINS, "a fourth twin is not added");
+        let mut runtime = Runtime::manual(rig);
+        let mut edited = params;
+        edited.outer.damping_base_ns_per_m.z = 380.0;
+        runtime
+            .send(Command::SetParams {
+                params: edited,
+                ramp_s: 0.0,
+            })
+            .unwrap();
+        runtime.step_manually(5);
+        let mut last = None;
+        runtime.drain_ticks(|t| last = Some(*t));
+        let tick = last.expect("ticks");
+        let b_z = |s: &Option<Sample>| s.expect("every twin steps").controller.damping_ns_per_m.z;
+        // The same controller on the same plant: B_d equal to the main loop's when it runs the
+        // edited set, different when it keeps its own.
+        let main_b_z = tick.main.controller.damping_ns_per_m.z;
+        assert!(tick.twins[0].is_some(), "the baseline steps too");
+        assert_eq!(b_z(&tick.twins[2]), main_b_z, "a twin without its own set follows the edit");
+        assert!(
+            (b_z(&tick.twins[1]) - main_b_z).abs() > 10.0,
+            "a twin with its own set keeps it: {} vs {main_b_z}",
+            b_z(&tick.twins[1])
+        );
+    }
+
+    #[test]
     fn a_parameter_set_ramps_to_its_target() {
         let mut runtime = Runtime::manual(rig());
         let mut target = ControllerParams::paper();
