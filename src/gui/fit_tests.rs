@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+use eframe::egui;
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 use handoff::control::ControllerKind;
@@ -165,6 +166,15 @@ fn identify_fits_the_ticked_masses_and_apply_restarts_the_run_on_the_fitted_plan
         assert_eq!(fitted.base_mm[axis].len(), fitted.logged_mm[axis].len());
     }
     harness.get_by_label_contains("plant.moving_mass_kg.z");
+    // The replay plots are readable: a plot area of at least 120 px each (about 60 before).
+    settle(&mut harness, 1);
+    for axis in 0..3 {
+        let area: egui::Rect = harness
+            .ctx
+            .data(|d| d.get_temp(egui::Id::unique(("identify replay area", axis))))
+            .expect("the replay plot was drawn");
+        assert!(area.height() >= 120.0, "axis {axis}: {area:?}");
+    }
 
     let generation = harness.state().views.generation;
     harness.get_by_label("Apply fitted plant").click();

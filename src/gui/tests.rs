@@ -1064,10 +1064,15 @@ fn x_y_and_z_together_draw_a_column_of_plots_for_each_axis() {
     harness.get_by_label("X Y Z").click();
     settle(&mut harness, 3);
     assert!(harness.state().settings.plots.together);
-    // X and Y with their force plots, Z with its pressing view, each with positions and Φ.
-    assert_eq!(harness.query_all_by_label("F_h (filtered)").count(), 2);
-    harness.get_by_label("−F_h (hand, filtered)");
-    assert_eq!(harness.query_all_by_label("x_m (command)").count(), 3);
+    // X and Y with their force plots (4 plots each), Z with its pressing view and the hand's
+    // (5), each with positions, B_d and Φ.
+    assert_eq!(plot_areas(&harness).len(), 4 + 4 + 5);
+    // One legend above the columns, each name once; none inside the short plots.
+    assert_eq!(harness.query_all_by_label("x_m (command)").count(), 0);
+    assert_eq!(harness.query_all_by_label("F_h (filtered)").count(), 0);
+    harness.get_by_label("━ x_m (command)");
+    harness.get_by_label("━ F_h (filtered)");
+    harness.get_by_label("━ −F_h (hand, filtered)");
     // The "Z" of the axis row (the tuning panel has its own Z labels).
     let row = harness.get_by_label("X Y Z").rect().center().y;
     harness

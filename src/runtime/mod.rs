@@ -403,7 +403,11 @@ mod tests {
         // edited set, different when it keeps its own.
         let main_b_z = tick.main.controller.damping_ns_per_m.z;
         assert!(tick.twins[0].is_some(), "the baseline steps too");
-        assert_eq!(b_z(&tick.twins[2]), main_b_z, "a twin without its own set follows the edit");
+        assert_eq!(
+            b_z(&tick.twins[2]),
+            main_b_z,
+            "a twin without its own set follows the edit"
+        );
         assert!(
             (b_z(&tick.twins[1]) - main_b_z).abs() > 10.0,
             "a twin with its own set keeps it: {} vs {main_b_z}",

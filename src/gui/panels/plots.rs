@@ -322,8 +322,9 @@ fn one_two_five_axes(plot: Plot<'_>) -> Plot<'_> {
     .y_axis_formatter(move |mark, _range| tick_label(mark.value, y_finest.get().min(mark.step_size)))
 }
 
-/// What every stacked plot starts from: the legend's corner, the time axis and cursor shared
-/// through `link`, scrolling in time only, and free time bounds unless following.
+/// What every stacked plot starts from: the time axis and cursor shared through `link`,
+/// scrolling in time only, and free time bounds unless following (the legend is
+/// [`configured_plot`]'s).
 fn stacked_plot<'a>(id: &str, height: f32, shared: &Shared, y_label: String, follow: bool) -> Plot<'a> {
     let link = shared.link;
     one_two_five_axes(Plot::new(id))
@@ -331,7 +332,6 @@ fn stacked_plot<'a>(id: &str, height: f32, shared: &Shared, y_label: String, fol
         // The readout below names every trace; egui_plot's own shows only the nearest point.
         .show_x(false)
         .show_y(false)
-        .legend(Legend::default().position(egui_plot::Corner::LeftTop))
         .link_axis(link, [true, false])
         .link_cursor(link, [true, false])
         .y_axis_label(y_label)
@@ -580,6 +580,8 @@ struct Shared<'c> {
     axis_width: f32,
     /// The widest y axis drawn in this frame.
     widest_now: f32,
+    /// X, Y and Z side by side (their plots share one legend).
+    together: bool,
     /// Each plot's area, this frame (tests read it).
     #[cfg(test)]
     plot_areas: Vec<egui::Rect>,
@@ -622,10 +624,12 @@ pub fn show(ui: &mut Ui, settings: &PlotSettings, data: &PlotData, cursors: &mut
         end,
         axis_width,
         widest_now: MIN_Y_AXIS_WIDTH,
+        together: settings.together,
         #[cfg(test)]
         plot_areas: Vec::new(),
     };
     if settings.together {
+        shared_legend(ui, data);
         ui.columns(3, |columns| {
             for (axis, column) in columns.iter_mut().enumerate() {
                 show_axis(column, settings, data, axis, &mut shared);
@@ -770,16 +774,6 @@ fn configured_plot<'a>(
     shared: &Shared,
 ) -> Plot<'a> {
     let mut plot = stacked_plot(plot_id, height, shared, stack.y_label.clone(), follow);
-    let small_legend = |corner| {
-        Legend::default()
-            .position(corner)
-            .text_style(egui::TextStyle::Small)
-            .background_alpha(0.5)
-    };
-    if height < 150.0 {
-        // A short plot: a smaller, paler legend covers less of the data.
-        plot = plot.legend(small_legend(egui_plot::Corner::LeftTop));
-    }
     if stack.traces.is_empty() {
         plot = plot.x_axis_label("time [s]");
     } else {
@@ -792,9 +786,27 @@ fn configured_plot<'a>(
         // A drag moves the time cursor, not the view.
         plot = plot.allow_drag(false);
     }
+    match legend_of(stack, height, data, shared) {
+        Some(legend) => plot.legend(legend),
+        None => plot,
+    }
+}
+
+/// A plot's legend: none side by side (X Y Z's plots share the legend above them, which would
+/// otherwise cover the short plots three times over); a smaller, paler one on a short plot.
+fn legend_of(stack: &Stack, height: f32, data: &PlotData, shared: &Shared) -> Option<Legend> {
+    if shared.together {
+        return None;
+    }
+    let small_legend = |corner| {
+        Legend::default()
+            .position(corner)
+            .text_style(egui::TextStyle::Small)
+            .background_alpha(0.5)
+    };
     if stack.id == "hand" {
         // The hand presses (top left) before it lets go (bottom right): the corner it leaves.
-        plot = plot.legend(small_legend(egui_plot::Corner::LeftBottom));
+        return Some(small_legend(egui_plot::Corner::LeftBottom));
     }
     if stack.id == "pressing" {
         // Fitted around the switch, the bottom is where the settled forces leave room (the
@@ -810,14 +822,54 @@ fn configured_plot<'a>(
         } else {
             egui::TextStyle::Body
         };
-        plot = plot.legend(
+        return Some(
             Legend::default()
                 .position(corner)
                 .text_style(text_style)
                 .background_alpha(0.5),
         );
     }
-    plot
+    if height < 150.0 {
+        // A short plot: a smaller, paler legend covers less of the data.
+        return Some(small_legend(egui_plot::Corner::LeftTop));
+    }
+    Some(Legend::default().position(egui_plot::Corner::LeftTop))
+}
+
+/// X Y Z's one legend, above the three columns: each trace's name in its colour (a compared
+/// run's name in its own), every name once.
+fn shared_legend(ui: &mut Ui, data: &PlotData) {
+    let mut names: Vec<(&str, Color32)> = Vec::new();
+    for axis in 0..3 {
+        for stack in axis_stacks("", data.contacting[axis]) {
+            let traces: &[Trace] = if stack.traces.is_empty() { &PHI } else { stack.traces };
+            for &(name, _, color, _) in traces {
+                if !names.iter().any(|(n, _)| *n == name) {
+                    names.push((name, color));
+                }
+            }
+        }
+    }
+    ui.horizontal_wrapped(|ui| {
+        ui.spacing_mut().item_spacing.x = 10.0;
+        for (name, color) in names {
+            ui.label(egui::RichText::new(format!("━ {name}")).small().color(color));
+        }
+        if !data.twins.is_empty() {
+            ui.label(
+                egui::RichText::new(format!("solid: {}; compared:", data.main_name))
+                    .small()
+                    .weak(),
+            );
+            for (_, compared) in data.twins {
+                ui.label(
+                    egui::RichText::new(format!("╌ {}", compared.name()))
+                        .small()
+                        .color(compared.color()),
+                );
+            }
+        }
+    });
 }
 
 /// A stack's traces over `lo..hi`, with the compared runs' beside those they show.

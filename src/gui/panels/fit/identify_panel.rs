@@ -427,25 +427,45 @@ fn result_view(ui: &mut Ui, fitted: &Fitted) {
         });
     verdict_view(ui, id);
     for (axis, name) in AXIS_NAMES.iter().enumerate() {
-        Plot::new(("identify replay", axis))
-            .height(110.0)
-            .legend(Legend::default().position(egui_plot::Corner::LeftTop))
+        let mut plot = Plot::new(("identify replay", axis))
+            .height(REPLAY_PLOT_HEIGHT)
             .x_axis_label("t [s]")
             .y_axis_label(format!("x_{name} [mm]"))
-            .allow_scroll(false)
-            .show(ui, |plot| {
-                plot.line(Line::new("logged", PlotPoints::new(fitted.logged_mm[axis].clone())).width(2.0));
-                plot.line(
-                    Line::new("replayed (base)", PlotPoints::new(fitted.base_mm[axis].clone()))
-                        .style(LineStyle::dashed_dense()),
-                );
-                plot.line(Line::new(
-                    "replayed (fitted)",
-                    PlotPoints::new(fitted.replayed_mm[axis].clone()),
-                ));
-            });
+            .allow_scroll(false);
+        // One legend for the three plots (the same three lines each), small, on the first.
+        if axis == 0 {
+            plot = plot.legend(
+                Legend::default()
+                    .position(egui_plot::Corner::LeftTop)
+                    .text_style(egui::TextStyle::Small)
+                    .background_alpha(0.5),
+            );
+        }
+        let response = plot.show(ui, |plot| {
+            plot.line(Line::new("logged", PlotPoints::new(fitted.logged_mm[axis].clone())).width(2.0));
+            plot.line(
+                Line::new("replayed (base)", PlotPoints::new(fitted.base_mm[axis].clone()))
+                    .style(LineStyle::dashed_dense()),
+            );
+            plot.line(Line::new(
+                "replayed (fitted)",
+                PlotPoints::new(fitted.replayed_mm[axis].clone()),
+            ));
+        });
+        #[cfg(test)]
+        ui.data_mut(|d| {
+            d.insert_temp(
+                egui::Id::unique(("identify replay area", axis)),
+                *response.transform.frame(),
+            )
+        });
+        #[cfg(not(test))]
+        let _ = response;
     }
 }
+
+/// Each replay plot's height with its time axis: a plot area of about 130 px (60 px before).
+const REPLAY_PLOT_HEIGHT: f32 = 170.0;
 
 /// The fit's verdict: its warnings, or that it has none.
 fn verdict_view(ui: &mut Ui, id: &Identification) {

@@ -244,14 +244,20 @@ impl SuggestPanel {
         });
         ui.weak("The search starts from the tuning panel's set; every candidate runs every grid point.");
         ui.separator();
-        ui.label("Gains");
-        egui::ScrollArea::vertical()
-            .id_salt("suggest gains")
-            .max_height(PICKER_HEIGHT)
-            .show(ui, |ui| self.gain_picker(ui, view.params));
+        self.ticked_list(ui);
+        egui::CollapsingHeader::new("Pick gains (every parameter, by group)")
+            .id_salt("suggest picker")
+            .default_open(true)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical()
+                    .id_salt("suggest gains")
+                    .max_height(PICKER_HEIGHT)
+                    .show(ui, |ui| self.gain_picker(ui, view.params));
+            });
         ui.separator();
         ui.label("Objective weights");
         ui.horizontal_wrapped(|ui| self.objective_weights(ui));
+        ui.label(egui::RichText::new(cost_explained(&self.objective)).small());
         ui.label("Grid (one axis a line: KEY = V1, V2, …)");
         ui.add(
             egui::TextEdit::multiline(&mut self.grid_text)
@@ -338,6 +344,39 @@ impl SuggestPanel {
     }
 
     /// The tuning panel's tree: one tick per element, by group, and the bounds once ticked.
+    /// The ticked gains, one a line with their bounds and a way to untick them: what the
+    /// search will move, readable without scrolling.
+    fn ticked_list(&mut self, ui: &mut Ui) {
+        ui.strong(format!("Gains the search moves ({})", self.picks.len()));
+        if self.picks.is_empty() {
+            ui.weak("None ticked: pick them below.");
+            return;
+        }
+        let mut untick = None;
+        egui::Grid::new("suggest ticked")
+            .num_columns(3)
+            .striped(true)
+            .show(ui, |ui| {
+                for (i, pick) in self.picks.iter().enumerate() {
+                    ui.label(pick.key.display()).on_hover_text(pick.key.path);
+                    let spec = CONTROLLER_SPECS.iter().find(|s| s.path == pick.key.path);
+                    let bounds = match (pick.range.trim(), spec) {
+                        ("", Some(spec)) => format!("{} ..= {} {} (the spec's range)", spec.min, spec.max, spec.unit),
+                        ("", None) => "the spec's range".to_string(),
+                        (range, spec) => format!("{range} {}", spec.map_or("", |s| s.unit)),
+                    };
+                    ui.monospace(bounds);
+                    if ui.small_button("untick").clicked() {
+                        untick = Some(i);
+                    }
+                    ui.end_row();
+                }
+            });
+        if let Some(i) = untick {
+            self.picks.remove(i);
+        }
+    }
+
     fn gain_picker(&mut self, ui: &mut Ui, params: &ControllerParams) {
         let mut groups: Vec<&str> = Vec::new();
         for spec in CONTROLLER_SPECS {
@@ -426,6 +465,17 @@ impl SuggestPanel {
             self.note = Some(save_preset(&suggestion.result, &path));
         }
     }
+}
+
+/// What the search minimises, with the weights as set (see [`handoff::fit::tune`]).
+fn cost_explained(o: &Objective) -> String {
+    format!(
+        "The search minimises the worst case, over every grid point and training operator, of the first \
+         switch's cost = {} · force drop [N] + {} · force overshoot [N] + {} · settling time [s] + {} · \
+         steady-state error [N] + {} · position overshoot [mm], on the measure chosen below (a settling that \
+         never comes counts as the whole AutM window; an unstable or faulted run makes a candidate infeasible).",
+        o.drop, o.overshoot, o.settling, o.error, o.position
+    )
 }
 
 /// The worst-case costs before and after, on the grid and on held-out operators, and how the
