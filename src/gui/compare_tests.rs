@@ -75,10 +75,18 @@ fn the_compare_demo_starts_with_three_runs_and_shows_the_drop_the_overshoot_and_
     }
     harness.get_by_label_contains("Watch the true contact force");
     play_until(&mut harness, 9.0);
-    for run in ["proposed/paper", "proposed/extended", "vac"] {
-        harness.get_by_label(&format!("{run}: contact force"));
-        harness.get_by_label(&format!("{run}: F_en (est.)"));
+    harness.get_by_label("proposed/paper: contact force");
+    harness.get_by_label("proposed/paper: F_en (est.)");
+    // A compared run: one legend entry a plot for its lines (solid true, dashed estimated).
+    for run in ["proposed/extended run", "vac run"] {
+        // The pressing view, the positions, B_d and Φ (the hand's plot is the main run's).
+        assert_eq!(
+            harness.query_all_by_label(run).count(),
+            4,
+            "{run} in every plot it is drawn in"
+        );
     }
+    harness.get_by_label_contains("compared runs: solid true, dashed est.");
     // What the caption says, on the true contact force (the plant's, not an estimate).
     let measured = true_drops_and_overshoots(&mut harness);
     let [(_, paper_overshoot), (ext_drop, ext_overshoot), (vac_drop, _)] = measured[..] else {
@@ -116,23 +124,27 @@ fn the_compare_demo_starts_with_three_runs_and_shows_the_drop_the_overshoot_and_
 fn unticking_a_compared_run_removes_its_run_and_its_curves() {
     let mut harness = compare_demo(1920.0, 1080.0);
     play_until(&mut harness, 1.0);
-    harness.get_by_label("vac: contact force");
+    harness.get_all_by_label("vac run").next().expect("vac's curves");
     harness.get_by_label("vac").click();
     settle(&mut harness, 3);
     let app = harness.state();
     assert_eq!(app.settings.compare, [Compared::ProposedExtended]);
     assert_eq!(app.compared, [Compared::ProposedExtended]);
     assert_eq!(app.views.twin_histories.len(), 1);
-    assert!(
-        harness.query_by_label("vac: contact force").is_none(),
+    assert_eq!(
+        harness.query_all_by_label("vac run").count(),
+        0,
         "vac's curves are gone"
     );
-    harness.get_by_label("proposed/extended: contact force");
+    harness
+        .get_all_by_label("proposed/extended run")
+        .next()
+        .expect("the other run's curves stay");
     // Ticked again, it runs again.
     harness.get_by_label("vac").click();
     settle(&mut harness, 3);
     assert_eq!(harness.state().compared, [Compared::ProposedExtended, Compared::Vac]);
-    harness.get_by_label("vac: contact force");
+    harness.get_all_by_label("vac run").next().expect("vac's curves again");
 }
 
 #[test]

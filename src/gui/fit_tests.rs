@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use eframe::egui;
 use egui_kittest::Harness;
-use egui_kittest::kittest::Queryable;
+use egui_kittest::kittest::{NodeT as _, Queryable};
 use handoff::control::ControllerKind;
 use handoff::eval::experiments;
 use handoff::params::{CONTROLLER_SPECS, Preset};
@@ -370,4 +370,31 @@ fn cancel_stops_a_gain_search_and_keeps_the_best_so_far() {
             .text
             .contains("cancelled")
     );
+}
+
+#[test]
+fn suggest_gains_lists_its_ticked_gains_with_their_bounds_and_says_what_its_cost_minimises() {
+    let mut harness = harness();
+    settle(&mut harness, 2);
+    harness.get_by_label("Suggest gains…").click();
+    settle(&mut harness, 2);
+    // The defaults (α_t,z and t_t) one a line with the bounds typed for them.
+    harness.get_by_label("Gains the search moves (2)");
+    harness.get_by_label_contains("0..0.2");
+    harness.get_by_label_contains("0.05..1");
+    let cost = harness.get_by_label_contains("The search minimises the worst case");
+    let text = cost.accesskit_node().label().unwrap_or_default();
+    assert!(
+        text.contains("1 · force drop [N] + 1 · force overshoot [N] + 1 · settling time [s]"),
+        "{text}"
+    );
+    // A weight changed shows in the formula.
+    harness.state_mut().fit.suggest.objective.position = 2.5;
+    settle(&mut harness, 1);
+    harness.get_by_label_contains("2.5 · position overshoot [mm]");
+    // "untick" takes a gain out of the search.
+    harness.get_all_by_label("untick").next().unwrap().click();
+    settle(&mut harness, 2);
+    assert_eq!(harness.state().fit.suggest.picks.len(), 1);
+    harness.get_by_label("Gains the search moves (1)");
 }

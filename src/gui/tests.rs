@@ -929,9 +929,9 @@ fn the_exp2_compare_demo_shows_the_baselines_drop_tall_in_one_sign_with_named_co
     let mut harness = exp2_compared_with_vac(9.0);
     // Legend entries name each controller's contact force; event markers add none.
     harness.get_by_label("proposed/paper: contact force");
-    harness.get_by_label("vac: contact force");
     harness.get_by_label("proposed/paper: F_en (est.)");
-    harness.get_by_label("vac: F_en (est.)");
+    // vac's contact force and its estimate: one legend entry in each plot it is drawn in.
+    assert!(harness.query_all_by_label("vac run").count() >= 4);
     harness.get_by_label_contains("y fitted around the switch");
     let app = harness.state();
     let (switch_s, _) = app.views.history.switch_times().next().expect("the switch to AutM");

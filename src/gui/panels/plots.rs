@@ -80,8 +80,8 @@ fn line(plot_ui: &mut egui_plot::PlotUi, name: &str, series: Series, color: Colo
     }
 }
 
-/// A compared run's trace, in its run's colour, named after the run ("vac: contact force") so
-/// the legend says which line is which. A true signal (the contact force, the position) is
+/// A compared run's trace, in its run's colour, named after the run ([`twin_legend`]) so the
+/// legend says which line is whose. A true signal (the contact force, the position) is
 /// solid; an estimate or a controller's internal signal is dashed, the dashes cut in time,
 /// [`DASH_PX`] on and [`GAP_PX`] off along the time axis: egui's own dashes follow the line's
 /// length, so a noisy force trace became thousands of separately drawn dashes (12–17 ms of a
@@ -121,6 +121,12 @@ fn twin_line(
             );
         }
     }
+}
+
+/// A compared run's one legend entry per plot, for all its lines there (solid: true, dashed:
+/// estimated): with three runs, a name per trace and run would cover a 120 px plot.
+pub(crate) fn twin_legend(compared: Compared) -> String {
+    format!("{} run", compared.name())
 }
 
 /// Whether a compared run draws `channel` solid: the plant's truth, not an estimate.
@@ -760,7 +766,12 @@ fn show_stack(
         readout(ui, response.response.rect, lines);
     }
     if is_pressing || (stack.id == "forces" && axis == 2) {
-        stack_note(ui, is_pressing, fit.fitted, ["X", "Y", "Z"][axis]);
+        stack_note(
+            ui,
+            (is_pressing, fit.fitted),
+            ["X", "Y", "Z"][axis],
+            !data.twins.is_empty(),
+        );
     }
 }
 
@@ -895,7 +906,7 @@ fn stack_lines(
         for (twin, compared) in data.twins.iter().filter(|_| ghosted(channel)) {
             twin_line(
                 plot_ui,
-                &format!("{}: {name}", compared.name()),
+                &twin_legend(*compared),
                 twin.series(channel, axis, lo, hi, max_points, scale),
                 compared.color(),
                 !is_true_signal(channel),
@@ -908,7 +919,7 @@ fn stack_lines(
         for (twin, compared) in data.twins {
             twin_line(
                 plot_ui,
-                &format!("{}: Φ", compared.name()),
+                &twin_legend(*compared),
                 twin.phi_series(lo, hi, max_points),
                 compared.color(),
                 true,
@@ -977,15 +988,20 @@ fn readout_time(shared: &Shared) -> Option<At> {
 }
 
 /// The sign note under the first force plot, with its explanation on hover.
-fn stack_note(ui: &mut Ui, is_pressing: bool, fitted: bool, axis_name: &str) {
+fn stack_note(ui: &mut Ui, (is_pressing, fitted): (bool, bool), axis_name: &str, compared: bool) {
     let (note, hover) = if is_pressing {
         let fitted = if fitted {
             "y fitted around the switch"
         } else {
             "y zoomed: double-click fits"
         };
+        let runs = if compared {
+            "compared runs: solid true, dashed est. · "
+        } else {
+            ""
+        };
         (
-            format!("pressing force positive · target −[(1−Φ)K_h F_h + Φ F_d] · contact force: true · {fitted}"),
+            format!("{runs}pressing force positive · target −[(1−Φ)K_h F_h + Φ F_d] · contact force: true · {fitted}"),
             format!(
                 "One sign for every trace of this view: the force on the robot along {axis_name}; on Z the platform pushes the tool up, so the pressing force is positive. The target is the unified law's, eq. (9): F_en (est.) − F_ta = −[(1−Φ) K_h F_h + Φ F_d], −K_h F_h in AgM and −F_d (latched at the switch) in AutM. The contact force is the plant's true force, F_en (est.) the observer's estimate. The hand's force is below, in the same sign. The y range fits every trace of both controllers from {FIT_BEFORE_SWITCH_S} s before the latest switch to AutM in view; Ctrl+wheel or a drag on the y axis zooms it, a double-click fits again."
             ),
