@@ -237,8 +237,10 @@ impl Measured {
                     None => String::new(),
                     Some(priority) => format!(", the Suggest gains search running at {priority:?} priority"),
                 };
+                let feathering = ctx.tessellation_options(|o| o.feathering);
                 self.report(&format!(
-                    "jitter:{seconds} (real time 1x, plots drawn, 10 s window{beside})"
+                    "jitter:{seconds} (real time 1x, plots drawn, 10 s window{beside}, feathering {})",
+                    if feathering { "on" } else { "off" }
                 ));
                 if let Some(search) = self.search.take() {
                     match search.finish() {

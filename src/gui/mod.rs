@@ -120,6 +120,29 @@ fn keep_freed_memory_in_the_heap() {
     }
 }
 
+/// Whether OpenGL draws on the CPU (Mesa's llvmpipe or softpipe, as under Xvfb or on a machine
+/// without a GPU driver): there every fragment costs CPU time the window shares with the
+/// control thread.
+fn is_software_renderer(gl: &eframe::glow::Context) -> bool {
+    use eframe::glow::HasContext as _;
+    // SAFETY: a plain query of a string of the context eframe made current for this thread.
+    let renderer = unsafe { gl.get_parameter_string(eframe::glow::RENDERER) }.to_lowercase();
+    ["llvmpipe", "softpipe", "swrast"].iter().any(|name| renderer.contains(name))
+}
+
+/// `HANDOFF_FEATHERING=on|off`: egui's anti-aliasing of shapes (a feathered edge a pixel wide
+/// on every line, circle and rounded corner). Unset: on, except on a software renderer, where
+/// the plots' feathered lines cost about a third of a frame's rasterising (docs/gui.md
+/// "Measured") and their jagged edges are the price of 30 fps.
+fn feathering_from_env() -> anyhow::Result<Option<bool>> {
+    match std::env::var("HANDOFF_FEATHERING").ok().as_deref() {
+        None => Ok(None),
+        Some("on") => Ok(Some(true)),
+        Some("off") => Ok(Some(false)),
+        Some(other) => anyhow::bail!("HANDOFF_FEATHERING: `{other}` is neither on nor off"),
+    }
+}
+
 /// Opens the window and runs until it is closed.
 pub fn run(options: LaunchOptions) -> anyhow::Result<()> {
     keep_freed_memory_in_the_heap();
@@ -149,6 +172,9 @@ pub fn run(options: LaunchOptions) -> anyhow::Result<()> {
         "Handoff",
         native_options,
         Box::new(move |cc| {
+            let software = cc.gl.as_deref().is_some_and(is_software_renderer);
+            let feathering = feathering_from_env()?.unwrap_or(!software);
+            cc.egui_ctx.tessellation_options_mut(|o| o.feathering = feathering);
             let settings: Settings = if measurement.is_some() || demo.is_some() {
                 Settings::default()
             } else {
