@@ -271,6 +271,10 @@ impl eframe::App for Measured {
         self.app.ui(ui, frame);
     }
 
+    fn clear_color(&self, visuals: &egui::Visuals) -> [f32; 4] {
+        self.app.clear_color(visuals)
+    }
+
     fn save(&mut self, storage: &mut dyn eframe::Storage) {
         if self.measurement.is_none() {
             self.app.save(storage);

@@ -127,7 +127,9 @@ fn is_software_renderer(gl: &eframe::glow::Context) -> bool {
     use eframe::glow::HasContext as _;
     // SAFETY: a plain query of a string of the context eframe made current for this thread.
     let renderer = unsafe { gl.get_parameter_string(eframe::glow::RENDERER) }.to_lowercase();
-    ["llvmpipe", "softpipe", "swrast"].iter().any(|name| renderer.contains(name))
+    ["llvmpipe", "softpipe", "swrast"]
+        .iter()
+        .any(|name| renderer.contains(name))
 }
 
 /// `HANDOFF_FEATHERING=on|off`: egui's anti-aliasing of shapes (a feathered edge a pixel wide

@@ -386,21 +386,34 @@ impl HandoffApp {
         self.dropped_files(&ctx, &mut actions);
         self.refresh_preset_list();
 
-        egui::Panel::top("toolbar").show(ui, |ui| self.toolbar(ui, &mut actions));
-        egui::Panel::bottom("status").show(ui, |ui| self.status_bar(ui, &mut actions));
+        // The panels leave their background to the frame's clear (`clear_color`, the panels'
+        // colour): a software renderer fills and blends every pixel of a filled panel, the
+        // whole window once more each frame.
+        let side = egui::Frame::side_top_panel(ui.style()).fill(egui::Color32::TRANSPARENT);
+        let central = egui::Frame::central_panel(ui.style()).fill(egui::Color32::TRANSPARENT);
+        egui::Panel::top("toolbar")
+            .frame(side)
+            .show(ui, |ui| self.toolbar(ui, &mut actions));
+        egui::Panel::bottom("status")
+            .frame(side)
+            .show(ui, |ui| self.status_bar(ui, &mut actions));
         if self.settings.show_tuning {
             egui::Panel::left("tuning")
+                .frame(side)
                 .resizable(true)
                 .default_size(340.0)
                 .show(ui, |ui| self.tuning_panel(ui, &mut actions));
         }
         egui::Panel::right("operator")
+            .frame(side)
             .resizable(true)
             .default_size(370.0)
             // Wide content (a long line, the metrics table) must not squeeze the plots.
             .max_size(440.0)
             .show(ui, |ui| self.operator_side(ui, &mut actions));
-        egui::CentralPanel::default().show(ui, |ui| self.plots_panel(ui, &mut actions));
+        egui::CentralPanel::default()
+            .frame(central)
+            .show(ui, |ui| self.plots_panel(ui, &mut actions));
 
         let fit_view = FitView {
             plant: &self.plant,
@@ -700,6 +713,11 @@ impl eframe::App for HandoffApp {
 
     fn ui(&mut self, ui: &mut Ui, _frame: &mut eframe::Frame) {
         self.draw(ui);
+    }
+
+    /// The panels' colour: the panels draw no background of their own (see `draw`).
+    fn clear_color(&self, visuals: &egui::Visuals) -> [f32; 4] {
+        visuals.panel_fill.to_normalized_gamma_f32()
     }
 
     fn save(&mut self, storage: &mut dyn eframe::Storage) {

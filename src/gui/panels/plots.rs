@@ -841,8 +841,12 @@ fn legend_of(stack: &Stack, height: f32, data: &PlotData, shared: &Shared) -> Op
         );
     }
     if height < 150.0 {
-        // A short plot: a smaller, paler legend covers less of the data.
-        return Some(small_legend(egui_plot::Corner::LeftTop));
+        // A short plot: while its readout shows (hover, cursors, a scrub) the readout names
+        // every trace in its colour and the legend would only cover the rest of the plot;
+        // else a smaller, paler legend covers less of the data.
+        return readout_time(shared)
+            .is_none()
+            .then(|| small_legend(egui_plot::Corner::LeftTop));
     }
     Some(Legend::default().position(egui_plot::Corner::LeftTop))
 }
