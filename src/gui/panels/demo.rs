@@ -98,7 +98,7 @@ const COMPARE_OVERRIDES: &[&str] = &[
 ];
 const COMPARE_CAPTION: &str = "Exp2 on a Z axis with 1 N of friction (shipped: 4 N, whose stiction holds the force \
 whatever the controller) and a stiffer platform (2·10⁵ N/m). Watch the true contact force as the hand lets go \
-after the switch at 7 s: vac drops about 6 N and recovers in about 1 s; the paper's scheme overshoots about 9 N \
+after the switch at 7 s: vac drops about 6 N and recovers in about 1.3 s; the paper's scheme overshoots about 9 N \
 (no bumpless transfer: its inner loop changes term at the switch); the extended scheme hands the force over \
 within 0.1 N (release feed-forward, bumpless transfer).";
 

@@ -247,7 +247,6 @@ impl SuggestPanel {
         self.ticked_list(ui);
         egui::CollapsingHeader::new("Pick gains (every parameter, by group)")
             .id_salt("suggest picker")
-            .default_open(true)
             .show(ui, |ui| {
                 egui::ScrollArea::vertical()
                     .id_salt("suggest gains")
