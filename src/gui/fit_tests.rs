@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use eframe::egui;
 use egui_kittest::Harness;
-use egui_kittest::kittest::{NodeT as _, Queryable};
+use egui_kittest::kittest::Queryable;
 use handoff::control::ControllerKind;
 use handoff::eval::experiments;
 use handoff::params::{CONTROLLER_SPECS, Preset};
@@ -382,12 +382,8 @@ fn suggest_gains_lists_its_ticked_gains_with_their_bounds_and_says_what_its_cost
     harness.get_by_label("Gains the search moves (2)");
     harness.get_by_label_contains("0..0.2");
     harness.get_by_label_contains("0.05..1");
-    let cost = harness.get_by_label_contains("The search minimises the worst case");
-    let text = cost.accesskit_node().label().unwrap_or_default();
-    assert!(
-        text.contains("1 · force drop [N] + 1 · force overshoot [N] + 1 · settling time [s]"),
-        "{text}"
-    );
+    harness.get_by_label_contains("The search minimises the worst case");
+    harness.get_by_label_contains("1 · force drop [N] + 1 · force overshoot [N] + 1 · settling time [s]");
     // A weight changed shows in the formula.
     harness.state_mut().fit.suggest.objective.position = 2.5;
     settle(&mut harness, 1);
