@@ -10,7 +10,7 @@ use super::app::{Action, HandoffApp};
 use super::panels::commands::RunKind;
 use super::panels::compare::Compared;
 use super::panels::demo::COMPARE_DEMO;
-use super::tests::{harness_of, settle};
+use super::tests::{harness_of, pressing_fit_over, settle};
 
 const CONTACT: Channel = Channel::Axis(AxisChannel::TrueContactForce);
 
@@ -27,22 +27,10 @@ fn compare_demo(width: f32, height: f32) -> Harness<'static, HandoffApp> {
     harness
 }
 
-/// Steps until the main run has reached `until_s` of the scenario.
+/// Steps until the main run has reached `until_s`, 50 samples a frame.
 fn play_until(harness: &mut Harness<'static, HandoffApp>, until_s: f64) {
     harness.state_mut().manual_steps_per_frame = 50;
-    for _ in 0..2000 {
-        if harness
-            .state()
-            .views
-            .history
-            .last_time_s()
-            .is_some_and(|t| t >= until_s)
-        {
-            break;
-        }
-        settle(harness, 1);
-    }
-    assert!(harness.state().views.history.last_time_s().unwrap() >= until_s);
+    super::tests::play_until(harness, until_s);
 }
 
 /// The true contact force's drop and overshoot after the latest switch, as the metrics panel
@@ -98,20 +86,10 @@ fn the_compare_demo_starts_with_three_runs_and_shows_the_drop_the_overshoot_and_
         ext_drop.max(ext_overshoot) < 0.3,
         "the extended scheme hands over: drop {ext_drop} N, overshoot {ext_overshoot} N"
     );
-    let app = harness.state();
-    let end = app.views.history.last_time_s().unwrap();
-    let twins = app.twin_views();
+    let history = &harness.state().views.history;
     // Visible without zooming: in the fitted pressing view each effect spans a fifth of it.
-    let data = super::panels::plots::PlotData {
-        history: &app.views.history,
-        main_name: "proposed/paper",
-        twins: &twins,
-        events: &app.views.events,
-        paused: false,
-        contacting: [false, false, true],
-    };
-    let first = app.views.history.first_time_s().unwrap();
-    let ([y_lo, y_hi], _) = super::panels::plots::pressing_fit(&data, 2, first, end).expect("a fit");
+    let (first, end) = (history.first_time_s().unwrap(), history.last_time_s().unwrap());
+    let ([y_lo, y_hi], _) = pressing_fit_over(harness.state(), first, end);
     for (what, size) in [("vac's drop", vac_drop), ("the paper's overshoot", paper_overshoot)] {
         assert!(
             size / (y_hi - y_lo) > 0.2,

@@ -895,6 +895,39 @@ fn the_tare_button_beside_phi_reaches_the_controller_and_the_passivity_indicator
     harness.get_by_label_contains("passive: port energy");
 }
 
+/// Steps frames until the main run has reached `until_s` of its scenario.
+pub(super) fn play_until(harness: &mut Harness<'static, HandoffApp>, until_s: f64) {
+    for _ in 0..2000 {
+        if harness
+            .state()
+            .views
+            .history
+            .last_time_s()
+            .is_some_and(|t| t >= until_s)
+        {
+            break;
+        }
+        settle(harness, 1);
+    }
+    assert!(harness.state().views.history.last_time_s().unwrap() >= until_s);
+}
+
+/// The pressing-force view's fitted y range on Z over `lo..=hi` of the app's run and its
+/// compared runs, and the switch it is fitted around.
+pub(super) fn pressing_fit_over(app: &HandoffApp, lo: f64, hi: f64) -> ([f64; 2], Option<f64>) {
+    let twins = app.twin_views();
+    let main_name = app.main_run_name();
+    let data = super::panels::plots::PlotData {
+        history: &app.views.history,
+        main_name: &main_name,
+        twins: &twins,
+        events: &app.views.events,
+        paused: false,
+        contacting: [false, false, true],
+    };
+    super::panels::plots::pressing_fit(&data, 2, lo, hi).expect("a fit")
+}
+
 /// Plays Exp2 with the vac baseline through the demo panel until `until_s` of it has run.
 fn exp2_compared_with_vac(until_s: f64) -> Harness<'static, HandoffApp> {
     let mut harness = harness();
@@ -905,19 +938,7 @@ fn exp2_compared_with_vac(until_s: f64) -> Harness<'static, HandoffApp> {
         super::panels::compare::Compared::Vac,
     ]));
     harness.state_mut().apply(super::app::Action::StartDemo("exp2.json"));
-    for _ in 0..2000 {
-        settle(&mut harness, 1);
-        if harness
-            .state()
-            .views
-            .history
-            .last_time_s()
-            .is_some_and(|t| t >= until_s)
-        {
-            break;
-        }
-    }
-    assert!(harness.state().views.history.last_time_s().unwrap() >= until_s);
+    play_until(&mut harness, until_s);
     assert_eq!(harness.state().views.twin_histories.len(), 1, "the baseline runs");
     harness
 }
@@ -939,16 +960,7 @@ fn the_exp2_compare_demo_shows_the_baselines_drop_tall_in_one_sign_with_named_co
         app.views.history.first_time_s().unwrap(),
         app.views.history.last_time_s().unwrap(),
     );
-    let twins = app.twin_views();
-    let data = super::panels::plots::PlotData {
-        history: &app.views.history,
-        main_name: "proposed/paper",
-        twins: &twins,
-        events: &app.views.events,
-        paused: false,
-        contacting: [false, false, true],
-    };
-    let ([y_lo, y_hi], fitted_switch) = super::panels::plots::pressing_fit(&data, 2, lo, hi).expect("a fit");
+    let ([y_lo, y_hi], fitted_switch) = pressing_fit_over(app, lo, hi);
     assert_eq!(fitted_switch, Some(switch_s));
     // One sign: the latched target −F_d is the pressing force, positive like the contact force.
     let after = app.views.history.nearest_index(switch_s + 1.0).unwrap();

@@ -344,16 +344,19 @@ mod tests {
     use crate::sim::gantry::{Operator, SimulatedGantry};
     use std::time::{Duration, Instant};
 
-    fn rig() -> Rig {
-        let params = ControllerParams::paper();
-        let gantry = SimulatedGantry::new(
+    /// The simulated gantry at rest in free space, moved by no hand.
+    fn gantry() -> SimulatedGantry {
+        SimulatedGantry::new(
             PlantParams::default(),
             Axes::new(0.4, 0.3, 0.15),
             1,
             Operator::Interactive(HandInput::RELEASED),
-            params.sample_time_s,
-        );
-        Rig::simulated(gantry, ControllerKind::Proposed, params)
+            ControllerParams::paper().sample_time_s,
+        )
+    }
+
+    fn rig() -> Rig {
+        Rig::simulated(gantry(), ControllerKind::Proposed, ControllerParams::paper())
     }
 
     #[test]
@@ -370,15 +373,6 @@ mod tests {
     #[test]
     fn twins_step_with_the_main_loop_and_only_those_without_their_own_set_follow_its_edits() {
         let params = ControllerParams::paper();
-        let gantry = || {
-            SimulatedGantry::new(
-                PlantParams::default(),
-                Axes::new(0.4, 0.3, 0.15),
-                1,
-                Operator::Interactive(HandInput::RELEASED),
-                params.sample_time_s,
-            )
-        };
         let rig = Rig::simulated(gantry(), ControllerKind::Proposed, params)
             .with_ghost(gantry(), ControllerKind::Vac)
             .with_twin(gantry(), ControllerKind::Proposed, Some(params))
