@@ -230,7 +230,7 @@ pub const FIRST_RUN: [(&str, &str); 5] = [
     ),
     (
         "Then",
-        "Space returns to AgM. Demos (top bar) plays the paper's experiments with a scripted operator; Compare adds a baseline on a twin plant.",
+        "Space returns to AgM. Demos (top bar) plays the paper's experiments with a scripted operator; Compare adds runs (another preset, a baseline) on twin plants; Demos → Compare plays three at once.",
     ),
 ];
 

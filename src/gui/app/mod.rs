@@ -509,6 +509,9 @@ impl HandoffApp {
     /// The central panel: the plot controls, the export form and the plots.
     fn plots_panel(&mut self, ui: &mut Ui, actions: &mut Vec<Action>) {
         plots::controls(ui, &mut self.settings.plots, &mut self.show_export);
+        // What to look at in the plots, above them: at 1280×720 the demo panel is below the
+        // fold of the right panel.
+        panels::demo::caption(ui, &self.run);
         if self.show_export {
             panels::export::show(
                 ui,

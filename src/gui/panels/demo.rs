@@ -33,7 +33,7 @@ pub struct Demo {
     pub axis: usize,
     /// What it shows, in a few words (the top bar's Demos menu).
     pub story: &'static str,
-    /// What to look at, shown under the demo buttons while it runs.
+    /// What to look at, shown above the plots while it runs.
     pub caption: &'static str,
 }
 
@@ -102,6 +102,15 @@ after the switch at 7 s: vac drops about 6 N and recovers in about 1.3 s; the pa
 (no bumpless transfer: its inner loop changes term at the switch); the extended scheme hands the force over \
 within 0.1 N (release feed-forward, bumpless transfer).";
 
+/// The running demo's caption (what to look at in the plots), if it has one.
+pub fn caption(ui: &mut Ui, run: &RunKind) {
+    if let RunKind::Demo(id) = run
+        && let Some(demo) = demo(id).filter(|d| !d.caption.is_empty())
+    {
+        ui.label(egui::RichText::new(demo.caption).small().strong());
+    }
+}
+
 /// A demo by its id.
 pub fn demo(id: &str) -> Option<&'static Demo> {
     DEMOS.iter().find(|d| d.id == id)
@@ -125,11 +134,6 @@ pub fn show(ui: &mut Ui, view: &DemoView, actions: &mut Vec<Action>) {
             actions.push(Action::StopDemo);
         }
     });
-    if let RunKind::Demo(id) = view.run
-        && let Some(demo) = demo(id).filter(|d| !d.caption.is_empty())
-    {
-        ui.label(egui::RichText::new(demo.caption).small());
-    }
     if view.finished {
         ui.label("Scenario finished.");
     }
