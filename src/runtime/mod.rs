@@ -111,12 +111,6 @@ pub struct Tick {
     pub twins: [Option<Sample>; MAX_TWINS],
 }
 
-impl Tick {
-    /// The first twin's sample (the baseline of a single comparison).
-    pub fn ghost(&self) -> Option<&Sample> {
-        self.twins[0].as_ref()
-    }
-}
 
 /// An entry of the main loop's event log (switch, fault stop, reset), tagged with the rig it
 /// came from.

@@ -137,11 +137,6 @@ impl Rig {
         &self.main
     }
 
-    /// The first twin (the baseline of a single comparison).
-    pub fn ghost(&self) -> Option<&ControlLoop> {
-        self.twins.first().map(|t| &t.control)
-    }
-
     /// The twins' loops, in the order they were added (the order of [`Tick::twins`]).
     ///
     /// [`Tick::twins`]: super::Tick::twins
