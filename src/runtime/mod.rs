@@ -111,7 +111,6 @@ pub struct Tick {
     pub twins: [Option<Sample>; MAX_TWINS],
 }
 
-
 /// An entry of the main loop's event log (switch, fault stop, reset), tagged with the rig it
 /// came from.
 #[derive(Clone, Copy, Debug, PartialEq)]

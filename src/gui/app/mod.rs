@@ -672,7 +672,8 @@ impl HandoffApp {
         };
         panels::demo::show(ui, &demo, actions);
         ui.separator();
-        self.views.metrics.show(ui, ControllerKind::Proposed);
+        let main_name = self.main_run_name();
+        self.views.metrics.show(ui, &main_name);
     }
 
     /// Sends a requested screenshot command; writes the PNG when its frame has arrived.

@@ -120,7 +120,8 @@ impl MetricsPanel {
         self.main = self.main_both.primary();
     }
 
-    pub fn show(&self, ui: &mut Ui, main_kind: ControllerKind) {
+    /// The tables, the main run's titled `main_name` ("proposed/paper").
+    pub fn show(&self, ui: &mut Ui, main_name: &str) {
         ui.heading("Transition metrics");
         if self.main.is_none() {
             ui.weak("Switch to AutM to see the metrics of the transition.");
@@ -143,7 +144,7 @@ impl MetricsPanel {
             }),
         ];
         // One table per controller (narrow enough for the panel): a column per measure.
-        let mut tables = vec![(main_kind.name().to_string(), &self.main_both)];
+        let mut tables = vec![(main_name.to_string(), &self.main_both)];
         for (compared, measures) in &self.twins {
             tables.push((format!("{} (compared)", compared.name()), measures));
         }
