@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+use eframe::egui;
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 use handoff::control::ControllerKind;
@@ -165,6 +166,15 @@ fn identify_fits_the_ticked_masses_and_apply_restarts_the_run_on_the_fitted_plan
         assert_eq!(fitted.base_mm[axis].len(), fitted.logged_mm[axis].len());
     }
     harness.get_by_label_contains("plant.moving_mass_kg.z");
+    // The replay plots are readable: a plot area of at least 120 px each (about 60 before).
+    settle(&mut harness, 1);
+    for axis in 0..3 {
+        let area: egui::Rect = harness
+            .ctx
+            .data(|d| d.get_temp(egui::Id::unique(("identify replay area", axis))))
+            .expect("the replay plot was drawn");
+        assert!(area.height() >= 120.0, "axis {axis}: {area:?}");
+    }
 
     let generation = harness.state().views.generation;
     harness.get_by_label("Apply fitted plant").click();
@@ -360,4 +370,27 @@ fn cancel_stops_a_gain_search_and_keeps_the_best_so_far() {
             .text
             .contains("cancelled")
     );
+}
+
+#[test]
+fn suggest_gains_lists_its_ticked_gains_with_their_bounds_and_says_what_its_cost_minimises() {
+    let mut harness = harness();
+    settle(&mut harness, 2);
+    harness.get_by_label("Suggest gains…").click();
+    settle(&mut harness, 2);
+    // The defaults (α_t,z and t_t) one a line with the bounds typed for them.
+    harness.get_by_label("Gains the search moves (2)");
+    harness.get_by_label_contains("0..0.2");
+    harness.get_by_label_contains("0.05..1");
+    harness.get_by_label_contains("The search minimises the worst case");
+    harness.get_by_label_contains("1 · force drop [N] + 1 · force overshoot [N] + 1 · settling time [s]");
+    // A weight changed shows in the formula.
+    harness.state_mut().fit.suggest.objective.position = 2.5;
+    settle(&mut harness, 1);
+    harness.get_by_label_contains("2.5 · position overshoot [mm]");
+    // "untick" takes a gain out of the search.
+    harness.get_all_by_label("untick").next().unwrap().click();
+    settle(&mut harness, 2);
+    assert_eq!(harness.state().fit.suggest.picks.len(), 1);
+    harness.get_by_label("Gains the search moves (1)");
 }

@@ -146,7 +146,16 @@ impl Measured {
             .copied()
             .unwrap_or(0.0);
         let t = self.app.status.timing;
-        let compare = self.app.ghost_kind.map_or("none".to_string(), |k| k.name().to_string());
+        let compare = if self.app.compared.is_empty() {
+            "none".to_string()
+        } else {
+            self.app
+                .compared
+                .iter()
+                .map(|c| c.name())
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
         eprintln!(
             "HANDOFF_MEASURE {what}, compare with: {compare}, window {:.0}×{:.0} points",
             self.drawn_size.x, self.drawn_size.y
@@ -228,8 +237,10 @@ impl Measured {
                     None => String::new(),
                     Some(priority) => format!(", the Suggest gains search running at {priority:?} priority"),
                 };
+                let feathering = ctx.tessellation_options(|o| o.feathering);
                 self.report(&format!(
-                    "jitter:{seconds} (real time 1x, plots drawn, 10 s window{beside})"
+                    "jitter:{seconds} (real time 1x, plots drawn, 10 s window{beside}, feathering {})",
+                    if feathering { "on" } else { "off" }
                 ));
                 if let Some(search) = self.search.take() {
                     match search.finish() {
@@ -258,6 +269,10 @@ impl eframe::App for Measured {
 
     fn ui(&mut self, ui: &mut Ui, frame: &mut eframe::Frame) {
         self.app.ui(ui, frame);
+    }
+
+    fn clear_color(&self, visuals: &egui::Visuals) -> [f32; 4] {
+        self.app.clear_color(visuals)
     }
 
     fn save(&mut self, storage: &mut dyn eframe::Storage) {

@@ -22,14 +22,16 @@ mod png_export;
 mod presets;
 
 #[cfg(test)]
+mod compare_tests;
+#[cfg(test)]
 mod fit_tests;
 #[cfg(test)]
 mod tests;
 
 use std::path::PathBuf;
 
-use handoff::control::ControllerKind;
 use handoff::params::Preset;
+use panels::compare::Compared;
 
 pub use app::{HandoffApp, Settings};
 
@@ -75,30 +77,31 @@ fn renderer_from_env() -> anyhow::Result<eframe::Renderer> {
     }
 }
 
-/// A demo to start with, from `HANDOFF_DEMO=exp1|exp2|exp3|interactive[+vac|+force-position]`
-/// (for the screenshots and measurements: the window opens on default settings and plays the
-/// experiment, or the interactive gantry, compared with the baseline).
-fn demo_from_env() -> anyhow::Result<Option<(Option<&'static str>, Option<ControllerKind>)>> {
+/// A demo to start with, from `HANDOFF_DEMO=exp1|exp2|exp3|compare|interactive` followed by
+/// compared runs, each after a `+` (`vac`, `force-position`, `paper`, `extended`): for the
+/// screenshots and measurements, the window opens on default settings and plays the
+/// experiment, or the interactive gantry, compared with those runs (`compare` brings its own).
+fn demo_from_env() -> anyhow::Result<Option<(Option<&'static str>, Vec<Compared>)>> {
     let Ok(text) = std::env::var("HANDOFF_DEMO") else {
         return Ok(None);
     };
-    let (name, baseline) = text
-        .split_once('+')
-        .map_or((text.as_str(), None), |(n, b)| (n, Some(b)));
-    let scenario = match name {
+    let mut parts = text.split('+');
+    let scenario = match parts.next().unwrap_or_default() {
         "exp1" => Some("exp1.json"),
         "exp2" => Some("exp2.json"),
         "exp3" => Some("exp3.json"),
+        "compare" => Some(panels::demo::COMPARE_DEMO.id),
         "interactive" => None,
-        other => anyhow::bail!("HANDOFF_DEMO: `{other}` is none of exp1, exp2, exp3, interactive"),
+        other => anyhow::bail!("HANDOFF_DEMO: `{other}` is none of exp1, exp2, exp3, compare, interactive"),
     };
-    let baseline = match baseline {
-        None => None,
-        Some("vac") => Some(ControllerKind::Vac),
-        Some("force-position") => Some(ControllerKind::ForcePosition),
-        Some(other) => anyhow::bail!("HANDOFF_DEMO: baseline `{other}` is neither vac nor force-position"),
-    };
-    Ok(Some((scenario, baseline)))
+    let compared = parts
+        .map(|name| {
+            Compared::parse(name).ok_or_else(|| {
+                anyhow::anyhow!("HANDOFF_DEMO: compared run `{name}` is none of vac, force-position, paper, extended")
+            })
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    Ok(Some((scenario, compared)))
 }
 
 /// Tells glibc's allocator to keep freed memory rather than hand it back at once. A software GL
@@ -114,6 +117,31 @@ fn keep_freed_memory_in_the_heap() {
         libc::mallopt(libc::M_TRIM_THRESHOLD, 256 << 20);
         libc::mallopt(libc::M_TOP_PAD, 16 << 20);
         libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+    }
+}
+
+/// Whether OpenGL draws on the CPU (Mesa's llvmpipe or softpipe, as under Xvfb or on a machine
+/// without a GPU driver): there every fragment costs CPU time the window shares with the
+/// control thread.
+fn is_software_renderer(gl: &eframe::glow::Context) -> bool {
+    use eframe::glow::HasContext as _;
+    // SAFETY: a plain query of a string of the context eframe made current for this thread.
+    let renderer = unsafe { gl.get_parameter_string(eframe::glow::RENDERER) }.to_lowercase();
+    ["llvmpipe", "softpipe", "swrast"]
+        .iter()
+        .any(|name| renderer.contains(name))
+}
+
+/// `HANDOFF_FEATHERING=on|off`: egui's anti-aliasing of shapes (a feathered edge a pixel wide
+/// on every line, circle and rounded corner). Unset: on, except on a software renderer, where
+/// the plots' feathered lines cost about a third of a frame's rasterising (docs/gui.md
+/// "Measured") and their jagged edges are the price of 30 fps.
+fn feathering_from_env() -> anyhow::Result<Option<bool>> {
+    match std::env::var("HANDOFF_FEATHERING").ok().as_deref() {
+        None => Ok(None),
+        Some("on") => Ok(Some(true)),
+        Some("off") => Ok(Some(false)),
+        Some(other) => anyhow::bail!("HANDOFF_FEATHERING: `{other}` is neither on nor off"),
     }
 }
 
@@ -146,6 +174,9 @@ pub fn run(options: LaunchOptions) -> anyhow::Result<()> {
         "Handoff",
         native_options,
         Box::new(move |cc| {
+            let software = cc.gl.as_deref().is_some_and(is_software_renderer);
+            let feathering = feathering_from_env()?.unwrap_or(!software);
+            cc.egui_ctx.tessellation_options_mut(|o| o.feathering = feathering);
             let settings: Settings = if measurement.is_some() || demo.is_some() {
                 Settings::default()
             } else {
@@ -164,8 +195,8 @@ pub fn run(options: LaunchOptions) -> anyhow::Result<()> {
             if let Some(warning) = warning {
                 app.message = Some(app::Message::new(warning, true));
             }
-            if let Some((scenario, baseline)) = demo {
-                app.apply(app::Action::SetCompare(baseline));
+            if let Some((scenario, compared)) = demo {
+                app.apply(app::Action::SetCompare(compared));
                 if let Some(scenario) = scenario {
                     app.apply(app::Action::StartDemo(scenario));
                 }

@@ -895,18 +895,9 @@ fn the_tare_button_beside_phi_reaches_the_controller_and_the_passivity_indicator
     harness.get_by_label_contains("passive: port energy");
 }
 
-/// Plays Exp2 with the vac baseline through the demo panel until `until_s` of it has run.
-fn exp2_compared_with_vac(until_s: f64) -> Harness<'static, HandoffApp> {
-    let mut harness = harness();
-    settle(&mut harness, 3);
-    // What the demo panel's "vac" and "Play Exp2" do (the panel is scrolled out of view at
-    // this size; the panel itself is not what this test is about).
-    harness.state_mut().apply(super::app::Action::SetCompare(Some(
-        handoff::control::ControllerKind::Vac,
-    )));
-    harness.state_mut().apply(super::app::Action::StartDemo("exp2.json"));
+/// Steps frames until the main run has reached `until_s` of its scenario.
+pub(super) fn play_until(harness: &mut Harness<'static, HandoffApp>, until_s: f64) {
     for _ in 0..2000 {
-        settle(&mut harness, 1);
         if harness
             .state()
             .views
@@ -916,9 +907,39 @@ fn exp2_compared_with_vac(until_s: f64) -> Harness<'static, HandoffApp> {
         {
             break;
         }
+        settle(harness, 1);
     }
     assert!(harness.state().views.history.last_time_s().unwrap() >= until_s);
-    assert!(harness.state().views.ghost_history.is_some(), "the baseline runs");
+}
+
+/// The pressing-force view's fitted y range on Z over `lo..=hi` of the app's run and its
+/// compared runs, and the switch it is fitted around.
+pub(super) fn pressing_fit_over(app: &HandoffApp, lo: f64, hi: f64) -> ([f64; 2], Option<f64>) {
+    let twins = app.twin_views();
+    let main_name = app.main_run_name();
+    let data = super::panels::plots::PlotData {
+        history: &app.views.history,
+        main_name: &main_name,
+        twins: &twins,
+        events: &app.views.events,
+        paused: false,
+        contacting: [false, false, true],
+    };
+    super::panels::plots::pressing_fit(&data, 2, lo, hi).expect("a fit")
+}
+
+/// Plays Exp2 with the vac baseline through the demo panel until `until_s` of it has run.
+fn exp2_compared_with_vac(until_s: f64) -> Harness<'static, HandoffApp> {
+    let mut harness = harness();
+    settle(&mut harness, 3);
+    // What the demo panel's "vac" and "Play Exp2" do (the panel is scrolled out of view at
+    // this size; the panel itself is not what this test is about).
+    harness.state_mut().apply(super::app::Action::SetCompare(vec![
+        super::panels::compare::Compared::Vac,
+    ]));
+    harness.state_mut().apply(super::app::Action::StartDemo("exp2.json"));
+    play_until(&mut harness, until_s);
+    assert_eq!(harness.state().views.twin_histories.len(), 1, "the baseline runs");
     harness
 }
 
@@ -928,10 +949,10 @@ fn the_exp2_compare_demo_shows_the_baselines_drop_tall_in_one_sign_with_named_co
     use handoff::eval::record::AxisChannel;
     let mut harness = exp2_compared_with_vac(9.0);
     // Legend entries name each controller's contact force; event markers add none.
-    harness.get_by_label("proposed: contact force");
-    harness.get_by_label("vac: contact force");
-    harness.get_by_label("proposed: F_en (est.)");
-    harness.get_by_label("vac: F_en (est.)");
+    harness.get_by_label("proposed/paper: contact force");
+    harness.get_by_label("proposed/paper: F_en (est.)");
+    // vac's contact force and its estimate: one legend entry in each plot it is drawn in.
+    assert!(harness.query_all_by_label("vac run").count() >= 4);
     harness.get_by_label_contains("y fitted around the switch");
     let app = harness.state();
     let (switch_s, _) = app.views.history.switch_times().next().expect("the switch to AutM");
@@ -939,14 +960,7 @@ fn the_exp2_compare_demo_shows_the_baselines_drop_tall_in_one_sign_with_named_co
         app.views.history.first_time_s().unwrap(),
         app.views.history.last_time_s().unwrap(),
     );
-    let data = super::panels::plots::PlotData {
-        history: &app.views.history,
-        ghost: app.views.ghost_history.as_ref().zip(app.ghost_kind),
-        events: &app.views.events,
-        paused: false,
-        contacting: [false, false, true],
-    };
-    let ([y_lo, y_hi], fitted_switch) = super::panels::plots::pressing_fit(&data, 2, lo, hi).expect("a fit");
+    let ([y_lo, y_hi], fitted_switch) = pressing_fit_over(app, lo, hi);
     assert_eq!(fitted_switch, Some(switch_s));
     // One sign: the latched target −F_d is the pressing force, positive like the contact force.
     let after = app.views.history.nearest_index(switch_s + 1.0).unwrap();
@@ -971,7 +985,7 @@ fn the_exp2_compare_demo_shows_the_baselines_drop_tall_in_one_sign_with_named_co
     // Fitted around the switch, not stretched to the approach from 0 N nor to −55 N.
     assert!(y_lo > 30.0 && y_hi < 80.0, "{y_lo}..{y_hi}");
     // The baseline's drop of its estimate (the paper's measure) spans a quarter of the height.
-    let ghost = app.views.ghost_history.as_ref().unwrap();
+    let ghost = &app.views.twin_histories[0];
     let before = ghost.value(
         Channel::Axis(AxisChannel::EnvironmentForceEstimate),
         2,
@@ -1062,10 +1076,15 @@ fn x_y_and_z_together_draw_a_column_of_plots_for_each_axis() {
     harness.get_by_label("X Y Z").click();
     settle(&mut harness, 3);
     assert!(harness.state().settings.plots.together);
-    // X and Y with their force plots, Z with its pressing view, each with positions and Φ.
-    assert_eq!(harness.query_all_by_label("F_h (filtered)").count(), 2);
-    harness.get_by_label("−F_h (hand, filtered)");
-    assert_eq!(harness.query_all_by_label("x_m (command)").count(), 3);
+    // X and Y with their force plots (4 plots each), Z with its pressing view and the hand's
+    // (5), each with positions, B_d and Φ.
+    assert_eq!(plot_areas(&harness).len(), 4 + 4 + 5);
+    // One legend above the columns, each name once; none inside the short plots.
+    assert_eq!(harness.query_all_by_label("x_m (command)").count(), 0);
+    assert_eq!(harness.query_all_by_label("F_h (filtered)").count(), 0);
+    harness.get_by_label("━ x_m (command)");
+    harness.get_by_label("━ F_h (filtered)");
+    harness.get_by_label("━ −F_h (hand, filtered)");
     // The "Z" of the axis row (the tuning panel has its own Z labels).
     let row = harness.get_by_label("X Y Z").rect().center().y;
     harness

@@ -46,7 +46,7 @@ use crate::sim::plant::PlantParams;
 use self::core::{ControlCore, ThreadEnds};
 pub use crate::common::fixed_text::FaultText;
 pub use core::PacingConfig;
-pub use rig::Rig;
+pub use rig::{MAX_TWINS, Rig};
 pub use timing::TimingStats;
 
 /// How fast the loop runs relative to the wall clock.
@@ -99,7 +99,7 @@ pub enum Command {
     Replace(Box<Rig>),
 }
 
-/// One sample of the main loop, and of the baseline twin in compare mode.
+/// One sample of the main loop, and of each twin in compare mode.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Tick {
     /// Counts rig replacements, so a host can tell that a new run has begun.
@@ -107,7 +107,8 @@ pub struct Tick {
     pub main: Sample,
     /// True when the main loop's motion command is stationary (ẋ_m ≈ 0, Theorem 1's condition).
     pub main_stationary: bool,
-    pub ghost: Option<Sample>,
+    /// The twins' samples in the order the rig added them (`None` past the rig's twins).
+    pub twins: [Option<Sample>; MAX_TWINS],
 }
 
 /// An entry of the main loop's event log (switch, fault stop, reset), tagged with the rig it
@@ -336,16 +337,19 @@ mod tests {
     use crate::sim::gantry::{Operator, SimulatedGantry};
     use std::time::{Duration, Instant};
 
-    fn rig() -> Rig {
-        let params = ControllerParams::paper();
-        let gantry = SimulatedGantry::new(
+    /// The simulated gantry at rest in free space, moved by no hand.
+    fn gantry() -> SimulatedGantry {
+        SimulatedGantry::new(
             PlantParams::default(),
             Axes::new(0.4, 0.3, 0.15),
             1,
             Operator::Interactive(HandInput::RELEASED),
-            params.sample_time_s,
-        );
-        Rig::simulated(gantry, ControllerKind::Proposed, params)
+            ControllerParams::paper().sample_time_s,
+        )
+    }
+
+    fn rig() -> Rig {
+        Rig::simulated(gantry(), ControllerKind::Proposed, ControllerParams::paper())
     }
 
     #[test]
@@ -357,6 +361,45 @@ mod tests {
         assert_eq!(times.len(), 10);
         assert!((times[9] - 9.0 * 0.002).abs() < 1e-12);
         assert_eq!(runtime.status().steps, 10);
+    }
+
+    #[test]
+    fn twins_step_with_the_main_loop_and_only_those_without_their_own_set_follow_its_edits() {
+        let params = ControllerParams::paper();
+        let rig = Rig::simulated(gantry(), ControllerKind::Proposed, params)
+            .with_ghost(gantry(), ControllerKind::Vac)
+            .with_twin(gantry(), ControllerKind::Proposed, Some(params))
+            .with_twin(gantry(), ControllerKind::Proposed, None)
+            .with_twin(gantry(), ControllerKind::Proposed, None);
+        assert_eq!(rig.twins().count(), MAX_TWINS, "a fourth twin is not added");
+        let mut runtime = Runtime::manual(rig);
+        let mut edited = params;
+        edited.outer.damping_base_ns_per_m.z = 380.0;
+        runtime
+            .send(Command::SetParams {
+                params: edited,
+                ramp_s: 0.0,
+            })
+            .unwrap();
+        runtime.step_manually(5);
+        let mut last = None;
+        runtime.drain_ticks(|t| last = Some(*t));
+        let tick = last.expect("ticks");
+        let b_z = |s: &Option<Sample>| s.expect("every twin steps").controller.damping_ns_per_m.z;
+        // The same controller on the same plant: B_d equal to the main loop's when it runs the
+        // edited set, different when it keeps its own.
+        let main_b_z = tick.main.controller.damping_ns_per_m.z;
+        assert!(tick.twins[0].is_some(), "the baseline steps too");
+        assert_eq!(
+            b_z(&tick.twins[2]),
+            main_b_z,
+            "a twin without its own set follows the edit"
+        );
+        assert!(
+            (b_z(&tick.twins[1]) - main_b_z).abs() > 10.0,
+            "a twin with its own set keeps it: {} vs {main_b_z}",
+            b_z(&tick.twins[1])
+        );
     }
 
     #[test]

@@ -3,7 +3,6 @@
 use eframe::egui;
 use egui::{Color32, Ui};
 use egui_plot::{GridInput, Legend, Line, LineStyle, Plot, PlotPoints, VLine, uniform_grid_spacer};
-use handoff::control::ControllerKind;
 use handoff::control::Mode;
 use handoff::host::control_loop::{LoopEvent, LoopEventKind};
 use serde::{Deserialize, Serialize};
@@ -13,6 +12,8 @@ use std::rc::Rc;
 
 use handoff::eval::history::{Channel, History, Series};
 use handoff::eval::record::AxisChannel;
+
+use super::compare::Compared;
 
 /// Plot choices, persisted.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -79,16 +80,27 @@ fn line(plot_ui: &mut egui_plot::PlotUi, name: &str, series: Series, color: Colo
     }
 }
 
-/// The baseline's trace: dashed, paler, named after its controller ("vac: contact force (true)")
-/// so the legend says which line is which. The dashes are cut in time, [`DASH_PX`] on and
-/// [`GAP_PX`] off along the time axis: egui's own dashes follow the line's length, so a noisy
-/// force trace became thousands of separately drawn dashes (12–17 ms of a software-rendered
-/// frame at 1400×900).
+/// A compared run's trace, in its run's colour, named after the run ([`twin_legend`]) so the
+/// legend says which line is whose. A true signal (the contact force, the position) is
+/// solid; an estimate or a controller's internal signal is dashed, the dashes cut in time,
+/// [`DASH_PX`] on and [`GAP_PX`] off along the time axis: egui's own dashes follow the line's
+/// length, so a noisy force trace became thousands of separately drawn dashes (12–17 ms of a
+/// software-rendered frame at 1400×900).
 /// Zoomed in to fewer points than a dash holds, egui's dashes are cheap and look right.
-fn ghost_line(plot_ui: &mut egui_plot::PlotUi, name: &str, series: Series, color: Color32, (lo, hi): (f64, f64)) {
+fn twin_line(
+    plot_ui: &mut egui_plot::PlotUi,
+    name: &str,
+    series: Series,
+    color: Color32,
+    dashed: bool,
+    (lo, hi): (f64, f64),
+) {
+    if !dashed {
+        line(plot_ui, name, series, color);
+        return;
+    }
     let width_px = f64::from(plot_ui.response().rect.width()).max(1.0);
     let period_s = (hi - lo) / width_px * (DASH_PX + GAP_PX);
-    let color = color.gamma_multiply(0.6);
     for segment in series.segments {
         let span_s = segment.last().zip(segment.first()).map_or(0.0, |(b, a)| b[0] - a[0]);
         let dense = period_s > 0.0 && segment.len() as f64 >= 4.0 * span_s / period_s;
@@ -109,6 +121,20 @@ fn ghost_line(plot_ui: &mut egui_plot::PlotUi, name: &str, series: Series, color
             );
         }
     }
+}
+
+/// A compared run's one legend entry per plot, for all its lines there (solid: true, dashed:
+/// estimated): with three runs, a name per trace and run would cover a 120 px plot.
+pub(crate) fn twin_legend(compared: Compared) -> String {
+    format!("{} run", compared.name())
+}
+
+/// Whether a compared run draws `channel` solid: the plant's truth, not an estimate.
+fn is_true_signal(channel: Channel) -> bool {
+    matches!(
+        channel,
+        Channel::Axis(AxisChannel::TrueContactForce) | Channel::Axis(AxisChannel::Position)
+    )
 }
 
 /// Length of a baseline dash and of the gap after it, in pixels of the time axis.
@@ -161,7 +187,7 @@ pub fn controls(ui: &mut Ui, settings: &mut PlotSettings, show_export: &mut bool
     });
 }
 
-/// The channels the baseline is drawn for: what the comparison is about (the contact force and
+/// The channels the compared runs are drawn for: what the comparison is about (the contact force and
 /// its estimate, the position, B_d, Φ). Its F_h, x_m, x_d and F_d would double the legend and
 /// bury the proposed traces in the 100 px a plot has at 1280×720.
 fn ghosted(channel: Channel) -> bool {
@@ -302,8 +328,9 @@ fn one_two_five_axes(plot: Plot<'_>) -> Plot<'_> {
     .y_axis_formatter(move |mark, _range| tick_label(mark.value, y_finest.get().min(mark.step_size)))
 }
 
-/// What every stacked plot starts from: the legend's corner, the time axis and cursor shared
-/// through `link`, scrolling in time only, and free time bounds unless following.
+/// What every stacked plot starts from: the time axis and cursor shared through `link`,
+/// scrolling in time only, and free time bounds unless following (the legend is
+/// [`configured_plot`]'s).
 fn stacked_plot<'a>(id: &str, height: f32, shared: &Shared, y_label: String, follow: bool) -> Plot<'a> {
     let link = shared.link;
     one_two_five_axes(Plot::new(id))
@@ -311,7 +338,6 @@ fn stacked_plot<'a>(id: &str, height: f32, shared: &Shared, y_label: String, fol
         // The readout below names every trace; egui_plot's own shows only the nearest point.
         .show_x(false)
         .show_y(false)
-        .legend(Legend::default().position(egui_plot::Corner::LeftTop))
         .link_axis(link, [true, false])
         .link_cursor(link, [true, false])
         .y_axis_label(y_label)
@@ -364,7 +390,7 @@ fn readout_lines(
     traces: &[Trace],
     decimals: usize,
     history: &History,
-    ghost: Option<(&History, ControllerKind)>,
+    twins: &[(&History, Compared)],
     axis: usize,
 ) -> Vec<(String, Option<Color32>)> {
     let mut lines = vec![(
@@ -396,16 +422,16 @@ fn readout_lines(
             }
         };
         let mut text = format!("{name}: {}", text_of(history));
-        if let Some((ghost, kind)) = ghost.filter(|_| ghosted(channel)) {
-            // At two cursors the baseline gives its Δ only: the line must fit a narrow plot.
-            let ghost_text = match at {
-                At::One(t) => number(value_of(ghost, t)),
+        for (twin, compared) in twins.iter().filter(|_| ghosted(channel)) {
+            // At two cursors a compared run gives its Δ only: the line must fit a narrow plot.
+            let twin_text = match at {
+                At::One(t) => number(value_of(twin, t)),
                 At::Two(a, b) => {
-                    let delta = value_of(ghost, a).zip(value_of(ghost, b)).map(|(a, b)| b - a);
+                    let delta = value_of(twin, a).zip(value_of(twin, b)).map(|(a, b)| b - a);
                     format!("Δ {}", number(delta))
                 }
             };
-            text += &format!(" | {}: {ghost_text}", kind.name());
+            text += &format!(" | {}: {twin_text}", compared.name());
         }
         lines.push((text, Some(color)));
     }
@@ -471,11 +497,13 @@ fn cursor_row(ui: &mut Ui, paused: bool, history: &History, cursors: &mut Cursor
     });
 }
 
-/// What the plots draw from: the session, its baseline, the loop's events, and which axes make
-/// contact (their force plot is the pressing-force view).
+/// What the plots draw from: the session, its compared runs, the loop's events, and which axes
+/// make contact (their force plot is the pressing-force view).
 pub struct PlotData<'a> {
     pub history: &'a History,
-    pub ghost: Option<(&'a History, ControllerKind)>,
+    /// The main run's name in the legend beside compared runs ("proposed/paper").
+    pub main_name: &'a str,
+    pub twins: &'a [(&'a History, Compared)],
     pub events: &'a VecDeque<LoopEvent>,
     pub paused: bool,
     pub contacting: [bool; 3],
@@ -526,8 +554,8 @@ pub(crate) fn pressing_fit(data: &PlotData, axis: usize, lo: f64, hi: f64) -> Op
             continue;
         }
         add(data.history.value_range(channel, axis, from, hi, scale));
-        if let Some((ghost, _)) = data.ghost.filter(|_| ghosted(channel)) {
-            add(ghost.value_range(channel, axis, from, hi, scale));
+        for (twin, _) in data.twins.iter().filter(|_| ghosted(channel)) {
+            add(twin.value_range(channel, axis, from, hi, scale));
         }
     }
     let (a, b) = range?;
@@ -535,11 +563,11 @@ pub(crate) fn pressing_fit(data: &PlotData, axis: usize, lo: f64, hi: f64) -> Op
     Some(([a - pad, b + pad], switch))
 }
 
-/// The legend name of a proposed trace: with a baseline drawn, prefixed with its controller
-/// ("proposed: contact force" beside "vac: contact force").
-fn main_name(name: &str, channel: Channel, ghost: Option<(&History, ControllerKind)>) -> String {
-    if ghost.is_some() && ghosted(channel) {
-        format!("{}: {name}", ControllerKind::Proposed.name())
+/// The legend name of a main run's trace: with compared runs drawn, prefixed with the run
+/// ("proposed/paper: contact force" beside "vac: contact force").
+fn main_name(name: &str, channel: Channel, data: &PlotData) -> String {
+    if !data.twins.is_empty() && ghosted(channel) {
+        format!("{}: {name}", data.main_name)
     } else {
         name.to_string()
     }
@@ -558,6 +586,8 @@ struct Shared<'c> {
     axis_width: f32,
     /// The widest y axis drawn in this frame.
     widest_now: f32,
+    /// X, Y and Z side by side (their plots share one legend).
+    together: bool,
     /// Each plot's area, this frame (tests read it).
     #[cfg(test)]
     plot_areas: Vec<egui::Rect>,
@@ -600,10 +630,12 @@ pub fn show(ui: &mut Ui, settings: &PlotSettings, data: &PlotData, cursors: &mut
         end,
         axis_width,
         widest_now: MIN_Y_AXIS_WIDTH,
+        together: settings.together,
         #[cfg(test)]
         plot_areas: Vec::new(),
     };
     if settings.together {
+        shared_legend(ui, data);
         ui.columns(3, |columns| {
             for (axis, column) in columns.iter_mut().enumerate() {
                 show_axis(column, settings, data, axis, &mut shared);
@@ -730,11 +762,16 @@ fn show_stack(
     // Side by side, a readout covers most of its narrow plot: only the hovered one shows it.
     if let Some(at) = readout_time(shared).filter(|_| !settings.together || response.inner.is_some()) {
         let traces: &[Trace] = if is_phi { &PHI } else { stack.traces };
-        let lines = readout_lines(at, traces, stack.decimals, data.history, data.ghost, axis);
+        let lines = readout_lines(at, traces, stack.decimals, data.history, data.twins, axis);
         readout(ui, response.response.rect, lines);
     }
     if is_pressing || (stack.id == "forces" && axis == 2) {
-        stack_note(ui, is_pressing, fit.fitted, ["X", "Y", "Z"][axis]);
+        stack_note(
+            ui,
+            (is_pressing, fit.fitted),
+            ["X", "Y", "Z"][axis],
+            !data.twins.is_empty(),
+        );
     }
 }
 
@@ -748,16 +785,6 @@ fn configured_plot<'a>(
     shared: &Shared,
 ) -> Plot<'a> {
     let mut plot = stacked_plot(plot_id, height, shared, stack.y_label.clone(), follow);
-    let small_legend = |corner| {
-        Legend::default()
-            .position(corner)
-            .text_style(egui::TextStyle::Small)
-            .background_alpha(0.5)
-    };
-    if height < 150.0 {
-        // A short plot: a smaller, paler legend covers less of the data.
-        plot = plot.legend(small_legend(egui_plot::Corner::LeftTop));
-    }
     if stack.traces.is_empty() {
         plot = plot.x_axis_label("time [s]");
     } else {
@@ -770,9 +797,27 @@ fn configured_plot<'a>(
         // A drag moves the time cursor, not the view.
         plot = plot.allow_drag(false);
     }
+    match legend_of(stack, height, data, shared) {
+        Some(legend) => plot.legend(legend),
+        None => plot,
+    }
+}
+
+/// A plot's legend: none side by side (X Y Z's plots share the legend above them, which would
+/// otherwise cover the short plots three times over); a smaller, paler one on a short plot.
+fn legend_of(stack: &Stack, height: f32, data: &PlotData, shared: &Shared) -> Option<Legend> {
+    if shared.together {
+        return None;
+    }
+    let small_legend = |corner| {
+        Legend::default()
+            .position(corner)
+            .text_style(egui::TextStyle::Small)
+            .background_alpha(0.5)
+    };
     if stack.id == "hand" {
         // The hand presses (top left) before it lets go (bottom right): the corner it leaves.
-        plot = plot.legend(small_legend(egui_plot::Corner::LeftBottom));
+        return Some(small_legend(egui_plot::Corner::LeftBottom));
     }
     if stack.id == "pressing" {
         // Fitted around the switch, the bottom is where the settled forces leave room (the
@@ -788,17 +833,61 @@ fn configured_plot<'a>(
         } else {
             egui::TextStyle::Body
         };
-        plot = plot.legend(
+        return Some(
             Legend::default()
                 .position(corner)
                 .text_style(text_style)
                 .background_alpha(0.5),
         );
     }
-    plot
+    if height < 150.0 {
+        // A short plot: while its readout shows (hover, cursors, a scrub) the readout names
+        // every trace in its colour and the legend would only cover the rest of the plot;
+        // else a smaller, paler legend covers less of the data.
+        return readout_time(shared)
+            .is_none()
+            .then(|| small_legend(egui_plot::Corner::LeftTop));
+    }
+    Some(Legend::default().position(egui_plot::Corner::LeftTop))
 }
 
-/// A stack's traces over `lo..hi`, with the ghost controller's beside those it shows.
+/// X Y Z's one legend, above the three columns: each trace's name in its colour (a compared
+/// run's name in its own), every name once.
+fn shared_legend(ui: &mut Ui, data: &PlotData) {
+    let mut names: Vec<(&str, Color32)> = Vec::new();
+    for axis in 0..3 {
+        for stack in axis_stacks("", data.contacting[axis]) {
+            let traces: &[Trace] = if stack.traces.is_empty() { &PHI } else { stack.traces };
+            for &(name, _, color, _) in traces {
+                if !names.iter().any(|(n, _)| *n == name) {
+                    names.push((name, color));
+                }
+            }
+        }
+    }
+    ui.horizontal_wrapped(|ui| {
+        ui.spacing_mut().item_spacing.x = 10.0;
+        for (name, color) in names {
+            ui.label(egui::RichText::new(format!("━ {name}")).small().color(color));
+        }
+        if !data.twins.is_empty() {
+            ui.label(
+                egui::RichText::new(format!("solid: {}; compared:", data.main_name))
+                    .small()
+                    .weak(),
+            );
+            for (_, compared) in data.twins {
+                ui.label(
+                    egui::RichText::new(format!("╌ {}", compared.name()))
+                        .small()
+                        .color(compared.color()),
+                );
+            }
+        }
+    });
+}
+
+/// A stack's traces over `lo..hi`, with the compared runs' beside those they show.
 fn stack_lines(
     plot_ui: &mut egui_plot::PlotUi,
     stack: &Stack,
@@ -807,35 +896,37 @@ fn stack_lines(
     (lo, hi): (f64, f64),
     max_points: usize,
 ) {
-    let (history, ghost) = (data.history, data.ghost);
+    let history = data.history;
     for &(name, channel, color, scale) in stack.traces {
         if channel == Channel::Axis(AxisChannel::TrueContactForce) && !history.has_truth {
             continue;
         }
         line(
             plot_ui,
-            &main_name(name, channel, ghost),
+            &main_name(name, channel, data),
             history.series(channel, axis, lo, hi, max_points, scale),
             color,
         );
-        if let Some((ghost, kind)) = ghost.filter(|_| ghosted(channel)) {
-            ghost_line(
+        for (twin, compared) in data.twins.iter().filter(|_| ghosted(channel)) {
+            twin_line(
                 plot_ui,
-                &format!("{}: {name}", kind.name()),
-                ghost.series(channel, axis, lo, hi, max_points, scale),
-                color,
+                &twin_legend(*compared),
+                twin.series(channel, axis, lo, hi, max_points, scale),
+                compared.color(),
+                !is_true_signal(channel),
                 (lo, hi),
             );
         }
     }
     if stack.traces.is_empty() {
         line(plot_ui, "Φ", history.phi_series(lo, hi, max_points), PHI_COLOR);
-        if let Some((ghost, kind)) = ghost {
-            ghost_line(
+        for (twin, compared) in data.twins {
+            twin_line(
                 plot_ui,
-                &format!("{}: Φ", kind.name()),
-                ghost.phi_series(lo, hi, max_points),
-                PHI_COLOR,
+                &twin_legend(*compared),
+                twin.phi_series(lo, hi, max_points),
+                compared.color(),
+                true,
                 (lo, hi),
             );
         }
@@ -901,15 +992,20 @@ fn readout_time(shared: &Shared) -> Option<At> {
 }
 
 /// The sign note under the first force plot, with its explanation on hover.
-fn stack_note(ui: &mut Ui, is_pressing: bool, fitted: bool, axis_name: &str) {
+fn stack_note(ui: &mut Ui, (is_pressing, fitted): (bool, bool), axis_name: &str, compared: bool) {
     let (note, hover) = if is_pressing {
         let fitted = if fitted {
             "y fitted around the switch"
         } else {
             "y zoomed: double-click fits"
         };
+        let runs = if compared {
+            "compared runs: solid true, dashed est. · "
+        } else {
+            ""
+        };
         (
-            format!("pressing force positive · target −[(1−Φ)K_h F_h + Φ F_d] · contact force: true · {fitted}"),
+            format!("{runs}pressing force positive · target −[(1−Φ)K_h F_h + Φ F_d] · contact force: true · {fitted}"),
             format!(
                 "One sign for every trace of this view: the force on the robot along {axis_name}; on Z the platform pushes the tool up, so the pressing force is positive. The target is the unified law's, eq. (9): F_en (est.) − F_ta = −[(1−Φ) K_h F_h + Φ F_d], −K_h F_h in AgM and −F_d (latched at the switch) in AutM. The contact force is the plant's true force, F_en (est.) the observer's estimate. The hand's force is below, in the same sign. The y range fits every trace of both controllers from {FIT_BEFORE_SWITCH_S} s before the latest switch to AutM in view; Ctrl+wheel or a drag on the y axis zooms it, a double-click fits again."
             ),
@@ -1006,27 +1102,20 @@ mod tests {
             s.controller.damping_ns_per_m.z = 50.0;
             ghost.push(&s);
         }
-        let lines = readout_lines(
-            At::Two(0.2, 0.4),
-            &DAMPING,
-            1,
-            &main,
-            Some((&ghost, ControllerKind::Vac)),
-            2,
-        );
+        let lines = readout_lines(At::Two(0.2, 0.4), &DAMPING, 1, &main, &[(&ghost, Compared::Vac)], 2);
         let texts: Vec<&str> = lines.iter().map(|(t, _)| t.as_str()).collect();
         assert_eq!(texts[0], "A 0.200 s → B 0.400 s, Δt = 0.200 s");
         assert_eq!(
             texts[1],
             format!(
                 "{DAMPING_SYMBOL}: 200.0 → 300.0 (Δ 100.0) | {}: Δ 0.0",
-                ControllerKind::Vac.name()
+                Compared::Vac.name()
             )
         );
-        let one = readout_lines(At::One(0.5), &DAMPING, 1, &main, None, 2);
+        let one = readout_lines(At::One(0.5), &DAMPING, 1, &main, &[], 2);
         assert_eq!(one[1].0, format!("{DAMPING_SYMBOL}: 350.0"));
         // Beyond the samples: no value, not a stale one.
-        let beyond = readout_lines(At::One(5.0), &DAMPING, 1, &main, None, 2);
+        let beyond = readout_lines(At::One(5.0), &DAMPING, 1, &main, &[], 2);
         assert_eq!(beyond[1].0, format!("{DAMPING_SYMBOL}: –"));
     }
 
