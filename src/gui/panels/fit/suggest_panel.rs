@@ -304,7 +304,7 @@ impl SuggestPanel {
             .on_hover_text("The simulated plant's true signals.");
         ui.checkbox(&mut self.quick_search, "Quick search")
             .on_hover_text(format!(
-            "Searches on velocity Verlet at {} plant sub-steps a sample instead of the scenario's plant (closer to a converged run than the shipped semi-implicit Euler at 20, in ≈ 0.64 of the time), then runs the {} best candidates again on the scenario's plant: only those runs decide and show the result.",
+            "Searches on velocity Verlet at {} plant sub-steps a sample instead of the scenario's plant (the shipped one has 6: about two thirds of the plant's time, its metrics within the fine steps' own scatter), then runs the {} best candidates again on the scenario's plant: only those runs decide and show the result.",
             tune::QUICK_SEARCH_SUBSTEPS,
             tune::VERIFIED_CANDIDATES
         ));
