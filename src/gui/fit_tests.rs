@@ -304,7 +304,7 @@ fn suggest_gains_finds_a_better_set_applies_it_with_the_ramp_and_saves_it_as_a_p
 }
 
 #[test]
-fn a_quick_search_runs_on_six_verlet_sub_steps_and_shows_costs_rerun_on_the_scenarios_plant() {
+fn a_quick_search_runs_on_four_verlet_sub_steps_and_shows_costs_rerun_on_the_scenarios_plant() {
     let mut harness = suggest_on_exp2(3);
     harness.get_by_label("Quick search").click();
     harness.step();
@@ -318,7 +318,13 @@ fn a_quick_search_runs_on_six_verlet_sub_steps_and_shows_costs_rerun_on_the_scen
     let r = &panel.result.as_ref().expect("a result is shown").result;
     let step_s = r.search.plant_substep_s.expect("a coarse search");
     let sample_s = harness.state().params.sample_time_s;
-    assert_eq!((sample_s / step_s).ceil(), 6.0, "6 plant sub-steps a sample");
+    assert_eq!(
+        (sample_s / step_s).ceil(),
+        handoff::fit::tune::QUICK_SEARCH_SUBSTEPS,
+        "4 plant sub-steps a sample"
+    );
+    let shipped_s = Scenario::shipped("exp2.json").unwrap().plant.substep_s;
+    assert!(step_s > shipped_s, "coarser than the scenario's plant ({shipped_s} s)");
     assert_eq!(r.search.plant_integrator, Some(Integrator::VelocityVerlet));
     assert!(!r.verified.is_empty());
     let cheapest_rerun = r
