@@ -476,6 +476,33 @@ impl Judge {
     }
 
     /// The verdict. `end_fault` is a fault stop that ended the run without a sample of its own.
+    /// The fault stop, the end stop and the first non-finite signal, as findings.
+    fn stops_and_non_finite(&self, end_fault: Option<Fault>) -> Vec<Finding> {
+        let mut found = Vec::new();
+        if let Some(fault) = self.first_fault.or(end_fault) {
+            found.push(Finding {
+                time_s: fault.time_s,
+                kind: FindingKind::FaultStop,
+                detail: format!("fault stop: {}", fault.reason),
+            });
+        }
+        if let Some(time_s) = self.end_stop_at_s {
+            found.push(Finding {
+                time_s,
+                kind: FindingKind::EndStopTouched,
+                detail: "an end stop was touched".to_string(),
+            });
+        }
+        if let Some((time_s, signal)) = self.non_finite {
+            found.push(Finding {
+                time_s,
+                kind: FindingKind::NonFinite,
+                detail: format!("{signal} is not finite"),
+            });
+        }
+        found
+    }
+
     pub fn finish(mut self, end_fault: Option<Fault>) -> Verdict {
         self.close_window();
         if self.tare_under_way {
@@ -500,29 +527,8 @@ impl Judge {
         } else {
             SignalSource::Estimate
         };
-        let source_index = SOURCES.iter().position(|&s| s == source).unwrap_or(1);
-        let mut reasons = Vec::new();
-        if let Some(fault) = self.first_fault.or(end_fault) {
-            reasons.push(Finding {
-                time_s: fault.time_s,
-                kind: FindingKind::FaultStop,
-                detail: format!("fault stop: {}", fault.reason),
-            });
-        }
-        if let Some(time_s) = self.end_stop_at_s {
-            reasons.push(Finding {
-                time_s,
-                kind: FindingKind::EndStopTouched,
-                detail: "an end stop was touched".to_string(),
-            });
-        }
-        if let Some((time_s, signal)) = self.non_finite {
-            reasons.push(Finding {
-                time_s,
-                kind: FindingKind::NonFinite,
-                detail: format!("{signal} is not finite"),
-            });
-        }
+        let source_index = metrics::source_index(source);
+        let mut reasons = self.stops_and_non_finite(end_fault);
         let [contact_truth, contact_estimate] = self.contact;
         let contact = if source_index == 0 {
             contact_truth

@@ -149,17 +149,7 @@ impl HandoffApp {
                  the buttons, then Load or Save",
             ),
             Action::ExportCsv { path, range_s } => self.export_csv(&path, range_s),
-            Action::StartDemo(name) => {
-                self.run = RunKind::Demo(name);
-                if let Some(demo) = crate::gui::panels::demo::demo(name) {
-                    self.settings.plots.axis = demo.axis;
-                    self.settings.plots.together = false;
-                    if let Some(compare) = demo.compare {
-                        self.settings.compare = compare.to_vec();
-                    }
-                }
-                self.apply(Action::Reset);
-            }
+            Action::StartDemo(name) => self.start_demo(name),
             Action::StopDemo => self.back_to_interactive(),
             Action::SetCompare(selection) => {
                 self.settings.compare = crate::gui::panels::compare::normalized(&selection);
@@ -168,12 +158,7 @@ impl HandoffApp {
             Action::SavePng { path, whole_window } => self.png_request = Some((path, whole_window)),
             Action::ConnectLink => self.connect_link(),
             Action::DisconnectLink => self.disconnect_link(),
-            Action::TareForce => {
-                if let Some(bias) = &self.force_bias {
-                    bias.request();
-                    self.info("F/T sensor tared");
-                }
-            }
+            Action::TareForce => self.tare_force_sensor(),
             Action::ApplyPlant(_) if self.is_link() => {
                 self.error("on the link the plant is the real machine: disconnect first");
             }
@@ -184,6 +169,26 @@ impl HandoffApp {
                     self.send(Command::SetHand(hand));
                 }
             }
+        }
+    }
+
+    /// A demo: its axis shown alone, its compared runs (if it names them), a fresh run.
+    fn start_demo(&mut self, name: &'static str) {
+        self.run = RunKind::Demo(name);
+        if let Some(demo) = crate::gui::panels::demo::demo(name) {
+            self.settings.plots.axis = demo.axis;
+            self.settings.plots.together = false;
+            if let Some(compare) = demo.compare {
+                self.settings.compare = compare.to_vec();
+            }
+        }
+        self.apply(Action::Reset);
+    }
+
+    fn tare_force_sensor(&mut self) {
+        if let Some(bias) = &self.force_bias {
+            bias.request();
+            self.info("F/T sensor tared");
         }
     }
 

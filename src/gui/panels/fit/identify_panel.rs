@@ -377,6 +377,14 @@ fn fmt_values(values: &[f64]) -> String {
 fn result_view(ui: &mut Ui, fitted: &Fitted) {
     let id = &fitted.identification;
     ui.label(RichText::new(format!("Fitted to {}", fitted.source)).strong());
+    values_grid(ui, id);
+    residuals_grid(ui, id);
+    verdict_view(ui, id);
+    replay_plots(ui, fitted);
+}
+
+/// Each fitted value with its base, ±1σ and bounds.
+fn values_grid(ui: &mut Ui, id: &Identification) {
     egui::Grid::new("identify result")
         .striped(true)
         .num_columns(4)
@@ -406,6 +414,10 @@ fn result_view(ui: &mut Ui, fitted: &Fitted) {
     ui.weak(
         "σ: the largest of the curvature's, the spread over the replay segments and a block jackknife; a bias every part of the log shares does not show in it.",
     );
+}
+
+/// Each axis's RMS residual before and after the fit, against the floor the log allows.
+fn residuals_grid(ui: &mut Ui, id: &Identification) {
     egui::Grid::new("identify residuals")
         .striped(true)
         .num_columns(5)
@@ -425,7 +437,10 @@ fn result_view(ui: &mut Ui, fitted: &Fitted) {
                 ui.end_row();
             }
         });
-    verdict_view(ui, id);
+}
+
+/// The logged position of each axis against its replays with the base and the fitted values.
+fn replay_plots(ui: &mut Ui, fitted: &Fitted) {
     for (axis, name) in AXIS_NAMES.iter().enumerate() {
         let mut plot = Plot::new(("identify replay", axis))
             .height(REPLAY_PLOT_HEIGHT)
