@@ -261,17 +261,13 @@ fn detrended(values: &[f64]) -> Vec<f64> {
 }
 
 /// Metrics of every switch to AutM in `samples`, over the samples before the first fault stop
-/// (a [`TransitionMeter`] fed with them).
-pub fn transitions(samples: &[Sample], params: &ControllerParams, source: SignalSource) -> Vec<TransitionMetrics> {
+/// (a [`TransitionMeter`] fed with them): [from the truth, from the estimates].
+pub fn transitions(samples: &[Sample], params: &ControllerParams) -> [Vec<TransitionMetrics>; 2] {
     let mut meter = TransitionMeter::new(params);
     for sample in samples {
         meter.push(sample);
     }
-    let [truth, estimate] = meter.finish();
-    match source {
-        SignalSource::Truth => truth,
-        SignalSource::Estimate => estimate,
-    }
+    meter.finish()
 }
 
 /// The transition metrics of a run computed as its samples arrive, on both measures. It keeps

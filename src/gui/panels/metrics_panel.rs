@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 
 use egui::Ui;
 use handoff::control::{ControllerKind, Mode};
-use handoff::eval::metrics::{SignalSource, TransitionMetrics, transitions};
+use handoff::eval::metrics::{TransitionMetrics, transitions};
 use handoff::eval::verdict::force_tolerance_n;
 use handoff::params::ControllerParams;
 
@@ -77,10 +77,11 @@ fn latest_window(
         .unwrap_or(samples.len());
     samples.truncate(until_fault);
     let params = kind.effective_params(params);
-    let of = |source| transitions(&samples, &params, source).into_iter().next();
+    // One meter gives both measures: the window's samples are read once.
+    let [truth, estimate] = transitions(&samples, &params);
     BothMeasures {
-        truth: history.has_truth.then(|| of(SignalSource::Truth)).flatten(),
-        estimate: of(SignalSource::Estimate),
+        truth: history.has_truth.then(|| truth.into_iter().next()).flatten(),
+        estimate: estimate.into_iter().next(),
     }
 }
 
