@@ -11,5 +11,6 @@ pub mod axes;
 pub mod cpu_time;
 pub mod files;
 pub mod fixed_text;
+pub mod low_pass;
 pub mod signals;
 pub mod spec;

@@ -5,7 +5,6 @@
 
 pub mod baselines;
 pub mod inner;
-pub mod low_pass;
 pub mod observer;
 pub mod outer;
 pub mod passivity;
@@ -15,6 +14,7 @@ pub mod transition;
 use serde::{Deserialize, Serialize};
 
 use crate::common::axes::{Axes, AxisRole, VERTICAL_AXIS};
+use crate::common::low_pass::SmoothingFactor;
 use crate::common::signals::{ActuatorCommand, Measurement};
 use crate::params::{ControllerParams, InnerLoopMode, MAX_ACTUATION_DELAY_SAMPLES};
 use inner::{InnerGains, InnerLoopJoint, JointCommand, SecondParameter};
@@ -188,8 +188,8 @@ pub struct ControllerState {
     /// The saturated F/T reading through the observer's lag (the eq. 4 option).
     pub human_force_lagged_n: Axes,
     /// The two filters' factors 1 − e^(−ωT): the conditioning's and each axis's observer lag.
-    pub human_force_smoothing: low_pass::SmoothingFactor,
-    pub observer_lag_smoothing: [low_pass::SmoothingFactor; 3],
+    pub human_force_smoothing: SmoothingFactor,
+    pub observer_lag_smoothing: [SmoothingFactor; 3],
     /// The torque commands sent, newest first: `[0]` is the previous sample's.
     pub sent_torque_nm: [Axes; MAX_ACTUATION_DELAY_SAMPLES + 1],
     pub tare: PayloadTare,

@@ -98,7 +98,7 @@ pub fn environment_force_estimate(external_force_n: f64, human_force_n: f64) -> 
 
 /// One sample of F_h through the observer's own first-order lag (bandwidth K_r), so that the
 /// subtraction of eq. (4) compares two signals that lag alike. `smoothing` is 1 − e^(−K_r T)
-/// ([`super::low_pass::SmoothingFactor`]).
+/// ([`crate::common::low_pass::SmoothingFactor`]).
 pub fn lag_like_the_observer(lagged_n: f64, human_force_n: f64, smoothing: f64) -> f64 {
     lagged_n + (human_force_n - lagged_n) * smoothing
 }
@@ -164,7 +164,7 @@ mod tests {
     fn the_lagged_human_force_follows_a_step_with_time_constant_one_over_k_r() {
         let (k_r, dt) = (31.4_f64, 0.002);
         let mut lagged = 0.0;
-        let mut smoothing = crate::control::low_pass::SmoothingFactor::default();
+        let mut smoothing = crate::common::low_pass::SmoothingFactor::default();
         for _ in 0..((1.0 / k_r / dt).round() as usize) {
             lagged = lag_like_the_observer(lagged, 10.0, smoothing.of(k_r * dt));
         }

@@ -21,6 +21,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
 use crate::common::axes::{Axes, VERTICAL_AXIS};
+use crate::common::low_pass::SmoothingFactor;
 use crate::common::signals::{ActuatorCommand, HandInput, Measurement, PlantTruth};
 use friction::LugreStepper;
 use params::MAX_ACTUATION_DELAY_SAMPLES;
@@ -51,7 +52,7 @@ pub struct Plant {
     truth: PlantTruth,
     rng: ChaCha8Rng,
     /// The sensor filter's factor per sub-step for ((cut-off, sub-step), as `advance` works it out).
-    sensor_smoothing: ((f64, f64), f64),
+    sensor_smoothing: SmoothingFactor,
     /// The brake's holding force in the latest sample (NaN before the first and after the
     /// state was set from outside).
     previous_brake_n: f64,
@@ -71,7 +72,7 @@ impl Plant {
             pending_commands: [ActuatorCommand::default(); MAX_ACTUATION_DELAY_SAMPLES as usize + 1],
             truth: PlantTruth::default(),
             rng: ChaCha8Rng::seed_from_u64(seed),
-            sensor_smoothing: ((f64::NAN, f64::NAN), 0.0),
+            sensor_smoothing: SmoothingFactor::default(),
             previous_brake_n: f64::NAN,
         };
         plant.previous_encoder_rad = plant.encoder_reading();
@@ -186,15 +187,10 @@ impl Plant {
         self.previous_brake_n = brake;
         let steps = (sample_time_s / p.substep_s).ceil().max(1.0) * if refine { SLIP_REFINEMENT } else { 1.0 };
         let h = sample_time_s / steps;
-        // 1 − e^(−2π f_c h), worked out again only when f_c or h changed (an exp per sample).
-        let smoothing_key = (p.sensor.filter_cutoff_hz, h);
-        if self.sensor_smoothing.0 != smoothing_key {
-            self.sensor_smoothing = (
-                smoothing_key,
-                1.0 - (-std::f64::consts::TAU * p.sensor.filter_cutoff_hz * h).exp(),
-            );
-        }
-        let sensor_smoothing = self.sensor_smoothing.1;
+        // The F/T filter's 1 − e^(−2π f_c h), worked out again only when f_c or h change.
+        let sensor_smoothing = self
+            .sensor_smoothing
+            .of(std::f64::consts::TAU * p.sensor.filter_cutoff_hz * h);
         // Everything that is constant over the sample, worked out once rather than per sub-step.
         let weight = (p.moving_mass_kg[VERTICAL_AXIS] + p.payload_kg) * p.gravity_m_per_s2;
         let friction: [LugreStepper; 3] = std::array::from_fn(|axis| LugreStepper::new(&p.friction(axis), h));

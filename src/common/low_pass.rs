@@ -1,9 +1,9 @@
 //! The smoothing factor of a sampled first-order low-pass, y += (u − y)(1 − e^(−ωT)), worked
 //! out again only when ωT changes.
 //!
-//! The controller's filters (the F_h conditioning, the observer's lag of F_h) run every sample
-//! with a cutoff and a period that change only on an edit; their exponentials were a tenth of a
-//! controller step. The factor is the same number either way: it is recomputed, not
+//! The controller's filters (the F_h conditioning, the observer's lag of F_h) and the simulated
+//! F/T sensor's run every sample with a cutoff and a period that change only on an edit; the
+//! controller's exponentials were a tenth of its step. The factor is the same number either way: it is recomputed, not
 //! approximated, whenever its argument differs from the last one.
 
 /// 1 − e^(−a) for the last argument a = ω T it was asked for.
