@@ -125,6 +125,8 @@ fn the_replay_error_of_five_runs_with_both_integrators() {
             (Integrator::VelocityVerlet, 2.5e-4),
             (Integrator::VelocityVerlet, 3.4e-4),
             (Integrator::VelocityVerlet, 4.1e-4),
+            (Integrator::VelocityVerlet, 5e-4),
+            (Integrator::VelocityVerlet, 6.67e-4),
         ] {
             let plant = PlantParams {
                 integrator,

@@ -311,6 +311,19 @@ impl Controller {
         requested: Mode,
         d: &mut Diagnostics,
     ) -> ActuatorCommand {
+        step_controller(self, params, measurement, requested, d)
+    }
+
+    /// [`Controller::step_into`]'s body, compiled once for the baseline CPU and once for AVX2
+    /// (see [`step_controller`]).
+    #[inline(always)]
+    fn step_body(
+        &mut self,
+        params: &ControllerParams,
+        measurement: &Measurement,
+        requested: Mode,
+        d: &mut Diagnostics,
+    ) -> ActuatorCommand {
         // The proposed scheme runs on `params` as they are: no copy of them every sample.
         let adjusted;
         let p = if self.kind == ControllerKind::Proposed {
@@ -349,6 +362,7 @@ impl Controller {
 
     /// The measurement in task space (x = J q, ẋ = J q̇) and the conditioned F_h; the first
     /// sample also starts the state from it.
+    #[inline(always)]
     fn sense(&mut self, p: &ControllerParams, measurement: &Measurement) -> Sensed {
         let transmission = p.model.transmission_m_per_rad;
         let position = measurement.joint_position_rad.component_mul(&transmission);
@@ -366,6 +380,7 @@ impl Controller {
 
     /// Φ, x_d and F_d for this sample (eqs. 13-14, with the stopping extension's speed cap), as
     /// the sample's diagnostics to be filled in by the later stages.
+    #[inline(always)]
     fn advance_transition(
         &mut self,
         p: &ControllerParams,
@@ -426,12 +441,14 @@ impl Controller {
 
     /// The torque that acted over the sample just ended, as far as the controller knows: the
     /// command it sent `actuation_delay_samples` before that sample.
+    #[inline(always)]
     fn torque_that_acted(&self, p: &ControllerParams) -> Axes {
         self.state.sent_torque_nm[(p.observer.actuation_delay_samples as usize).min(MAX_ACTUATION_DELAY_SAMPLES)]
     }
 
     /// F̂_ext from the momentum observer (eq. 3) and F̂_en = F̂_ext − F_h (eq. 4) on one axis,
     /// with the payload tare's weight removed on the vertical axis.
+    #[inline(always)]
     fn estimate_environment_force(
         &mut self,
         p: &ControllerParams,
@@ -485,6 +502,7 @@ impl Controller {
 
     /// The joint speeds the inner loops' sliding feedback damps: the measured ones with the phase
     /// lead of eq. (PL) (as measured with `inner.speed_lead` at 0).
+    #[inline(always)]
     fn lead_joint_speeds(&mut self, p: &ControllerParams, measurement: &Measurement) -> Axes {
         Axes::from_fn(|axis, _| {
             self.state.speed_leads[axis].led_speed(p.inner.speed_lead[axis], measurement.joint_velocity_rad_per_s[axis])
@@ -494,6 +512,7 @@ impl Controller {
     /// The torque of one axis from its law: the unified one (eqs. 9-12, 19-25, with the release
     /// feed-forward extension, damping `damped_speed_rad_per_s`, eq. PL) or the force-position
     /// baseline. Records the motion command.
+    #[inline(always)]
     fn axis_torque(
         &mut self,
         p: &ControllerParams,
@@ -525,6 +544,7 @@ impl Controller {
     /// The drives' passivity observers (eq. PO) over the sample just ended, for the unified law,
     /// and the fraction λ of each sliding feedback the passivity controller keeps (eq. PC; 1 with
     /// the extension off).
+    #[inline(always)]
     fn observe_drives(&mut self, p: &ControllerParams, measurement: &Measurement, acted: &Axes, d: &mut Diagnostics) {
         d.passivity_feedback_kept = Axes::repeat(1.0);
         if self.kind == ControllerKind::ForcePosition {
@@ -545,6 +565,7 @@ impl Controller {
     }
 
     /// What the unified law asked of each drive this sample, for its observer's next sample.
+    #[inline(always)]
     fn record_drive_sources(&mut self, d: &Diagnostics) {
         let s = &mut self.state;
         for axis in 0..3 {
@@ -562,6 +583,7 @@ impl Controller {
     /// sample just ended (`commanded`, delayed like the observer's) against the measured joint
     /// speed at its end. Neither has storage of its own to count: both are the energy through
     /// the port over the window.
+    #[inline(always)]
     fn observe_energy_ports(
         &mut self,
         p: &ControllerParams,
@@ -578,6 +600,7 @@ impl Controller {
 
     /// The passivity observer on the admittance port F_ta → ẋ_m (Theorem 1) with its storage
     /// V_s (eq. 15): eq. (17)'s ∫W over the last window.
+    #[inline(always)]
     fn observe_passivity(&mut self, p: &ControllerParams, command_velocity_before: &Axes, d: &mut Diagnostics) {
         let s = &mut self.state;
         if self.kind != ControllerKind::ForcePosition {
@@ -599,6 +622,7 @@ impl Controller {
     }
 
     /// The paper's practical note: F_h through a first-order low-pass, then saturated per axis.
+    #[inline(always)]
     fn condition_human_force(&mut self, p: &ControllerParams, measured_n: &Axes) -> Axes {
         let smoothing = (self.state.human_force_smoothing)
             .of(std::f64::consts::TAU * p.human_force.filter_cutoff_hz * p.sample_time_s);
@@ -625,6 +649,20 @@ impl Controller {
     }
 }
 
+/// One controller sample in the build for the CPU it runs on, as the plant's
+/// (`sim::plant::advance_plant`): AVX2 where the CPU has it, chosen once at the first call,
+/// the same results to the bit either way. Neither build allocates or waits.
+#[multiversion::multiversion(targets("x86_64+avx2+fma+bmi1+bmi2+lzcnt"))]
+fn step_controller(
+    controller: &mut Controller,
+    params: &ControllerParams,
+    measurement: &Measurement,
+    requested: Mode,
+    d: &mut Diagnostics,
+) -> ActuatorCommand {
+    controller.step_body(params, measurement, requested, d)
+}
+
 /// The motion command in joint space, q_m = J⁻¹ x_m and its derivatives.
 fn joint_command(motion: &MotionCommand, transmission_m_per_rad: f64) -> JointCommand {
     JointCommand {
@@ -644,6 +682,7 @@ struct UnifiedJoint<'a> {
 
 /// The unified law of one axis: eqs. (9)-(12) for the motion command, then eqs. (19)-(25) for
 /// the torque that tracks it. Returns τ.
+#[inline(always)]
 fn unified_axis(
     p: &ControllerParams,
     axis: usize,

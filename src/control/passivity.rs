@@ -50,8 +50,9 @@ impl PassivityObserver {
         let dissipated = power_in_w * dt_s - stored_j;
         self.window_sum_j += dissipated - self.dissipated_j[self.next];
         self.dissipated_j[self.next] = dissipated;
-        self.next = (self.next + 1) % WINDOW_SAMPLES;
-        if self.next == 0 {
+        self.next += 1;
+        if self.next == WINDOW_SAMPLES {
+            self.next = 0;
             // Re-sum once per window so that rounding cannot accumulate.
             self.window_sum_j = self.dissipated_j.iter().sum();
         }

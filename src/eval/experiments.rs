@@ -268,6 +268,13 @@ impl RunSummarizer {
 
     /// Adds the next sample of the run.
     pub fn push(&mut self, sample: &Sample) {
+        summarize_sample(self, sample);
+    }
+
+    /// [`RunSummarizer::push`]'s body, compiled once for the baseline CPU and once for AVX2
+    /// (see [`summarize_sample`]).
+    #[inline(always)]
+    fn push_body(&mut self, sample: &Sample) {
         let values = metrics::role_values(sample, &self.axis_roles);
         self.judge.push_with_values(sample, &values);
         self.meter.push_with_values(sample, &values);
@@ -312,6 +319,13 @@ impl RunSummarizer {
             unavoidable_release_drop_n: self.release_bound.finish(),
         }
     }
+}
+
+/// One sample of a run's metrics and verdict in the build for the CPU it runs on, as the
+/// plant's (`sim::plant::advance_plant`): AVX2 where the CPU has it, the same results to the bit.
+#[multiversion::multiversion(targets("x86_64+avx2+fma+bmi1+bmi2+lzcnt"))]
+fn summarize_sample(summarizer: &mut RunSummarizer, sample: &Sample) {
+    summarizer.push_body(sample);
 }
 
 /// One row of Table I: an experiment, its controllers and the paper's numbers.

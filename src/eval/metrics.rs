@@ -315,6 +315,7 @@ impl TransitionMeter {
     }
 
     /// [`TransitionMeter::push`] with the sample's [`role_values`] already worked out.
+    #[inline(always)]
     pub fn push_with_values(&mut self, sample: &Sample, values: &[[f64; 3]; 2]) {
         if self.stopped {
             return;

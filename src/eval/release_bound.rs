@@ -69,6 +69,7 @@ impl ReleaseBoundMeter {
     }
 
     /// Adds the next sample (ignored without truth).
+    #[inline(always)]
     pub fn push(&mut self, sample: &Sample) {
         let (Some(axis), Some(truth)) = (self.axis, sample.truth.as_ref()) else {
             return;

@@ -339,6 +339,7 @@ impl Judge {
 
     /// [`Judge::push`] with the sample's [`metrics::role_values`] already worked out (a run's
     /// summary shares them with its metrics).
+    #[inline(always)]
     pub fn push_with_values(&mut self, s: &Sample, values: &[[f64; 3]; 2]) {
         // A link run joined with a stand-in's truth may miss the truth of a few samples; those
         // fall back to the estimates sample by sample.
@@ -580,6 +581,7 @@ fn on_target_of(targets: &[TargetCheck]) -> OnTarget {
     }
 }
 
+#[inline(always)]
 fn first_non_finite(s: &Sample) -> Option<&'static str> {
     let c = &s.controller;
     // Nearly every sample is finite: one branch-free check first, the names only when it fails.
@@ -652,6 +654,7 @@ struct ContactTracker {
 }
 
 impl ContactTracker {
+    #[inline(always)]
     fn push(&mut self, s: &Sample, source: SignalSource, axis: usize) {
         let contact = in_contact(s, source, axis, self.was_in_contact);
         if s.controller.switched {

@@ -131,10 +131,17 @@ impl Plant {
             } else {
                 0.0
             };
+            let bristle_force = p.bristle_stiffness_n_per_m[axis] * self.bristle_m[axis].abs();
+            let coulomb = p.coulomb_friction_n[axis] + brake_n + lateral;
+            // g(v) ≥ F_c + extra (F_s ≥ F_c), so bristles within the Coulomb level hold at any
+            // speed: the exponential of the Stribeck curve is needed only above it.
+            if p.static_friction_n[axis] >= p.coulomb_friction_n[axis] && bristle_force <= coulomb * (1.0 + 1e-9) {
+                return false;
+            }
             let level = p
                 .friction(axis)
                 .sliding_level_n(self.velocity_m_per_s[axis], brake_n + lateral);
-            p.bristle_stiffness_n_per_m[axis] * self.bristle_m[axis].abs() > level * (1.0 + 1e-9)
+            bristle_force > level * (1.0 + 1e-9)
         })
     }
 
@@ -168,6 +175,13 @@ impl Plant {
     /// Takes the command of this sample and advances the plant over one sample of length
     /// `sample_time_s`; the motors apply the command issued `actuation_delay_samples` earlier.
     pub fn advance(&mut self, command: &ActuatorCommand, hand: &HandInput, sample_time_s: f64) {
+        advance_plant(self, command, hand, sample_time_s);
+    }
+
+    /// [`Plant::advance`]'s body, compiled once for the baseline CPU and once for AVX2 (see
+    /// [`advance_plant`]).
+    #[inline(always)]
+    fn advance_body(&mut self, command: &ActuatorCommand, hand: &HandInput, sample_time_s: f64) {
         let delay = self.params.actuation_delay_samples as usize;
         self.pending_commands.copy_within(0..delay, 1);
         self.pending_commands[0] = *command;
@@ -242,6 +256,15 @@ impl Plant {
         self.truth.applied_torque_nm = torque;
         self.truth.in_contact = in_contact;
     }
+}
+
+/// One sample of the plant, in the build for the CPU it runs on: with AVX2 (x86-64-v3) where the
+/// CPU has it, the baseline x86-64 code elsewhere, chosen once at the first call. Rust contracts
+/// no `a * b + c` into an FMA of its own, so both builds round alike: the results are the same
+/// to the bit (docs/performance.md measures the difference in speed).
+#[multiversion::multiversion(targets("x86_64+avx2+fma+bmi1+bmi2+lzcnt"))]
+fn advance_plant(plant: &mut Plant, command: &ActuatorCommand, hand: &HandInput, sample_time_s: f64) {
+    plant.advance_body(command, hand, sample_time_s);
 }
 
 /// `f64::round` (half away from zero) without its libm call (x86-64's baseline has no rounding

@@ -153,6 +153,7 @@ impl SampleInputs<'_> {
     /// change). Those that depend on speed (friction, contact and end-stop damping, the hand's
     /// damper) are taken at the Heun predictor v + a h, which keeps the step second-order; the
     /// bristles move exactly for the half-step speed.
+    #[inline(always)]
     pub(super) fn velocity_verlet(&self, start: MotionState, steps: usize) -> SubSteps {
         let p = self.params;
         let h = self.step_s;
