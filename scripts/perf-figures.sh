@@ -10,6 +10,8 @@
 # 3. The criterion medians (controller step, metrics and verdict, whole Exp3). With BEFORE_BENCH,
 #    a bench binary built from an earlier commit (`cargo bench --no-run` there), the same
 #    benchmarks of both, interleaved, for a ratio.
+# BEFORE_HANDOFF=path (a `handoff` binary built from an earlier commit) adds its runs of the
+# shipped plant to batch 1, interleaved with this tree's, and its 2-thread tune to batch 2.
 # Run it on an idle machine; a figure taken under load says so by the load printed beside it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -25,20 +27,28 @@ runs=$([ "$quick" = 1 ] && echo 5 || echo 15)
 echo "## Runs: loop CPU time, $runs each, interleaved"
 load
 for scenario in exp3 exp2; do
-  shipped=(); old=()
+  shipped=(); old=(); earlier=()
+  cpu() { python3 -c 'import json,sys; print(json.load(sys.stdin)["cpu_time_s"])'; }
   for _ in $(seq "$runs"); do
-    shipped+=("$("$h" run --scenario "$scenario" --json | python3 -c 'import json,sys; print(json.load(sys.stdin)["cpu_time_s"])')")
+    shipped+=("$("$h" run --scenario "$scenario" --json | cpu)")
     # shellcheck disable=SC2086
-    old+=("$("$h" run --scenario "$scenario" --json $former | python3 -c 'import json,sys; print(json.load(sys.stdin)["cpu_time_s"])')")
+    old+=("$("$h" run --scenario "$scenario" --json $former | cpu)")
+    if [ -n "${BEFORE_HANDOFF:-}" ]; then earlier+=("$("$BEFORE_HANDOFF" run --scenario "$scenario" --json | cpu)"); fi
   done
-  python3 - "$scenario" "${shipped[*]}" "${old[*]}" <<'PY'
+  python3 - "$scenario" "${shipped[*]}" "${old[*]}" "${earlier[*]}" <<'PY'
 import statistics, sys
-scenario, shipped, old = sys.argv[1], [float(x) for x in sys.argv[2].split()], [float(x) for x in sys.argv[3].split()]
+scenario = sys.argv[1]
+shipped, old, earlier = ([float(x) for x in a.split()] for a in sys.argv[2:5])
 sim = {"exp3": 43.0, "exp2": 14.0}[scenario]
-for name, runs in (("shipped (Verlet, 6)", shipped), ("former (Euler, 20)", old)):
+series = [("shipped (Verlet, 6)", shipped), ("former (Euler, 20)", old)]
+if earlier:
+    series.append(("BEFORE_HANDOFF, shipped plant", earlier))
+for name, runs in series:
     m = statistics.median(runs)
     print(f"{scenario} {name}: median {m*1e3:.1f} ms ({sim/m:.0f}x real time), best {min(runs)*1e3:.1f} ms ({sim/min(runs):.0f}x)")
 print(f"{scenario}: shipped / former = {statistics.median(shipped)/statistics.median(old):.2f}")
+if earlier:
+    print(f"{scenario}: this tree / BEFORE_HANDOFF = {statistics.median(shipped)/statistics.median(earlier):.2f}")
 PY
 done
 load
@@ -60,6 +70,12 @@ for threads in 2 1; do
   RAYON_NUM_THREADS=$threads /usr/bin/time -f "  %e s wall, %U s user CPU" "$h" tune --scenario exp2 $tune9 $params \
     --budget "$budget" --stop-spread 0 --operators script --json > /tmp/perf-tune.json || [ $? -eq 3 ]
   python3 -c 'import json; d=json.load(open("/tmp/perf-tune.json")); print("  evaluations:", d["evaluations"], " worst-case cost before / after:", d["before"]["worst_cost"], "/", d["after"]["worst_cost"])' || true
+  if [ -n "${BEFORE_HANDOFF:-}" ] && [ "$threads" = 2 ]; then
+    echo "  the same tune with BEFORE_HANDOFF:"
+    # shellcheck disable=SC2086
+    RAYON_NUM_THREADS=$threads /usr/bin/time -f "  %e s wall, %U s user CPU" "$BEFORE_HANDOFF" tune --scenario exp2 $tune9 $params \
+      --budget "$budget" --stop-spread 0 --operators script --json > /dev/null || [ $? -eq 3 ]
+  fi
   load
 done
 

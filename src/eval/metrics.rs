@@ -561,8 +561,9 @@ fn add_force_metrics(
     }
     let forces = || window.iter().map(|s| s.value(source, axis));
     let settled = tail.iter().map(|s| s.value(source, axis)).sum::<f64>() / tail.len() as f64;
-    let min = forces().fold(f64::INFINITY, f64::min);
-    let max = forces().fold(f64::NEG_INFINITY, f64::max);
+    let (min, max) = forces().fold((f64::INFINITY, f64::NEG_INFINITY), |(min, max), f| {
+        (min.min(f), max.max(f))
+    });
     let band = SETTLING_BAND * settled;
     let last_outside = window
         .iter()

@@ -37,7 +37,9 @@ pub fn release_latency_s(plant: &PlantParams, sample_time_s: f64) -> f64 {
 #[derive(Clone, Debug)]
 pub struct ReleaseBoundMeter {
     latency_s: f64,
-    sample_time_s: f64,
+    /// τ in samples, split into whole samples and the fraction between two (fixed for a run).
+    latency_whole_samples: usize,
+    latency_fraction: f64,
     /// The contacting axis (the first one with that role), or `None` when there is none.
     axis: Option<usize>,
     /// The hand's force on that axis, newest at `head`.
@@ -52,9 +54,12 @@ pub struct ReleaseBoundMeter {
 impl ReleaseBoundMeter {
     pub fn new(params: &ControllerParams, plant: &PlantParams) -> Self {
         let max_latency_s = (HISTORY_LEN - 2) as f64 * params.sample_time_s;
+        let latency_s = release_latency_s(plant, params.sample_time_s).min(max_latency_s);
+        let back = latency_s / params.sample_time_s;
         Self {
-            latency_s: release_latency_s(plant, params.sample_time_s).min(max_latency_s),
-            sample_time_s: params.sample_time_s,
+            latency_s,
+            latency_whole_samples: back.floor() as usize,
+            latency_fraction: back - back.floor(),
             axis: params
                 .transition
                 .axis_roles
@@ -90,13 +95,11 @@ impl ReleaseBoundMeter {
 
     /// The hand's force `τ` before the newest sample, interpolated between samples.
     fn force_latency_ago_n(&self) -> Option<f64> {
-        let back = self.latency_s / self.sample_time_s;
-        let whole = back.floor() as usize;
+        let (whole, fraction) = (self.latency_whole_samples, self.latency_fraction);
         if whole + 1 >= self.filled {
             return None;
         }
         let at = |k: usize| self.history_n[(self.head + HISTORY_LEN - k) % HISTORY_LEN];
-        let fraction = back - whole as f64;
         Some(at(whole) * (1.0 - fraction) + at(whole + 1) * fraction)
     }
 

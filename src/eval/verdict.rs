@@ -424,15 +424,19 @@ impl Judge {
     }
 
     /// Notes the end of a payload tare, with what it found or why it gave up.
+    #[inline(always)]
     fn follow_the_tare(&mut self, s: &Sample) {
-        let c = &s.controller;
-        if c.payload_tare_under_way {
+        if s.controller.payload_tare_under_way {
             self.tare_under_way = true;
-            return;
+        } else if std::mem::take(&mut self.tare_under_way) {
+            self.record_tare_end(s);
         }
-        if !std::mem::take(&mut self.tare_under_way) {
-            return;
-        }
+    }
+
+    /// The outcome of the tare that ended at `s` (a few times a run at most).
+    #[cold]
+    fn record_tare_end(&mut self, s: &Sample) {
+        let c = &s.controller;
         self.tares.push(match c.payload_tare_failure {
             Some(failure) => TareOutcome {
                 time_s: s.time_s,
