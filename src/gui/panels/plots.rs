@@ -438,10 +438,49 @@ fn readout_lines(
     lines
 }
 
+/// A readout line wider than its plot, with compared runs (" | run: value"), breaks before a
+/// compared run's value, as few times as it must, the continuation lines indented under it;
+/// `fits` tells whether a line fits the plot.
+fn fit_readout_lines(
+    lines: Vec<(String, Option<Color32>)>,
+    fits: impl Fn(&str) -> bool,
+) -> Vec<(String, Option<Color32>)> {
+    let mut fitted = Vec::with_capacity(lines.len());
+    for (text, color) in lines {
+        if fits(&text) {
+            fitted.push((text, color));
+            continue;
+        }
+        let mut parts = text.split(" | ");
+        let mut line = parts.next().unwrap_or_default().to_string();
+        for part in parts {
+            let longer = format!("{line} | {part}");
+            if fits(&longer) {
+                line = longer;
+            } else {
+                fitted.push((std::mem::replace(&mut line, format!("  | {part}")), color));
+            }
+        }
+        fitted.push((line, color));
+    }
+    fitted
+}
+
 /// Paints the readout in the plot's top right corner.
 fn readout(ui: &Ui, rect: egui::Rect, lines: Vec<(String, Option<Color32>)>) {
     let font = egui::FontId::monospace(11.0);
+    let max_width = (rect.width() - 12.0).max(40.0);
+    let painter = ui.painter();
+    let lines = fit_readout_lines(lines, |text| {
+        painter
+            .layout_no_wrap(text.to_owned(), font.clone(), Color32::WHITE)
+            .size()
+            .x
+            <= max_width
+    });
     let mut job = egui::text::LayoutJob::default();
+    // A part still wider than the plot (a very narrow one) wraps at a space.
+    job.wrap.max_width = max_width;
     for (i, (text, color)) in lines.into_iter().enumerate() {
         let text = if i == 0 { text } else { format!("\n{text}") };
         job.append(
@@ -1046,6 +1085,36 @@ fn pressing_y(plot_ui: &mut egui_plot::PlotUi, mut fit: YFit, data: &PlotData, a
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_readout_line_too_wide_for_its_plot_breaks_before_a_compared_run_as_few_times_as_it_must() {
+        let line = |text: &str| (text.to_string(), Some(Color32::RED));
+        let lines = vec![
+            (String::from("t = 13.998 s"), None),
+            line("B_d (variable): 1196.4 | proposed/extended: 1161.2 | vac: 1198.8"),
+            line("x: 49.72 | proposed/extended: 49.72 | vac: 49.72"),
+            line("Φ: 0.030 → 1.000 (Δ 0.970) | proposed/extended: Δ 0.970 | vac: Δ 0.970"),
+        ];
+        let fits = |text: &str| text.chars().count() <= 48;
+        let fitted = fit_readout_lines(lines, fits);
+        let texts: Vec<&str> = fitted.iter().map(|(text, _)| text.as_str()).collect();
+        assert_eq!(
+            texts,
+            [
+                "t = 13.998 s",
+                "B_d (variable): 1196.4",
+                "  | proposed/extended: 1161.2 | vac: 1198.8",
+                "x: 49.72 | proposed/extended: 49.72 | vac: 49.72",
+                "Φ: 0.030 → 1.000 (Δ 0.970)",
+                "  | proposed/extended: Δ 0.970 | vac: Δ 0.970",
+            ]
+        );
+        assert!(texts.iter().all(|text| fits(text)), "every line fits");
+        assert!(
+            fitted[1..].iter().all(|(_, color)| *color == Some(Color32::RED)),
+            "the broken lines keep their trace's colour"
+        );
+    }
 
     fn steps(base_step_size: f64, label_px: f64) -> [f64; 3] {
         nested_steps(
