@@ -6,11 +6,13 @@
 //! - [`files`]: guarded reading of inputs, versioned JSON and atomic writing of outputs.
 //! - [`fixed_text`]: a fixed-size text that keeps `Copy` data free of allocation.
 //! - [`cpu_time`]: the thread's and the process's CPU time, for speed figures.
+//! - [`per_cpu`]: the hot path built for the baseline CPU and for AVX2, chosen at run time.
 
 pub mod axes;
 pub mod cpu_time;
 pub mod files;
 pub mod fixed_text;
 pub mod low_pass;
+pub mod per_cpu;
 pub mod signals;
 pub mod spec;

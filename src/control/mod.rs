@@ -649,18 +649,18 @@ impl Controller {
     }
 }
 
-/// One controller sample in the build for the CPU it runs on, as the plant's
-/// (`sim::plant::advance_plant`): AVX2 where the CPU has it, chosen once at the first call,
-/// the same results to the bit either way. Neither build allocates or waits.
-#[multiversion::multiversion(targets("x86_64+avx2+fma+bmi1+bmi2+lzcnt"))]
-fn step_controller(
-    controller: &mut Controller,
-    params: &ControllerParams,
-    measurement: &Measurement,
-    requested: Mode,
-    d: &mut Diagnostics,
-) -> ActuatorCommand {
-    controller.step_body(params, measurement, requested, d)
+crate::common::per_cpu::built_per_cpu! {
+    /// One controller sample in the build for the CPU it runs on ([`crate::common::per_cpu`]);
+    /// neither build allocates or waits.
+    fn step_controller(
+        controller: &mut Controller,
+        params: &ControllerParams,
+        measurement: &Measurement,
+        requested: Mode,
+        d: &mut Diagnostics,
+    ) -> ActuatorCommand {
+        controller.step_body(params, measurement, requested, d)
+    }
 }
 
 /// The motion command in joint space, q_m = J⁻¹ x_m and its derivatives.

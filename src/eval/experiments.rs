@@ -321,11 +321,12 @@ impl RunSummarizer {
     }
 }
 
-/// One sample of a run's metrics and verdict in the build for the CPU it runs on, as the
-/// plant's (`sim::plant::advance_plant`): AVX2 where the CPU has it, the same results to the bit.
-#[multiversion::multiversion(targets("x86_64+avx2+fma+bmi1+bmi2+lzcnt"))]
-fn summarize_sample(summarizer: &mut RunSummarizer, sample: &Sample) {
-    summarizer.push_body(sample);
+crate::common::per_cpu::built_per_cpu! {
+    /// One sample of a run's metrics and verdict in the build for the CPU it runs on
+    /// ([`crate::common::per_cpu`]).
+    fn summarize_sample(summarizer: &mut RunSummarizer, sample: &Sample) {
+        summarizer.push_body(sample);
+    }
 }
 
 /// One row of Table I: an experiment, its controllers and the paper's numbers.

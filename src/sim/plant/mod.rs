@@ -258,13 +258,11 @@ impl Plant {
     }
 }
 
-/// One sample of the plant, in the build for the CPU it runs on: with AVX2 (x86-64-v3) where the
-/// CPU has it, the baseline x86-64 code elsewhere, chosen once at the first call. Rust contracts
-/// no `a * b + c` into an FMA of its own, so both builds round alike: the results are the same
-/// to the bit (docs/performance.md measures the difference in speed).
-#[multiversion::multiversion(targets("x86_64+avx2+fma+bmi1+bmi2+lzcnt"))]
-fn advance_plant(plant: &mut Plant, command: &ActuatorCommand, hand: &HandInput, sample_time_s: f64) {
-    plant.advance_body(command, hand, sample_time_s);
+crate::common::per_cpu::built_per_cpu! {
+    /// One sample of the plant, in the build for the CPU it runs on ([`crate::common::per_cpu`]).
+    fn advance_plant(plant: &mut Plant, command: &ActuatorCommand, hand: &HandInput, sample_time_s: f64) {
+        plant.advance_body(command, hand, sample_time_s);
+    }
 }
 
 /// `f64::round` (half away from zero) without its libm call (x86-64's baseline has no rounding
