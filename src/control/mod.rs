@@ -315,7 +315,8 @@ impl Controller {
     }
 
     /// [`Controller::step_into`]'s body, compiled once for the baseline CPU and once for AVX2
-    /// (see [`step_controller`]).
+    /// (see [`step_controller`]). Its stages are `#[inline(always)]` too: a stage left out of
+    /// line would run its baseline build in both.
     #[inline(always)]
     fn step_body(
         &mut self,

@@ -272,7 +272,8 @@ impl RunSummarizer {
     }
 
     /// [`RunSummarizer::push`]'s body, compiled once for the baseline CPU and once for AVX2
-    /// (see [`summarize_sample`]).
+    /// (see [`summarize_sample`]); the judge's, the meter's and the release bound's pushes are
+    /// `#[inline(always)]` for the same reason as the controller's stages.
     #[inline(always)]
     fn push_body(&mut self, sample: &Sample) {
         let values = metrics::role_values(sample, &self.axis_roles);
