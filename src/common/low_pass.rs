@@ -3,8 +3,8 @@
 //!
 //! The controller's filters (the F_h conditioning, the observer's lag of F_h) and the simulated
 //! F/T sensor's run every sample with a cutoff and a period that change only on an edit; the
-//! controller's exponentials were a tenth of its step. The factor is the same number either way: it is recomputed, not
-//! approximated, whenever its argument differs from the last one.
+//! controller's exponentials were a tenth of its step. The factor is the same number either
+//! way: it is recomputed, not approximated, whenever its argument differs from the last one.
 
 /// 1 − e^(−a) for the last argument a = ω T it was asked for.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

@@ -625,7 +625,9 @@ impl Controller {
     /// The paper's practical note: F_h through a first-order low-pass, then saturated per axis.
     #[inline(always)]
     fn condition_human_force(&mut self, p: &ControllerParams, measured_n: &Axes) -> Axes {
-        let smoothing = (self.state.human_force_smoothing)
+        let smoothing = self
+            .state
+            .human_force_smoothing
             .of(std::f64::consts::TAU * p.human_force.filter_cutoff_hz * p.sample_time_s);
         let filtered = &mut self.state.human_force_filtered_n;
         *filtered += (measured_n - *filtered) * smoothing;

@@ -316,7 +316,7 @@ impl TransitionMeter {
 
     /// [`TransitionMeter::push`] with the sample's [`role_values`] already worked out.
     #[inline(always)]
-    pub fn push_with_values(&mut self, sample: &Sample, values: &[[f64; 3]; 2]) {
+    pub fn push_with_values(&mut self, sample: &Sample, values: &RoleValues) {
         if self.stopped {
             return;
         }
@@ -382,10 +382,8 @@ struct WindowRow {
     time_s: f64,
     /// [truth, estimate] per axis: the contact force magnitude on a contacting axis, the position
     /// on a position-maintaining one ([`role_values`]).
-    values: [Axes3; 2],
+    values: RoleValues,
 }
-
-type Axes3 = [f64; 3];
 
 impl WindowRow {
     fn value(&self, source: SignalSource, axis: usize) -> f64 {
@@ -395,7 +393,10 @@ impl WindowRow {
 
 /// Per source ([truth, estimate]) and axis, the value the metrics and the verdict follow on it:
 /// [`contact_force`] on a contacting axis, [`position`] on a position-maintaining one.
-pub fn role_values(s: &Sample, roles: &[AxisRole; 3]) -> [[f64; 3]; 2] {
+pub type RoleValues = [[f64; 3]; 2];
+
+/// A sample's [`RoleValues`].
+pub fn role_values(s: &Sample, roles: &[AxisRole; 3]) -> RoleValues {
     let value = |source, axis: usize| match roles[axis] {
         AxisRole::Contacting => contact_force(s, source, axis),
         AxisRole::PositionMaintaining => position(s, source, axis),

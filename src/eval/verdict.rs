@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use crate::common::axes::{AXIS_NAMES, AxisRole};
 use crate::control::{Mode, TareFailure};
-use crate::eval::metrics::{self, SOURCES, SignalSource};
+use crate::eval::metrics::{self, RoleValues, SOURCES, SignalSource};
 use crate::host::control_loop::Sample;
 use crate::host::safety::Fault;
 use crate::params::ControllerParams;
@@ -300,7 +300,7 @@ pub struct Judge {
 #[derive(Clone, Copy, Debug)]
 struct TailRow {
     time_s: f64,
-    values: [[f64; 3]; 2],
+    values: RoleValues,
     /// Per axis, the target of that value: |F_d| or x_d.
     targets: [f64; 3],
     has_truth: bool,
@@ -340,7 +340,7 @@ impl Judge {
     /// [`Judge::push`] with the sample's [`metrics::role_values`] already worked out (a run's
     /// summary shares them with its metrics).
     #[inline(always)]
-    pub fn push_with_values(&mut self, s: &Sample, values: &[[f64; 3]; 2]) {
+    pub fn push_with_values(&mut self, s: &Sample, values: &RoleValues) {
         // A link run joined with a stand-in's truth may miss the truth of a few samples; those
         // fall back to the estimates sample by sample.
         self.any_truth |= s.truth.is_some();
@@ -480,7 +480,6 @@ impl Judge {
         self.tail.len()
     }
 
-    /// The verdict. `end_fault` is a fault stop that ended the run without a sample of its own.
     /// The fault stop, the end stop and the first non-finite signal, as findings.
     fn stops_and_non_finite(&self, end_fault: Option<Fault>) -> Vec<Finding> {
         let mut found = Vec::new();
@@ -508,6 +507,7 @@ impl Judge {
         found
     }
 
+    /// The verdict. `end_fault` is a fault stop that ended the run without a sample of its own.
     pub fn finish(mut self, end_fault: Option<Fault>) -> Verdict {
         self.close_window();
         if self.tare_under_way {

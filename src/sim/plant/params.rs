@@ -106,9 +106,10 @@ pub enum Integrator {
     VelocityVerlet,
 }
 
-/// The shipped plant step: 6 velocity-Verlet sub-steps a 2 ms sample (ceil(2 ms / h) = 6), the
-/// coarsest step of the convergence study whose open-loop error stays within a fifth of an
-/// encoder count (docs/performance.md, `tests/substep.rs`).
+/// The shipped plant step: 6 velocity-Verlet sub-steps a 2 ms sample (ceil(2 ms / h) = 6). Its
+/// open-loop error is below semi-implicit Euler's at 20 sub-steps (the former default) on every
+/// replayed run and at most 0.25 µm, about a quarter of an encoder count (`tests/substep.rs`;
+/// docs/performance.md, where 5 sub-steps would also do).
 pub const DEFAULT_SUBSTEP_S: f64 = 3.334e-4;
 
 /// The longest actuation delay the plant models.
