@@ -167,34 +167,81 @@ pub fn run_streamed<E: std::error::Error + 'static>(
     kind: ControllerKind,
     mut sink: impl FnMut(&Sample) -> Result<(), E>,
 ) -> Result<StreamedRun, StreamError<E>> {
-    let params = setup.preset.controller;
-    let dt = params.sample_time_s;
-    let backend = SimulatedGantry::from_scenario(&setup.scenario, dt);
-    let mut control = ControlLoop::new(Box::new(backend), kind, params);
-    let steps = (setup.scenario.duration_s / dt).round() as usize;
-    let mut summarizer = RunSummarizer::new(setup, kind);
     let started = Instant::now();
     let cpu_started = crate::common::cpu_time::thread_s();
-    let mut sample = Sample::default();
-    for _ in 0..steps {
-        control
-            .step_into(&mut sample)
-            .map_err(|fault| StreamError::Backend(Box::new(fault)))?;
-        summarizer.push(&sample);
-        sink(&sample).map_err(StreamError::Sink)?;
+    let mut run = SimulatedRun::new(setup, kind);
+    while !run.is_over() {
+        run.step().map_err(|fault| StreamError::Backend(Box::new(fault)))?;
+        sink(run.latest_sample()).map_err(StreamError::Sink)?;
     }
     let wall_time_s = started.elapsed().as_secs_f64();
     let cpu_time_s = crate::common::cpu_time::thread_s()
         .zip(cpu_started)
         .map(|(end, start)| end - start);
-    let samples = summarizer.samples;
-    let mut summary = summarizer.finish(wall_time_s, None);
-    summary.cpu_time_s = cpu_time_s;
-    Ok(StreamedRun {
-        samples,
-        summary,
-        events: Event::all_of(control.events()),
-    })
+    Ok(run.finish(wall_time_s, cpu_time_s))
+}
+
+/// A run on the simulated gantry in progress: the loop, the gantry and the summary so far, all
+/// of their state in one value, so that a clone carries on from where the original stands (runs
+/// that share their first part fork from it, [`crate::eval::shared_approach`]).
+#[derive(Clone)]
+pub struct SimulatedRun {
+    control: ControlLoop<SimulatedGantry>,
+    summarizer: RunSummarizer,
+    sample: Sample,
+    steps: usize,
+}
+
+impl SimulatedRun {
+    /// The run of `setup` with `kind`, before its first sample.
+    pub fn new(setup: &RunSetup, kind: ControllerKind) -> Self {
+        let params = setup.preset.controller;
+        let dt = params.sample_time_s;
+        let backend = SimulatedGantry::from_scenario(&setup.scenario, dt);
+        Self {
+            control: ControlLoop::new(Box::new(backend), kind, params),
+            summarizer: RunSummarizer::new(setup, kind),
+            sample: Sample::default(),
+            steps: (setup.scenario.duration_s / dt).round() as usize,
+        }
+    }
+
+    /// Whether every sample of the scenario's duration has run.
+    pub fn is_over(&self) -> bool {
+        self.summarizer.samples() >= self.steps
+    }
+
+    /// Runs the next sample and adds it to the summary.
+    pub fn step(&mut self) -> Result<(), BackendFault> {
+        self.control.step_into(&mut self.sample)?;
+        self.summarizer.push(&self.sample);
+        Ok(())
+    }
+
+    /// The sample [`SimulatedRun::step`] ran last.
+    pub fn latest_sample(&self) -> &Sample {
+        &self.sample
+    }
+
+    pub fn gantry(&self) -> &SimulatedGantry {
+        self.control.backend()
+    }
+
+    pub fn gantry_mut(&mut self) -> &mut SimulatedGantry {
+        self.control.backend_mut()
+    }
+
+    /// The summary of the samples run, with the times the caller measured.
+    pub fn finish(self, wall_time_s: f64, cpu_time_s: Option<f64>) -> StreamedRun {
+        let samples = self.summarizer.samples;
+        let mut summary = self.summarizer.finish(wall_time_s, None);
+        summary.cpu_time_s = cpu_time_s;
+        StreamedRun {
+            samples,
+            summary,
+            events: Event::all_of(self.control.events()),
+        }
+    }
 }
 
 /// What a scenario's script expects of the loop, for the verdict.

@@ -8,7 +8,7 @@ use crate::common::signals::PlantTruth;
 use crate::control::ControllerKind;
 use crate::eval::experiments::{self, RunOutcome, RunSummarizer, RunSummary, StreamError};
 use crate::eval::record::{Event, Record};
-use crate::host::backend::{BackendFault, LinkHealth};
+use crate::host::backend::{Backend, BackendFault, LinkHealth};
 use crate::host::control_loop::{ControlLoop, Sample};
 use crate::host::safety::{Fault, SafetyLimits};
 use crate::link::auth::LinkKey;

@@ -4,6 +4,8 @@
 //! - [`metrics`]: the transition's figures (force drop, overshoot, settling, swings).
 //! - [`verdict`]: whether a run stayed stable, and why not.
 //! - [`population`]: runs over an operator population, and the spread of their metrics.
+//! - [`shared_approach`]: many runs on all cores, those that differ only in the platform's
+//!   contact law simulating their approach once.
 //! - [`release_bound`]: the part of a handover's drop the gantry's latency makes unavoidable.
 //! - [`record`]: the per-sample record and its CSV.
 //! - [`history`]: a session's samples, columnar, for plots and scrubbing.
@@ -22,4 +24,5 @@ pub mod metrics;
 pub mod population;
 pub mod record;
 pub mod release_bound;
+pub mod shared_approach;
 pub mod verdict;

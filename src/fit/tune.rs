@@ -39,8 +39,9 @@ use serde::Serialize;
 use crate::common::files::FileError;
 use crate::common::spec::SearchKey;
 use crate::control::ControllerKind;
-use crate::eval::experiments::{self, RunSummary};
+use crate::eval::experiments::RunSummary;
 use crate::eval::metrics::{SignalSource, TransitionMetrics};
+use crate::eval::shared_approach;
 use crate::params::{CONTROLLER_SPECS, ControllerParams, Preset};
 use crate::sim::plant::Integrator;
 use crate::sim::population::{OperatorPopulation, OperatorSample};
@@ -421,6 +422,8 @@ fn evaluate_at(spec: &TuneSpec, controller: &ControllerParams, assignments: &[(&
 }
 
 /// [`evaluate_at`] over `operators` (each on every grid point; none: the scripted operator).
+/// The runs go through [`shared_approach::summarize_runs`]: points that differ only in the
+/// platform's contact law simulate their approach once.
 fn evaluate_over(
     spec: &TuneSpec,
     controller: &ControllerParams,
@@ -429,11 +432,11 @@ fn evaluate_over(
 ) -> GridResult {
     use rayon::prelude::*;
     let per_point = operators.len().max(1);
-    let points: Vec<PointResult> = (0..spec.grid.len() * per_point)
+    let prepared: Vec<PreparedPoint> = (0..spec.grid.len() * per_point)
         .into_par_iter()
         .map(|index| {
             let operator = operators.get(index % per_point);
-            evaluate_point(
+            prepare_point(
                 spec,
                 controller,
                 spec.grid.point(index / per_point),
@@ -442,53 +445,81 @@ fn evaluate_over(
             )
         })
         .collect();
+    let setups: Vec<RunSetup> = prepared.iter().filter_map(|p| p.setup.as_ref().ok().cloned()).collect();
+    let mut summaries = shared_approach::summarize_runs(&setups, ControllerKind::Proposed).into_iter();
+    let points: Vec<PointResult> = prepared
+        .into_iter()
+        .map(|p| match p.setup {
+            Ok(_) => score_point(spec, p.point, summaries.next().expect("a summary for every setup")),
+            Err(why) => infeasible(&p.point, why, false, None),
+        })
+        .collect();
     let worst_cost = points
         .iter()
         .try_fold(f64::NEG_INFINITY, |worst, p| p.cost.map(|c| worst.max(c)));
     GridResult { worst_cost, points }
 }
 
-fn evaluate_point(
+/// A grid point's label and its run's setup, or why it cannot run.
+struct PreparedPoint {
+    point: Vec<String>,
+    setup: Result<RunSetup, String>,
+}
+
+fn infeasible(point: &[String], why: String, stable: bool, metrics: Option<TransitionMetrics>) -> PointResult {
+    PointResult {
+        point: point.to_vec(),
+        cost: None,
+        stable,
+        infeasible: Some(why),
+        metrics,
+    }
+}
+
+fn prepare_point(
     spec: &TuneSpec,
     controller: &ControllerParams,
     mut point: Vec<String>,
     operator: Option<&OperatorSample>,
     plant_assignments: &[(&'static str, String)],
-) -> PointResult {
+) -> PreparedPoint {
     if let Some(operator) = operator {
         point.push(format!("operator #{}", operator.index));
     }
-    let infeasible = |why: String, stable: bool, metrics: Option<TransitionMetrics>| PointResult {
-        point: point.clone(),
-        cost: None,
-        stable,
-        infeasible: Some(why),
-        metrics,
-    };
+    let grid_assignments = &point[..point.len() - usize::from(operator.is_some())];
     let mut setup = spec.base.clone();
     setup.preset.controller = *controller;
-    if let Some(Err(error)) = operator.map(|op| op.apply(&mut setup.scenario)) {
-        return infeasible(error.to_string(), false, None);
+    let ready = match operator.map(|op| op.apply(&mut setup.scenario)) {
+        Some(Err(error)) => Err(error.to_string()),
+        _ => setup
+            .set_all(point_assignments(grid_assignments, plant_assignments))
+            .map_err(|error| error.to_string())
+            .and_then(|()| setup.preset.controller.validate().map_err(|error| error.to_string())),
+    };
+    PreparedPoint {
+        setup: ready.map(|()| setup),
+        point,
     }
-    let grid_assignments = &point[..point.len() - usize::from(operator.is_some())];
-    if let Err(error) = setup.set_all(point_assignments(grid_assignments, plant_assignments)) {
-        return infeasible(error.to_string(), false, None);
-    }
-    if let Err(error) = setup.preset.controller.validate() {
-        return infeasible(error.to_string(), false, None);
-    }
-    // Streamed with no sink: the summary is the same as `experiments::run`'s, without keeping
-    // every sample (4.5 MB per Exp2 run, whose first touch and copies cost ~10 % of a run).
-    let summary: RunSummary = match experiments::summarize_run(&setup, ControllerKind::Proposed) {
+}
+
+/// A point's cost from its run's summary (streamed with no sink: the summary is the same as
+/// `experiments::run`'s, without keeping every sample, 4.5 MB per Exp2 run).
+fn score_point(spec: &TuneSpec, point: Vec<String>, run: shared_approach::RunResult) -> PointResult {
+    let summary: RunSummary = match run {
         Ok(summary) => summary,
-        Err(fault) => return infeasible(format!("run stopped: {fault}"), false, None),
+        Err(fault) => return infeasible(&point, format!("run stopped: {fault}"), false, None),
     };
     let metrics = summary.first_on(spec.measure).cloned();
     if !summary.verdict.stable {
-        return infeasible(format!("not stable: {}", summary.verdict.summary()), false, metrics);
+        return infeasible(
+            &point,
+            format!("not stable: {}", summary.verdict.summary()),
+            false,
+            metrics,
+        );
     }
     let Some(m) = metrics else {
-        return infeasible("no switch to AutM".into(), true, None);
+        return infeasible(&point, "no switch to AutM".into(), true, None);
     };
     match spec.objective.score(&m) {
         Ok(cost) => PointResult {
@@ -498,7 +529,7 @@ fn evaluate_point(
             infeasible: None,
             metrics: Some(m),
         },
-        Err(why) => infeasible(why, true, Some(m)),
+        Err(why) => infeasible(&point, why, true, Some(m)),
     }
 }
 

@@ -32,9 +32,12 @@ pub struct Sample {
 }
 
 /// The control loop's state: a backend, a controller and its parameters, the operator's mode
-/// request, and the fault latch.
-pub struct ControlLoop {
-    backend: Box<dyn Backend>,
+/// request, and the fault latch. `B` is the backend's type: `dyn Backend` (the default) where
+/// the host chooses it at run time, a concrete one where the loop is to be copied with it
+/// (a simulated run that forks, [`crate::eval::shared_approach`]).
+#[derive(Clone)]
+pub struct ControlLoop<B: Backend + ?Sized = dyn Backend> {
+    backend: Box<B>,
     pub controller: Controller,
     pub params: ControllerParams,
     /// The limits checked every step.
@@ -130,8 +133,8 @@ impl EventLog {
     }
 }
 
-impl ControlLoop {
-    pub fn new(backend: Box<dyn Backend>, kind: ControllerKind, params: ControllerParams) -> Self {
+impl<B: Backend + ?Sized> ControlLoop<B> {
+    pub fn new(backend: Box<B>, kind: ControllerKind, params: ControllerParams) -> Self {
         Self {
             backend,
             controller: Controller::new(kind),
@@ -152,11 +155,11 @@ impl ControlLoop {
         &self.events
     }
 
-    pub fn backend(&self) -> &dyn Backend {
+    pub fn backend(&self) -> &B {
         self.backend.as_ref()
     }
 
-    pub fn backend_mut(&mut self) -> &mut dyn Backend {
+    pub fn backend_mut(&mut self) -> &mut B {
         self.backend.as_mut()
     }
 

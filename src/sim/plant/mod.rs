@@ -56,6 +56,9 @@ pub struct Plant {
     /// The brake's holding force in the latest sample (NaN before the first and after the
     /// state was set from outside).
     previous_brake_n: f64,
+    /// Whether the tool has been in the platform in any sub-step so far: until then nothing of
+    /// the run depended on the platform's contact law (its k, c and μ).
+    contact_law_used: bool,
 }
 
 impl Plant {
@@ -74,6 +77,7 @@ impl Plant {
             rng: ChaCha8Rng::seed_from_u64(seed),
             sensor_smoothing: SmoothingFactor::default(),
             previous_brake_n: f64::NAN,
+            contact_law_used: false,
         };
         plant.previous_encoder_rad = plant.encoder_reading();
         plant.truth.position_m = position_m;
@@ -82,6 +86,13 @@ impl Plant {
 
     pub fn truth(&self) -> &PlantTruth {
         &self.truth
+    }
+
+    /// Whether the platform's contact law (its stiffness, damping and friction coefficient) has
+    /// entered the plant's state yet: false until the first sub-step with the tool in the
+    /// platform, so two plants that differ only in that law are the same to the bit until then.
+    pub fn contact_law_used(&self) -> bool {
+        self.contact_law_used
     }
 
     /// Puts the carriage at `position_m` moving at `velocity_m_per_s`, the bristles deflected as
@@ -255,6 +266,7 @@ impl Plant {
         self.truth.contact_force_n = contact_force;
         self.truth.applied_torque_nm = torque;
         self.truth.in_contact = in_contact;
+        self.contact_law_used |= end.penetrated_platform;
     }
 }
 
@@ -476,5 +488,28 @@ mod tests {
             "{}",
             t.contact_force_n.z
         );
+    }
+
+    #[test]
+    fn the_contact_law_is_unused_until_the_tool_first_enters_the_platform() {
+        let params = PlantParams::default();
+        let start = Axes::new(0.4, 0.3, params.platform.height_m + 0.01);
+        let mut plant = Plant::new(params, start, 1);
+        let released = ActuatorCommand {
+            joint_torque_nm: Axes::zeros(),
+            enable: true,
+        };
+        let mut samples = 0;
+        while plant.truth().position_m.z > params.platform.height_m {
+            assert!(
+                !plant.contact_law_used(),
+                "above the part, at {} m",
+                plant.truth().position_m.z
+            );
+            plant.advance(&released, &HandInput::RELEASED, SAMPLE_S);
+            samples += 1;
+            assert!(samples < 1000, "the tool never fell onto the part");
+        }
+        assert!(plant.contact_law_used());
     }
 }

@@ -41,6 +41,8 @@ pub(super) struct SubSteps {
     /// The platform's force on the tool: normal along Z, its friction's share on X and Y.
     pub(super) contact_force_n: Axes,
     pub(super) in_contact: bool,
+    /// Some sub-step's state had the tool in the platform ([`contact::PlatformContact::penetrating`]).
+    pub(super) penetrated_platform: bool,
     pub(super) end_stop_hit: bool,
 }
 
@@ -50,6 +52,7 @@ struct Forces {
     acceleration_m_per_s2: Axes,
     hand_n: Axes,
     normal_n: f64,
+    penetrating: bool,
     /// μ F_n: the tool's friction on the part, loading the X and Y carriages.
     platform_friction_n: f64,
     /// On each carriage the platform's friction loads: its dry friction σ0 z + σ1 ż and level g.
@@ -78,6 +81,7 @@ impl SampleInputs<'_> {
             self.hand,
         );
         let mut in_contact = false;
+        let mut penetrated_platform = false;
         let mut end_stop_hit = false;
         let mut hand_force = Axes::zeros();
         let mut contact_force = Axes::zeros();
@@ -91,8 +95,10 @@ impl SampleInputs<'_> {
         let mut sensor = start.sensor_filtered_n;
         for _ in 0..steps {
             hand_force = hand.force_on_holder(&x, &v);
-            let normal = contact::hunt_crossley_normal_force(&p.platform, x[0], x[1], x[2], v[2]);
+            let contact = contact::hunt_crossley_contact(&p.platform, x[0], x[1], x[2], v[2]);
+            let normal = contact.normal_n;
             in_contact |= normal > 0.0;
+            penetrated_platform |= contact.penetrating;
             contact_force = Axes::new(0.0, 0.0, normal);
             // The tool's friction on the part loads the X and Y carriages.
             platform_friction = p.platform.friction_coefficient * normal;
@@ -143,6 +149,7 @@ impl SampleInputs<'_> {
             hand_force_n: hand_force,
             contact_force_n: contact_force,
             in_contact,
+            penetrated_platform,
             end_stop_hit,
         }
     }
@@ -163,6 +170,7 @@ impl SampleInputs<'_> {
         let mut sensor = start.sensor_filtered_n;
         let mut forces = self.forces_at(&x, &v, &bristle, &bristle_rate, &inverse_mass);
         let mut in_contact = forces.normal_n > 0.0;
+        let mut penetrated_platform = forces.penetrating;
         let mut end_stop_hit = false;
         for _ in 0..steps {
             let half_step_velocity = v + forces.acceleration_m_per_s2 * (0.5 * h);
@@ -177,6 +185,7 @@ impl SampleInputs<'_> {
             v += (forces.acceleration_m_per_s2 + next.acceleration_m_per_s2) * (0.5 * h);
             forces = next;
             in_contact |= forces.normal_n > 0.0;
+            penetrated_platform |= forces.penetrating;
             sensor = self.filtered(sensor, &forces.hand_n);
             end_stop_hit |= beyond_travel(p, &x);
         }
@@ -198,6 +207,7 @@ impl SampleInputs<'_> {
             hand_force_n: forces.hand_n,
             contact_force_n: contact_force,
             in_contact,
+            penetrated_platform,
             end_stop_hit,
         }
     }
@@ -250,7 +260,8 @@ impl SampleInputs<'_> {
     ) -> Forces {
         let p = self.params;
         let hand_n = self.hand.force_on_holder(x, v);
-        let normal_n = contact::hunt_crossley_normal_force(&p.platform, x[0], x[1], x[2], v[2]);
+        let contact = contact::hunt_crossley_contact(&p.platform, x[0], x[1], x[2], v[2]);
+        let normal_n = contact.normal_n;
         let platform_friction_n = p.platform.friction_coefficient * normal_n;
         let mut acceleration = Axes::zeros();
         let mut lateral_share = [None; 3];
@@ -276,6 +287,7 @@ impl SampleInputs<'_> {
             acceleration_m_per_s2: acceleration,
             hand_n,
             normal_n,
+            penetrating: contact.penetrating,
             platform_friction_n,
             lateral_share,
         }
