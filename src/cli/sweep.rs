@@ -6,9 +6,9 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use handoff::control::ControllerKind;
-use handoff::eval::experiments::{self};
 use handoff::eval::metrics::TransitionMetrics;
 use handoff::eval::population::{OperatorRow, PopulationReport};
+use handoff::eval::shared_approach;
 use handoff::eval::verdict::Verdict;
 use handoff::sim::population::OperatorSample;
 use handoff::sim::scenario::RunSetup;
@@ -171,12 +171,37 @@ pub(super) fn sweep(args: SweepArgs) -> anyhow::Result<()> {
     let population = operators.as_deref().unwrap_or(&[]);
     let per_point = controllers.len() * population.len().max(1);
     let jobs = grid.len() * per_point;
-    // One job per (point, controller, operator); each builds its setup when it runs.
-    let rows = (0..jobs)
+    // One job per (point, controller, operator), its setup built on all cores; then the runs
+    // of each controller, those that differ only in the platform's contact law sharing their
+    // approach (`eval::shared_approach`).
+    let prepared = (0..jobs)
         .into_par_iter()
         .filter(|&job| args.shard.is_none_or(|shard| shard.holds(job)))
-        .map(|job| run_job(&base, &grid, &controllers, population, job))
+        .map(|job| prepare_job(&base, &grid, &controllers, population, job))
         .collect::<anyhow::Result<Vec<_>>>()?;
+    let mut rows = Vec::with_capacity(prepared.len());
+    for (position, &kind) in controllers.iter().enumerate() {
+        if controllers[..position].contains(&kind) {
+            continue;
+        }
+        let of_kind: Vec<&PreparedJob> = prepared.iter().filter(|job| job.controller == kind).collect();
+        let setups: Vec<RunSetup> = of_kind.iter().map(|job| job.setup.clone()).collect();
+        for (job, summary) in of_kind.into_iter().zip(shared_approach::summarize_runs(&setups, kind)) {
+            let summary = summary.map_err(|e| anyhow::anyhow!("run stopped: {e}"))?;
+            rows.push(SweepRow {
+                job: job.job,
+                point: job.point.clone(),
+                operator: job.operator.clone(),
+                controller: kind,
+                verdict: summary.verdict,
+                fault: summary.fault,
+                metrics: summary.transitions.into_iter().next(),
+                metrics_estimated: summary.transitions_estimated.into_iter().next(),
+                unavoidable_release_drop_n: summary.unavoidable_release_drop_n,
+            });
+        }
+    }
+    rows.sort_by_key(|row| row.job);
     if let Some(shard) = args.shard {
         let file = ShardFile {
             shard,
@@ -199,18 +224,26 @@ pub(super) fn sweep(args: SweepArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Runs job `job` of the study: its point, controller and operator follow from the index
-/// (point slowest, then controller, then operator), so a shard can run any subset of them.
-fn run_job(
+/// Job `job` of the study, ready to run: its point, controller and operator follow from the
+/// index (point slowest, then controller, then operator), so a shard can run any subset of them.
+struct PreparedJob {
+    job: usize,
+    point: Vec<(String, String)>,
+    controller: ControllerKind,
+    operator: Option<OperatorSample>,
+    setup: RunSetup,
+}
+
+fn prepare_job(
     base: &RunSetup,
     grid: &Grid,
     controllers: &[ControllerKind],
     population: &[OperatorSample],
     job: usize,
-) -> anyhow::Result<SweepRow> {
+) -> anyhow::Result<PreparedJob> {
     let per_point = controllers.len() * population.len().max(1);
     let point = grid.point(job / per_point);
-    let kind = controllers[job % per_point / population.len().max(1)];
+    let controller = controllers[job % per_point / population.len().max(1)];
     let operator = population.get(job % population.len().max(1)).cloned();
     let mut setup = base.clone();
     if let Some(operator) = &operator {
@@ -218,17 +251,12 @@ fn run_job(
     }
     // The grid point after the operator: a grid value of an operator field overrides it.
     apply_point(&mut setup, &point)?;
-    let summary = experiments::summarize_run(&setup, kind).map_err(|e| anyhow::anyhow!("run stopped: {e}"))?;
-    Ok(SweepRow {
+    Ok(PreparedJob {
         job,
         point,
+        controller,
         operator,
-        controller: kind,
-        verdict: summary.verdict,
-        fault: summary.fault,
-        metrics: summary.transitions.into_iter().next(),
-        metrics_estimated: summary.transitions_estimated.into_iter().next(),
-        unavoidable_release_drop_n: summary.unavoidable_release_drop_n,
+        setup,
     })
 }
 
