@@ -133,11 +133,13 @@ fn receive_until(client: &mut TunerClient, mut seen: impl FnMut(&Telemetry, &mut
     });
 }
 
-/// Waits for the outcome of the next request, keeping the telemetry that arrives meanwhile.
-fn outcome(client: &mut TunerClient, telemetry: &mut Vec<Telemetry>) -> RequestOutcome {
+/// Waits for the outcome of the next parameter request, keeping the telemetry that arrives
+/// meanwhile. Earlier outcomes still unread (the attach's, whose acknowledgement can come after
+/// the first telemetry) are passed over, not taken for this one.
+fn params_outcome(client: &mut TunerClient, telemetry: &mut Vec<Telemetry>) -> RequestOutcome {
     wait_for(client, "a status acknowledging the request", |t, c| {
         telemetry.extend(t);
-        c.take_outcomes().pop()
+        c.take_outcomes().into_iter().rfind(|o| o.kind == "set_params")
     })
 }
 
@@ -159,7 +161,7 @@ fn a_gain_change_lands_whole_in_one_control_step_and_a_refused_one_names_its_fie
     let mut bad = Preset::paper();
     bad.controller.outer.damping_base_ns_per_m.x = -5.0;
     client.set_params_json_unchecked(bad.to_json(), 0.0).unwrap();
-    let refused = outcome(&mut client, &mut telemetry);
+    let refused = params_outcome(&mut client, &mut telemetry);
     assert_eq!(refused.accepted, Some(false));
     assert!(refused.field.ends_with("outer.damping_base_ns_per_m.x"), "{refused:?}");
     assert!(refused.message.contains("damping_base_ns_per_m"), "{}", refused.message);
@@ -182,7 +184,7 @@ fn a_gain_change_lands_whole_in_one_control_step_and_a_refused_one_names_its_fie
     doubled.controller.outer.damping_base_ns_per_m.x *= 2.0;
     doubled.controller.outer.damping_min_ns_per_m.x *= 2.0;
     client.set_preset(&doubled, 0.0).unwrap();
-    let accepted = outcome(&mut client, &mut telemetry);
+    let accepted = params_outcome(&mut client, &mut telemetry);
     assert_eq!(accepted.accepted, Some(true), "{accepted:?}");
     receive_until(&mut client, |t, _| {
         telemetry.push(*t);

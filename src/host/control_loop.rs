@@ -86,11 +86,25 @@ pub struct LoopEvent {
 /// A bounded event log, allocated once: when full, the oldest entries are overwritten. Entries
 /// are numbered from 0 in the order they were logged, so a reader that remembers how many it has
 /// seen can fetch only the new ones with [`EventLog::since`].
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub struct EventLog {
     entries: Vec<LoopEvent>,
     capacity: usize,
     total: u64,
+}
+
+/// A copy holds the whole capacity too (a derived `Clone` would hold the entries' length), so a
+/// copied loop does not allocate either when its log fills.
+impl Clone for EventLog {
+    fn clone(&self) -> Self {
+        let mut entries = Vec::with_capacity(self.capacity);
+        entries.extend_from_slice(&self.entries);
+        Self {
+            entries,
+            capacity: self.capacity,
+            total: self.total,
+        }
+    }
 }
 
 impl EventLog {
