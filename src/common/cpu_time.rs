@@ -1,6 +1,30 @@
 //! CPU time, for speed figures on a shared machine: the wall time of a loaded machine also counts
 //! the time a thread waited for a core, its CPU time does not.
 
+/// The wall time and the calling thread's CPU time since [`ThreadStopwatch::start`].
+#[derive(Clone, Copy, Debug)]
+pub struct ThreadStopwatch {
+    started: std::time::Instant,
+    cpu_started_s: Option<f64>,
+}
+
+impl ThreadStopwatch {
+    pub fn start() -> Self {
+        Self {
+            started: std::time::Instant::now(),
+            cpu_started_s: thread_s(),
+        }
+    }
+
+    /// (wall time, this thread's CPU time) since the start, in seconds; the CPU time is `None`
+    /// where [`thread_s`] is. Read it on the thread that started it: another thread's CPU
+    /// clock has nothing to do with this one's.
+    pub fn elapsed_s(&self) -> (f64, Option<f64>) {
+        let cpu_s = thread_s().zip(self.cpu_started_s).map(|(end, start)| end - start);
+        (self.started.elapsed().as_secs_f64(), cpu_s)
+    }
+}
+
 /// CPU time of the calling thread, in seconds (Linux; `None` elsewhere).
 pub fn thread_s() -> Option<f64> {
     clock_s(ClockKind::Thread)

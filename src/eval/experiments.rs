@@ -1,10 +1,9 @@
 //! Headless runs of scenarios, and the paper's Table I.
 
-use std::time::Instant;
-
 use serde::Serialize;
 
 use crate::common::axes::AxisRole;
+use crate::common::cpu_time::ThreadStopwatch;
 use crate::common::files::FileError;
 use crate::control::{ControllerKind, TARE_MIN_SPEED_M_PER_S};
 use crate::eval::metrics::{self, SignalSource, TransitionMetrics};
@@ -165,20 +164,9 @@ pub fn summarize_run(setup: &RunSetup, kind: ControllerKind) -> Result<RunSummar
 pub fn run_streamed<E: std::error::Error + 'static>(
     setup: &RunSetup,
     kind: ControllerKind,
-    mut sink: impl FnMut(&Sample) -> Result<(), E>,
+    sink: impl FnMut(&Sample) -> Result<(), E>,
 ) -> Result<StreamedRun, StreamError<E>> {
-    let started = Instant::now();
-    let cpu_started = crate::common::cpu_time::thread_s();
-    let mut run = SimulatedRun::new(setup, kind);
-    while !run.is_over() {
-        run.step().map_err(|fault| StreamError::Backend(Box::new(fault)))?;
-        sink(run.latest_sample()).map_err(StreamError::Sink)?;
-    }
-    let wall_time_s = started.elapsed().as_secs_f64();
-    let cpu_time_s = crate::common::cpu_time::thread_s()
-        .zip(cpu_started)
-        .map(|(end, start)| end - start);
-    Ok(run.finish(wall_time_s, cpu_time_s))
+    SimulatedRun::new(setup, kind).run_to_end(sink)
 }
 
 /// A run on the simulated gantry in progress: the loop, the gantry and the summary so far, all
@@ -229,6 +217,21 @@ impl SimulatedRun {
 
     pub fn gantry_mut(&mut self) -> &mut SimulatedGantry {
         self.control.backend_mut()
+    }
+
+    /// Runs the samples left, handing each to `sink`; the summary's times are those of this
+    /// stretch of the run.
+    pub fn run_to_end<E: std::error::Error + 'static>(
+        mut self,
+        mut sink: impl FnMut(&Sample) -> Result<(), E>,
+    ) -> Result<StreamedRun, StreamError<E>> {
+        let stopwatch = ThreadStopwatch::start();
+        while !self.is_over() {
+            self.step().map_err(|fault| StreamError::Backend(Box::new(fault)))?;
+            sink(&self.sample).map_err(StreamError::Sink)?;
+        }
+        let (wall_time_s, cpu_time_s) = stopwatch.elapsed_s();
+        Ok(self.finish(wall_time_s, cpu_time_s))
     }
 
     /// The summary of the samples run, with the times the caller measured.

@@ -11,10 +11,10 @@
 
 use std::sync::OnceLock;
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::time::Instant;
 
+use crate::common::cpu_time::ThreadStopwatch;
 use crate::control::ControllerKind;
-use crate::eval::experiments::{self, RunSummary, SimulatedRun, StreamedRun};
+use crate::eval::experiments::{self, RunSummary, SimulatedRun, StreamError};
 use crate::host::backend::BackendFault;
 use crate::sim::plant::PlatformParams;
 use crate::sim::scenario::RunSetup;
@@ -132,8 +132,7 @@ impl Approach {
     /// Runs `setup` until its contact law first matters, copying the run every
     /// [`CHECKPOINT_SAMPLES`].
     fn run(setup: &RunSetup, kind: ControllerKind) -> Self {
-        let started = Instant::now();
-        let cpu_started = crate::common::cpu_time::thread_s();
+        let stopwatch = ThreadStopwatch::start();
         let mut shared = SimulatedRun::new(setup, kind);
         let mut checkpoint = shared.clone();
         let mut since_checkpoint = 0;
@@ -144,16 +143,17 @@ impl Approach {
             }
             // A fault, or the contact law in use: every member goes on alone from the copy.
             if shared.step().is_err() || shared.gantry().plant().contact_law_used() {
+                let (wall_time_s, cpu_time_s) = stopwatch.elapsed_s();
                 return Self::Forks {
                     checkpoint: Box::new(checkpoint),
-                    wall_time_s: started.elapsed().as_secs_f64(),
-                    cpu_time_s: elapsed_cpu_s(cpu_started),
+                    wall_time_s,
+                    cpu_time_s,
                 };
             }
             since_checkpoint += 1;
         }
-        let run = shared.finish(started.elapsed().as_secs_f64(), elapsed_cpu_s(cpu_started));
-        Self::WholeRun(Box::new(run.summary))
+        let (wall_time_s, cpu_time_s) = stopwatch.elapsed_s();
+        Self::WholeRun(Box::new(shared.finish(wall_time_s, cpu_time_s).summary))
     }
 
     /// The run of `setup`, a member of this approach's group, from the approach.
@@ -177,20 +177,15 @@ impl Approach {
 }
 
 /// Runs `run` to its end on this thread; its times include the shared approach's.
-fn finish_alone(mut run: SimulatedRun, approach_wall_s: f64, approach_cpu_s: Option<f64>) -> RunResult {
-    let started = Instant::now();
-    let cpu_started = crate::common::cpu_time::thread_s();
-    while !run.is_over() {
-        run.step().map_err(Box::new)?;
-    }
-    let wall_time_s = approach_wall_s + started.elapsed().as_secs_f64();
-    let cpu_time_s = approach_cpu_s.zip(elapsed_cpu_s(cpu_started)).map(|(a, b)| a + b);
-    let StreamedRun { summary, .. } = run.finish(wall_time_s, cpu_time_s);
+fn finish_alone(run: SimulatedRun, approach_wall_s: f64, approach_cpu_s: Option<f64>) -> RunResult {
+    let mut summary = run
+        .run_to_end(|_| Ok::<(), std::convert::Infallible>(()))
+        .map_err(StreamError::into_fault)?
+        .summary;
+    summary.wall_time_s += approach_wall_s;
+    summary.cpu_time_s = summary
+        .cpu_time_s
+        .zip(approach_cpu_s)
+        .map(|(alone, shared)| alone + shared);
     Ok(summary)
-}
-
-fn elapsed_cpu_s(cpu_started: Option<f64>) -> Option<f64> {
-    crate::common::cpu_time::thread_s()
-        .zip(cpu_started)
-        .map(|(end, start)| end - start)
 }
